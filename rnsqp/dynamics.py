@@ -1,0 +1,101 @@
+"""Model quantities at one state, computed once per tick from Pinocchio.
+
+Equation of motion in Pinocchio coordinates (free-flyer velocity in the base frame):
+
+    M(q) dv + h(q, v) = S^T tau + sum_k J_k^T lambda_k,      h = C(q, v) v + g(q) - passive(q, v)
+
+where ``passive`` are the joint springs and dampers that the System keeps (Pinocchio drops them).
+``Mdot = C + C^T`` is the exact time derivative of M along v (Pinocchio's Coriolis matrix satisfies
+the skew-symmetry property), so coupling-inertia derivatives need no finite differences.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+if TYPE_CHECKING:
+    from .system import System
+
+_REFERENCE_FRAMES = {
+    "world": pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,  # origin at the frame, axes of the world
+    "local": pin.ReferenceFrame.LOCAL,  # origin and axes of the frame
+}
+
+
+class Dynamics:
+    """Snapshot of M, h, Mdot and frame kinematics at (q, v). Arrays are read-only by convention.
+
+    Attributes:
+        q, v: the state (Pinocchio coordinates).
+        M: joint-space inertia (nv x nv), armature included.
+        h: bias forces (Coriolis, centrifugal, gravity, minus springs and dampers) [N·m].
+        g: gravity part of h alone.
+    """
+
+    def __init__(self, system: "System", q: np.ndarray, v: np.ndarray):
+        self.system = system
+        self.q, self.v = q, v
+        model, data = system.model, system.model.createData()
+        self._model, self._data = model, data
+        M = pin.crba(model, data, q)
+        self.M = np.triu(M) + np.triu(M, 1).T
+        self.h = pin.nonLinearEffects(model, data, q, v) - system.passive_force(q, v)
+        self.g = pin.computeGeneralizedGravity(model, data, q).copy()
+        # kinematics with zero acceleration: frame accelerations are then the drift terms dJ/dt v
+        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+
+    @cached_property
+    def Mdot(self) -> np.ndarray:
+        """dM/dt along v, ``C + C^T`` from Pinocchio's Coriolis matrix (nv x nv)."""
+        C = pin.computeCoriolisMatrix(self._model, self._model.createData(), self.q, self.v)
+        return C + C.T
+
+    def frame_placement(self, frame: str) -> pin.SE3:
+        """World placement of a frame (site or body)."""
+        return self._data.oMf[self.system.frame_id(frame)]
+
+    def frame_jacobian(self, frame: str, reference: str = "world") -> np.ndarray:
+        """6 x nv Jacobian of a frame, rows [linear; angular], origin at the frame.
+
+        ``reference="world"``: axes of the world frame; ``"local"``: axes of the frame itself.
+        """
+        return pin.getFrameJacobian(self._model, self._data, self.system.frame_id(frame), _ref(reference))
+
+    def frame_drift(self, frame: str, reference: str = "world") -> np.ndarray:
+        """``dJ/dt v``: the frame's classical acceleration [m/s², rad/s²] at zero joint acceleration."""
+        acc = pin.getFrameClassicalAcceleration(self._model, self._data, self.system.frame_id(frame), _ref(reference))
+        return acc.vector.copy()
+
+    def frame_velocity(self, frame: str, reference: str = "world") -> np.ndarray:
+        """Spatial velocity [linear; angular] of a frame [m/s, rad/s]."""
+        return pin.getFrameVelocity(self._model, self._data, self.system.frame_id(frame), _ref(reference)).vector.copy()
+
+    @cached_property
+    def com(self) -> np.ndarray:
+        """Whole-body centre of mass in the world frame [m]."""
+        return pin.centerOfMass(self._model, self._model.createData(), self.q).copy()
+
+    @cached_property
+    def com_jacobian(self) -> np.ndarray:
+        """3 x nv Jacobian of the whole-body centre of mass (world axes)."""
+        return pin.jacobianCenterOfMass(self._model, self._model.createData(), self.q).copy()
+
+    @cached_property
+    def com_drift(self) -> np.ndarray:
+        """Acceleration of the centre of mass at zero joint acceleration [m/s²]."""
+        data = self._model.createData()
+        pin.centerOfMass(self._model, data, self.q, self.v, np.zeros(self._model.nv))
+        return data.acom[0].copy()
+
+
+def _ref(reference: str) -> pin.ReferenceFrame:
+    try:
+        return _REFERENCE_FRAMES[reference]
+    except KeyError:
+        raise ValueError(f"reference frame must be one of {sorted(_REFERENCE_FRAMES)}, got {reference!r}") from None

@@ -1,0 +1,314 @@
+"""A robot loaded into both Pinocchio (control model) and MuJoCo (physics) from one model file.
+
+The System owns what Pinocchio does not keep from MJCF — joint springs and dampers, the actuator
+map and its torque limits, keyframes, partitions — and hands them to the controller. All vectors
+a System returns are in Pinocchio coordinates (see :mod:`rnsqp.bridge` for the conversion).
+Units: SI (m, rad, kg, N, N·m, s).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from .bridge import StateBridge
+from .dynamics import Dynamics
+from .partition import Partition, PartitionError, parse_partition
+
+_PARTITION_PREFIX = "rnsqp:partition:"
+ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
+
+
+class ModelError(ValueError):
+    """A model file uses something rnsqp cannot represent faithfully in both engines."""
+
+
+@dataclass
+class State:
+    """Robot state in Pinocchio coordinates: configuration q (nq) and velocity v (nv), time t [s]."""
+
+    q: np.ndarray
+    v: np.ndarray
+    t: float = 0.0
+
+
+class System:
+    """One robot: Pinocchio model + MuJoCo model + what only the System keeps.
+
+    Attributes:
+        name: robot name (file stem).
+        path: the model file.
+        model: Pinocchio model; ``mj_model``: MuJoCo model; ``bridge``: the state conversion.
+        nq, nv, nu: configuration, velocity and actuator dimensions.
+        dof_slices: joint name -> slice of the velocity vector.
+        actuated: velocity index of each actuator's joint (actuator order).
+        gear: actuator gear (joint torque = gear * actuator force).
+        torque_lower, torque_upper: joint-torque limits per actuator [N·m or N]; ±inf if none.
+        stiffness, damping: joint spring stiffness [N·m/rad] and damping [N·m·s/rad] per dof.
+        spring_q: spring rest positions in Pinocchio coordinates per dof (NaN where no spring).
+        q_lower, q_upper: joint position limits per dof in Pinocchio coordinates (±inf if none,
+            NaN rows for free joints).
+        partitions: name -> Partition, in file order; the first is the default.
+    """
+
+    def __init__(self, path: str | Path, partition: str | Partition | None = None, name: str | None = None):
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"robot model file not found: {path}")
+        self.path = path
+        self.name = name or path.stem
+        try:
+            self.mj_model = mujoco.MjModel.from_xml_path(str(path))
+        except Exception as exc:  # MuJoCo's error names the element; keep it
+            raise ModelError(f"{path}: MuJoCo cannot load it: {exc}") from exc
+        self.nq, self.nv, self.nu = self.mj_model.nq, self.mj_model.nv, self.mj_model.nu
+        self._read_joints()  # before Pinocchio: it crashes on some joints we reject with a clear error
+        if path.suffix.lower() == ".urdf":
+            self.model = pin.buildModelFromUrdf(str(path))
+        else:
+            self.model = pin.buildModelFromMJCF(str(path))
+        # Pinocchio's MJCF parser keeps its own default gravity; the file's <option gravity> rules
+        self.model.gravity = pin.Motion(np.concatenate([self.mj_model.opt.gravity, np.zeros(3)]))
+        self.bridge = StateBridge(self.model, self.mj_model)
+        self._read_actuators()
+        self.partitions: dict[str, Partition] = {}
+        self._read_partitions()
+        self._default_partition = self.partition(partition) if partition is not None else None
+
+    @classmethod
+    def from_file(cls, path: str | Path, partition: str | Partition | None = None) -> "System":
+        """Load an MJCF (or URDF) file; ``partition`` selects the default partition by name."""
+        return cls(path, partition=partition)
+
+    # ---- reading the model -------------------------------------------------------------------
+    def _read_joints(self) -> None:
+        m = self.mj_model
+        self.dof_slices: dict[str, slice] = {}
+        self.joint_names: list[str] = []
+        self.stiffness = np.zeros(self.nv)
+        self.damping = np.array(m.dof_damping, dtype=float)
+        self.spring_q = np.full(self.nv, np.nan)
+        self.q_lower = np.full(self.nv, -np.inf)
+        self.q_upper = np.full(self.nv, np.inf)
+        for j in range(m.njnt):
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint{j}"
+            jtype = m.jnt_type[j]
+            vadr, qadr = m.jnt_dofadr[j], m.jnt_qposadr[j]
+            if jtype == mujoco.mjtJoint.mjJNT_BALL:
+                raise ModelError(f"{self.path}: joint {name!r} is a ball joint; use hinges (see robots/CONVENTIONS.md)")
+            width = 6 if jtype == mujoco.mjtJoint.mjJNT_FREE else 1
+            sl = slice(vadr, vadr + width)
+            self.dof_slices[name] = sl
+            self.joint_names.append(name)
+            if np.any(m.dof_frictionloss[sl] != 0):
+                raise ModelError(f"{self.path}: joint {name!r} has frictionloss, which Pinocchio cannot model")
+            if jtype == mujoco.mjtJoint.mjJNT_FREE:
+                if m.jnt_stiffness[j] != 0 or np.any(m.dof_damping[sl] != 0) or np.any(m.dof_armature[sl] != 0):
+                    raise ModelError(f"{self.path}: free joint {name!r} has stiffness/damping/armature; not supported")
+                self.q_lower[sl] = np.nan
+                self.q_upper[sl] = np.nan
+                continue
+            self.stiffness[vadr] = m.jnt_stiffness[j]
+            if m.jnt_stiffness[j] != 0:
+                self.spring_q[vadr] = m.qpos_spring[qadr] - m.qpos0[qadr]
+            if m.jnt_limited[j]:
+                self.q_lower[vadr] = m.jnt_range[j, 0] - m.qpos0[qadr]
+                self.q_upper[vadr] = m.jnt_range[j, 1] - m.qpos0[qadr]
+        self._spring_rest = np.nan_to_num(self.spring_q)
+
+    def _read_actuators(self) -> None:
+        m = self.mj_model
+        self.actuated = np.zeros(self.nu, dtype=int)
+        self.gear = np.ones(self.nu)
+        self.actuator_names: list[str] = []
+        self.torque_lower = np.full(self.nu, -np.inf)
+        self.torque_upper = np.full(self.nu, np.inf)
+        for a in range(m.nu):
+            aname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"actuator{a}"
+            if m.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT:
+                raise ModelError(f"{self.path}: actuator {aname!r} does not drive a joint; only joint motors are supported")
+            if m.actuator_gaintype[a] != mujoco.mjtGain.mjGAIN_FIXED or m.actuator_biastype[a] != mujoco.mjtBias.mjBIAS_NONE:
+                raise ModelError(f"{self.path}: actuator {aname!r} is not a plain motor (gain fixed, no bias)")
+            jid = m.actuator_trnid[a, 0]
+            if m.jnt_type[jid] in (mujoco.mjtJoint.mjJNT_FREE, mujoco.mjtJoint.mjJNT_BALL):
+                raise ModelError(f"{self.path}: actuator {aname!r} drives a multi-dof joint; not supported")
+            gear = m.actuator_gear[a, 0] * m.actuator_gainprm[a, 0]
+            self.actuated[a] = m.jnt_dofadr[jid]
+            self.gear[a] = gear
+            self.actuator_names.append(aname)
+            lo, hi = -np.inf, np.inf
+            if m.actuator_forcelimited[a]:
+                lo, hi = m.actuator_forcerange[a] * m.actuator_gear[a, 0]
+            if m.actuator_ctrllimited[a]:
+                clo, chi = m.actuator_ctrlrange[a] * gear
+                lo, hi = max(lo, min(clo, chi)), min(hi, max(clo, chi))
+            self.torque_lower[a], self.torque_upper[a] = min(lo, hi), max(lo, hi)
+        if len(set(self.actuated.tolist())) != self.nu:
+            raise ModelError(f"{self.path}: two actuators drive the same joint")
+        # selection matrix S: tau_generalized = S^T tau_actuators (joint units)
+        self.S = np.zeros((self.nu, self.nv))
+        self.S[np.arange(self.nu), self.actuated] = 1.0
+        self.unactuated = np.array([i for i in range(self.nv) if i not in set(self.actuated.tolist())], dtype=int)
+
+    def _read_partitions(self) -> None:
+        m = self.mj_model
+        actuated_joints = {
+            name for name, sl in self.dof_slices.items() if sl.stop - sl.start == 1 and sl.start in set(self.actuated.tolist())
+        }
+        for i in range(m.ntext):
+            tname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_TEXT, i) or ""
+            if not tname.startswith(_PARTITION_PREFIX):
+                continue
+            adr, size = m.text_adr[i], m.text_size[i]
+            spec = bytes(m.text_data[adr : adr + size]).split(b"\0")[0].decode()
+            pname = tname[len(_PARTITION_PREFIX) :]
+            try:
+                self.partitions[pname] = parse_partition(pname, spec, self.dof_slices, actuated_joints)
+            except PartitionError as exc:
+                raise PartitionError(f"{self.path}: {exc}") from exc
+        self._actuated_joints = actuated_joints
+
+    # ---- partitions --------------------------------------------------------------------------
+    def partition(self, which: str | Partition | None = None) -> Partition:
+        """A partition by name (None: the default one, i.e. the first in the file)."""
+        if isinstance(which, Partition):
+            return which
+        if which is None:
+            if getattr(self, "_default_partition", None) is not None:
+                return self._default_partition
+            if not self.partitions:
+                raise PartitionError(f"robot {self.name!r} declares no partition; build one with System.make_partition")
+            return next(iter(self.partitions.values()))
+        if which not in self.partitions:
+            raise PartitionError(f"robot {self.name!r} has no partition {which!r} (has: {', '.join(self.partitions) or 'none'})")
+        return self.partitions[which]
+
+    def make_partition(
+        self,
+        name: str,
+        base: list[str] | str = (),
+        active: list[str] | str = "*",
+        passive: list[str] | str = (),
+        eliminate: list[str] | str = (),
+        link: str | None = None,
+    ) -> Partition:
+        """Build a partition from joint names (each may carry a dof slice, e.g. ``"root[3:6]"``)."""
+
+        def words(x: list[str] | str) -> str:
+            return x if isinstance(x, str) else " ".join(x)
+
+        spec = f"base={words(base)}; active={words(active)}; passive={words(passive)}; eliminate={words(eliminate)}"
+        if link:
+            spec += f"; link={link}"
+        return parse_partition(name, spec, self.dof_slices, self._actuated_joints)
+
+    # ---- states ------------------------------------------------------------------------------
+    def keyframe(self, name: str = "home") -> State:
+        """A keyframe of the model file as a Pinocchio state (velocity from the key's qvel)."""
+        m = self.mj_model
+        for k in range(m.nkey):
+            if mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_KEY, k) == name:
+                q = self.bridge.q_from_qpos(m.key_qpos[k])
+                return State(q=q, v=self.bridge.v_from_qvel(q, m.key_qvel[k]))
+        if name == "home":
+            return State(q=self.bridge.q_from_qpos(m.qpos0), v=np.zeros(self.nv))
+        raise KeyError(f"robot {self.name!r} has no keyframe {name!r}")
+
+    def state_from_mujoco(self, data: mujoco.MjData) -> State:
+        """Read MuJoCo's state into Pinocchio coordinates."""
+        q = self.bridge.q_from_qpos(data.qpos)
+        return State(q=q, v=self.bridge.v_from_qvel(q, data.qvel), t=float(data.time))
+
+    def state_to_mujoco(self, state: State, data: mujoco.MjData) -> None:
+        """Write a Pinocchio state into MuJoCo (qpos, qvel, time)."""
+        data.qpos[:] = self.bridge.qpos_from_q(state.q)
+        data.qvel[:] = self.bridge.qvel_from_v(state.q, state.v)
+        data.time = state.t
+
+    def make_mujoco_data(self, state: State | None = None) -> mujoco.MjData:
+        """A fresh MjData at ``state`` (default: the home keyframe), forward-computed."""
+        data = mujoco.MjData(self.mj_model)
+        self.state_to_mujoco(state or self.keyframe(), data)
+        mujoco.mj_forward(self.mj_model, data)
+        return data
+
+    def torque_to_ctrl(self, tau: np.ndarray) -> np.ndarray:
+        """MuJoCo ctrl from actuator joint torques (actuator order) [N·m]; never clamps."""
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.nu,):
+            raise ValueError(f"robot {self.name!r}: torque vector has shape {tau.shape}, expected ({self.nu},)")
+        return tau / self.gear
+
+    def random_state(self, rng: np.random.Generator, speed: float = 1.0) -> State:
+        """A random state: joints within their limits (or ±pi), a random base pose, random speeds."""
+        q = pin.neutral(self.model)
+        for name, sl in self.dof_slices.items():
+            if sl.stop - sl.start == 6:
+                qa = sl.start + self._q_offset(sl.start)
+                q[qa : qa + 3] = rng.uniform(-1, 1, 3)
+                quat = rng.normal(size=4)
+                q[qa + 3 : qa + 7] = quat / np.linalg.norm(quat)
+            else:
+                i = sl.start
+                lo, hi = self.q_lower[i], self.q_upper[i]
+                lo = lo if math.isfinite(lo) else -math.pi
+                hi = hi if math.isfinite(hi) else math.pi
+                q[i + self._q_offset(i)] = rng.uniform(lo, hi)
+        return State(q=q, v=speed * rng.normal(size=self.nv))
+
+    def _q_offset(self, vadr: int) -> int:
+        # each free joint before a dof adds one extra q coordinate (quaternion)
+        return sum(1 for f in self.bridge.free if f.vadr < vadr)
+
+    # ---- model quantities --------------------------------------------------------------------
+    def passive_force(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Joint spring and damper forces in Pinocchio coordinates [N·m]: ``-K(q - q_s) - D v``."""
+        qd = np.zeros(self.nv)
+        for name, sl in self.dof_slices.items():
+            if sl.stop - sl.start == 1:
+                qd[sl.start] = q[sl.start + self._q_offset(sl.start)]
+        return -self.stiffness * (qd - self._spring_rest) - self.damping * v
+
+    def frame_id(self, name: str) -> int:
+        """Pinocchio frame id of a site or body; error naming the robot and the frame otherwise."""
+        if not self.model.existFrame(name):
+            frames = [f.name for f in self.model.frames if f.type in (pin.FrameType.OP_FRAME, pin.FrameType.BODY)]
+            raise KeyError(f"robot {self.name!r} has no frame {name!r} (sites and bodies: {', '.join(frames)})")
+        return self.model.getFrameId(name)
+
+    def dynamics(self, q: np.ndarray, v: np.ndarray) -> Dynamics:
+        """Everything the algebra and the QP need at one state (see :class:`rnsqp.dynamics.Dynamics`)."""
+        for label, x, n in (("configuration q", q, self.nq), ("velocity v", v, self.nv)):
+            x = np.asarray(x)
+            if x.shape != (n,):
+                raise ValueError(f"robot {self.name!r}: {label} has shape {x.shape}, expected ({n},)")
+            if not np.all(np.isfinite(x)):
+                bad = np.flatnonzero(~np.isfinite(x)).tolist()
+                raise ValueError(f"robot {self.name!r}: {label} is not finite at indices {bad}")
+        return Dynamics(self, np.asarray(q, dtype=float), np.asarray(v, dtype=float))
+
+    def __repr__(self) -> str:
+        return f"System({self.name!r}, nq={self.nq}, nv={self.nv}, nu={self.nu}, partitions={list(self.partitions)})"
+
+
+def robot_path(name: str) -> Path:
+    """Path of ``robots/<name>.xml``; error listing the robots otherwise."""
+    path = ROBOTS_DIR / f"{name}.xml"
+    if not path.is_file():
+        raise FileNotFoundError(f"no robot {name!r} in {ROBOTS_DIR} (robots: {', '.join(list_robots())})")
+    return path
+
+
+def list_robots() -> list[str]:
+    """Names of the robots in robots/."""
+    return sorted(p.stem for p in ROBOTS_DIR.glob("*.xml"))
+
+
+def load(name: str, partition: str | None = None) -> System:
+    """Load robot ``name`` from robots/ into Pinocchio and MuJoCo."""
+    return System(robot_path(name), partition=partition, name=name)

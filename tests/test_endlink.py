@@ -1,0 +1,93 @@
+"""RNS w.r.t. a chosen link (Sect. 5): the change of coordinates equals a model re-rooted at that link.
+
+A random spatial serial chain B - j1 - ... - jn - A is written as MJCF twice: rooted at B (free joint
+on B) and re-rooted at A (free joint on A, the joints in reverse order). The end-link coordinates of
+rnsqp.endlink on the first must give the inertia and bias of the second, term by term.
+"""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import rnsqp
+from rnsqp.endlink import EndLinkModel
+from rnsqp.rns import reactionless_projector
+
+N = 5
+
+
+def _chain(rng):
+    links = []
+    for i in range(N + 1):
+        R = pin.Quaternion(*rng.normal(size=4)).normalized().matrix() if i else np.eye(3)
+        links.append(dict(
+            pose=pin.SE3(R, rng.uniform(-0.3, 0.3, 3) if i else np.zeros(3)),  # relative to parent, at q=0
+            axis=(lambda a: a / np.linalg.norm(a))(rng.normal(size=3)),
+            mass=rng.uniform(0.5, 3.0),
+            com=rng.uniform(-0.1, 0.1, 3),
+            inertia=rng.uniform(0.02, 0.03, 3),  # principal moments: triangle inequality holds
+        ))
+    return links
+
+
+def _body(name, pose, link, joint_xml, inner=""):
+    p, q = pose.translation, pin.Quaternion(pose.rotation)
+    return (f'<body name="{name}" pos="{p[0]} {p[1]} {p[2]}" quat="{q.w} {q.x} {q.y} {q.z}">{joint_xml}'
+            f'<inertial pos="{link["com"][0]} {link["com"][1]} {link["com"][2]}" mass="{link["mass"]}" '
+            f'diaginertia="{link["inertia"][0]} {link["inertia"][1]} {link["inertia"][2]}"/>'
+            f'{inner}</body>')
+
+
+def _write_models(tmp_path, links):
+    # world poses of each body frame at q = 0
+    W = [links[0]["pose"]]
+    for l in links[1:]:
+        W.append(W[-1] * l["pose"])
+    # rooted at B = body 0; joint i sits at body i's origin, axis in body i's frame
+    inner = ""
+    for i in range(N, 0, -1):
+        a = links[i]["axis"]
+        inner = _body(f"L{i}", links[i]["pose"], links[i], f'<joint name="j{i}" type="hinge" axis="{a[0]} {a[1]} {a[2]}"/>', inner)
+    fwd = _body("L0", W[0], links[0], '<freejoint name="root"/>', inner)
+    # re-rooted at A = body N: body i-1 hangs from body i through joint i, declared in body i-1's frame
+    inner = ""
+    for i in range(1, N + 1):
+        rel = W[i].inverse() * W[i - 1]  # pose of body i-1 in body i
+        jpos = (W[i - 1].inverse() * W[i]).translation  # joint i (origin of body i) in body i-1
+        ax = -(W[i - 1].rotation.T @ W[i].rotation @ links[i]["axis"])  # reversed joint: minus the axis
+        joint = f'<joint name="r{i}" type="hinge" pos="{jpos[0]} {jpos[1]} {jpos[2]}" axis="{ax[0]} {ax[1]} {ax[2]}"/>'
+        inner = _body(f"L{i-1}", rel, links[i - 1], joint, inner)
+    rev = _body(f"L{N}", W[N], links[N], '<freejoint name="rootA"/>', inner)
+    head = '<mujoco><compiler angle="radian"/><option gravity="0 0 -9.81"/><worldbody>'
+    pf, pr = tmp_path / "fwd.xml", tmp_path / "rev.xml"
+    pf.write_text(head + fwd + "</worldbody></mujoco>")
+    pr.write_text(head + rev + "</worldbody></mujoco>")
+    return pf, pr
+
+
+def test_endlink_coordinates_equal_a_rerooted_model(tmp_path, rng):
+    links = _chain(rng)
+    pf, pr = _write_models(tmp_path, links)
+    fwd, rev = rnsqp.System.from_file(pf), rnsqp.System.from_file(pr)
+    el = EndLinkModel(fwd, f"L{N}")
+    for _ in range(5):
+        st = fwd.random_state(rng)
+        e = el.dynamics(st.q, st.v)
+        w = el.to_endlink_velocity(st.q, st.v)
+        # the same physical state in the re-rooted model: A's world pose, joints reversed in order
+        pose_A = (fwd.dynamics(st.q, st.v)).frame_placement(f"L{N}")
+        qr = np.concatenate([pin.SE3ToXYZQUAT(rev.model.jointPlacements[1].inverse() * pose_A), st.q[7:][::-1]])
+        vr = np.concatenate([w[:6], w[6:][::-1]])
+        dr = rev.dynamics(qr, vr)
+        perm = np.r_[0:6, 6 + np.arange(N)[::-1]]
+        Mr = dr.M[np.ix_(perm, perm)]
+        np.testing.assert_allclose(e.M, Mr, rtol=1e-9, atol=1e-10 * np.abs(Mr).max())
+        np.testing.assert_allclose(e.h, dr.h[perm], rtol=1e-8, atol=1e-9 * np.abs(dr.h).max())
+        # the end-link RNS: joint motions in ker M_Am leave the CRB momentum at A untouched
+        P = reactionless_projector(e.M_Am)
+        assert np.abs(e.M_Am @ P).max() < 1e-10 * np.abs(e.M_Am).max()
+
+
+def test_endlink_of_unknown_link_is_a_clear_error():
+    with pytest.raises(KeyError, match="no link/frame 'nowhere'"):
+        EndLinkModel(rnsqp.load("endlink-planar"), "nowhere")
