@@ -95,6 +95,14 @@ class System:
         self.spring_q = np.full(self.nv, np.nan)
         self.q_lower = np.full(self.nv, -np.inf)
         self.q_upper = np.full(self.nv, np.inf)
+        for b in range(m.nbody):
+            if m.body_jntnum[b] > 1:
+                bname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b)
+                raise ModelError(
+                    f"{self.path}: body {bname!r} has {m.body_jntnum[b]} joints; Pinocchio makes them a composite "
+                    "joint whose Coriolis matrix is wrong (pinocchio#2053). Put each joint in its own body "
+                    "(scripts/split_joints.py does it; see robots/CONVENTIONS.md)"
+                )
         for j in range(m.njnt):
             name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint{j}"
             jtype = m.jnt_type[j]
@@ -266,12 +274,17 @@ class System:
         return sum(1 for f in self.bridge.free if f.vadr < vadr)
 
     # ---- model quantities --------------------------------------------------------------------
+    def joint_positions(self, q: np.ndarray) -> np.ndarray:
+        """Per-dof joint positions from a configuration (Pinocchio coordinates; NaN on free-joint dofs)."""
+        out = np.full(self.nv, np.nan)
+        for sl in self.dof_slices.values():
+            if sl.stop - sl.start == 1:
+                out[sl.start] = q[sl.start + self._q_offset(sl.start)]
+        return out
+
     def passive_force(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Joint spring and damper forces in Pinocchio coordinates [N·m]: ``-K(q - q_s) - D v``."""
-        qd = np.zeros(self.nv)
-        for name, sl in self.dof_slices.items():
-            if sl.stop - sl.start == 1:
-                qd[sl.start] = q[sl.start + self._q_offset(sl.start)]
+        qd = np.nan_to_num(self.joint_positions(q))
         return -self.stiffness * (qd - self._spring_rest) - self.damping * v
 
     def frame_id(self, name: str) -> int:
@@ -279,6 +292,9 @@ class System:
         if not self.model.existFrame(name):
             frames = [f.name for f in self.model.frames if f.type in (pin.FrameType.OP_FRAME, pin.FrameType.BODY)]
             raise KeyError(f"robot {self.name!r} has no frame {name!r} (sites and bodies: {', '.join(frames)})")
+        for ftype in (pin.FrameType.OP_FRAME, pin.FrameType.BODY):  # a site wins over a body of the same name
+            if self.model.existFrame(name, ftype):
+                return self.model.getFrameId(name, ftype)
         return self.model.getFrameId(name)
 
     def dynamics(self, q: np.ndarray, v: np.ndarray) -> Dynamics:

@@ -1,0 +1,179 @@
+"""Strict-priority QP by successive null spaces.
+
+Hard constraints come first: equalities ``E x = f`` (unactuated rows of the equation of motion,
+contacts) and inequalities ``l <= C x <= u`` (torque, joint and friction limits). Their equality
+solution set is ``x = x0 + Z z`` (SVD null-space basis Z). Each level k then solves, over z,
+
+    min 1/2 |A_k Z z - (b_k - A_k x)|_W^2 + 1/2 eps |z|^2 + 1/2 |s|_Ws^2
+    s.t. l - C x <= C Z z <= u - C x,   G_k Z z - s <= h_k - G_k x,   s >= 0,
+         and the inequality tasks of higher levels at their achieved slack,
+
+updates ``x += Z z``, and restricts the lower levels to ``Z <- Z null(A_k Z)``, so every lower level
+keeps each higher level's residual vector exactly (strict priority). A level whose rows cannot all
+be met ends with a least-squares residual and is named; lower levels still solve.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .backends import Backend, make_backend
+from .task import TaskRows
+
+UNMET_TOL = 1e-6  # a level's residual above this (relative to 1 + |b|) counts as unmet
+BINDING_TOL = 1e-7
+
+
+@dataclass
+class LevelReport:
+    """How one priority level went."""
+
+    index: int
+    tasks: list[str]
+    status: str  # "ok", "unmet" (least-squares residual), "relaxed" (limits dropped), "failed", "empty"
+    residual: float
+    solve_time_s: float
+    iterations: int | None
+    dof_left: int  # dimension of the free space after this level
+
+
+@dataclass
+class Solution:
+    x: np.ndarray
+    levels: list[LevelReport]
+    residuals: dict[str, float]
+    binding: list[str]
+    hard_residual: float
+    solve_time_s: float
+
+    @property
+    def infeasible(self) -> bool:
+        return any(lv.status in ("unmet", "relaxed", "failed") for lv in self.levels) or self.hard_residual > UNMET_TOL
+
+
+@dataclass
+class HardConstraints:
+    E: np.ndarray
+    f: np.ndarray
+    C: np.ndarray
+    l: np.ndarray
+    u: np.ndarray
+    labels: list[str] = field(default_factory=list)
+
+
+def null_basis(A: np.ndarray, rtol: float = 1e-10) -> tuple[np.ndarray, int]:
+    """Orthonormal basis of ker A and the rank of A (SVD, relative threshold)."""
+    n = A.shape[1]
+    if A.shape[0] == 0:
+        return np.eye(n), 0
+    _, s, vt = np.linalg.svd(A)
+    r = int(np.sum(s > rtol * max(s[0], 1e-300))) if s.size else 0
+    return vt[r:].T.copy(), r
+
+
+class HierarchicalQP:
+    """Solves a stack level by level; one backend instance per level (warm starts stay level-local)."""
+
+    def __init__(self, solver: str = "proxsuite", regularization: float = 1e-12):
+        self.solver = solver
+        self.regularization = regularization
+        self._backends: dict[int, Backend] = {}
+
+    def _backend(self, k: int) -> Backend:
+        if k not in self._backends:
+            self._backends[k] = make_backend(self.solver)
+        return self._backends[k]
+
+    def solve(self, hard: HardConstraints, levels: list[list[tuple[str, TaskRows, float]]]) -> Solution:
+        t_start = time.perf_counter()
+        E, f = hard.E, hard.f
+        nx = E.shape[1] if E.size else (hard.C.shape[1] if hard.C.size else None)
+        if nx is None:
+            nx = next(rows.A.shape[1] for lvl in levels for _, rows, _ in lvl)
+        x = np.linalg.lstsq(E, f, rcond=None)[0] if E.shape[0] else np.zeros(nx)
+        hard_res = float(np.linalg.norm(E @ x - f)) if E.shape[0] else 0.0
+        Z, _ = null_basis(E)
+        C, l, u, labels = hard.C, hard.l, hard.u, list(hard.labels)
+        reports: list[LevelReport] = []
+        residuals: dict[str, float] = {}
+        kept: list[tuple[np.ndarray, np.ndarray, list[str]]] = []  # inequality tasks of higher levels
+        for k, level in enumerate(levels):
+            t0 = time.perf_counter()
+            eqs = [(n, r, w) for n, r, w in level if r.kind == "eq" and r.A.shape[0]]
+            ineqs = [(n, r, w) for n, r, w in level if r.kind == "ineq" and r.A.shape[0]]
+            A = np.vstack([np.sqrt(w) * r.A for _, r, w in eqs]) if eqs else np.zeros((0, nx))
+            b = np.concatenate([np.sqrt(w) * r.b for _, r, w in eqs]) if eqs else np.zeros(0)
+            G = np.vstack([r.A for _, r, _ in ineqs]) if ineqs else np.zeros((0, nx))
+            h = np.concatenate([r.b for _, r, _ in ineqs]) if ineqs else np.zeros(0)
+            ws = np.concatenate([np.full(r.A.shape[0], w) for _, r, w in ineqs]) if ineqs else np.zeros(0)
+            nz, ns = Z.shape[1], G.shape[0]
+            status, iters = "ok", None
+            if nz == 0 or (A.shape[0] == 0 and ns == 0):
+                status = "empty" if nz == 0 else "ok"
+                z, s = np.zeros(nz), np.zeros(ns)
+            else:
+                Az, r = A @ Z, b - A @ x
+                eps = self.regularization * max(1.0, float(np.max(np.sum(Az * Az, axis=0))) if Az.size else 1.0)
+                H = np.zeros((nz + ns, nz + ns))
+                H[:nz, :nz] = Az.T @ Az + eps * np.eye(nz)
+                H[nz:, nz:] = np.diag(ws)
+                g = np.concatenate([-Az.T @ r, np.zeros(ns)])
+                Crow = [np.hstack([C @ Z, np.zeros((C.shape[0], ns))])]
+                lo, hi = [l - C @ x], [u - C @ x]
+                for Gk, hk, _ in kept:
+                    Crow.append(np.hstack([Gk @ Z, np.zeros((Gk.shape[0], ns))]))
+                    lo.append(np.full(Gk.shape[0], -np.inf))
+                    hi.append(hk - Gk @ x)
+                if ns:
+                    Crow.append(np.hstack([G @ Z, -np.eye(ns)]))
+                    lo.append(np.full(ns, -np.inf))
+                    hi.append(h - G @ x)
+                    Crow.append(np.hstack([np.zeros((ns, nz)), np.eye(ns)]))
+                    lo.append(np.zeros(ns))
+                    hi.append(np.full(ns, np.inf))
+                Cq, lq, uq = np.vstack(Crow), np.concatenate(lo), np.concatenate(hi)
+                res = self._backend(k).solve(H, g, Cq, lq, uq)
+                iters = res.iterations
+                if res.ok:
+                    y = res.y
+                else:  # never die on a tick: least squares without the limits, reported as relaxed
+                    y = np.concatenate([np.linalg.lstsq(Az, r, rcond=None)[0] if Az.size else np.zeros(nz), np.zeros(ns)])
+                    status = "relaxed"
+                z, s = y[:nz], y[nz:]
+            x = x + Z @ z
+            if ns:
+                kept.append((G, h + np.maximum(s, 0.0), [n for n, _, _ in ineqs]))
+            res_norm = 0.0
+            for n, rows, w in level:
+                if rows.kind == "eq":
+                    rv = float(np.linalg.norm(rows.A @ x - rows.b)) if rows.A.shape[0] else 0.0
+                    scale = 1.0 + float(np.linalg.norm(rows.b))
+                else:
+                    rv = float(np.linalg.norm(np.maximum(rows.A @ x - rows.b, 0.0))) if rows.A.shape[0] else 0.0
+                    scale = 1.0 + float(np.linalg.norm(rows.b))
+                residuals[n] = rv
+                res_norm = max(res_norm, rv / scale)
+            if status == "ok" and res_norm > UNMET_TOL:
+                status = "unmet"
+            if A.shape[0] and Z.shape[1]:
+                N, _ = null_basis(A @ Z)
+                Z = Z @ N
+            reports.append(LevelReport(k + 1, [n for n, _, _ in level], status, res_norm,
+                                       time.perf_counter() - t0, iters, Z.shape[1]))
+        binding = []
+        if C.shape[0]:
+            cx = C @ x
+            for i, lab in enumerate(labels):
+                tol = BINDING_TOL * (1.0 + max(abs(l[i]) if np.isfinite(l[i]) else 0.0, abs(u[i]) if np.isfinite(u[i]) else 0.0))
+                if cx[i] - l[i] <= tol:
+                    binding.append(f"{lab}:lower" if cx[i] - l[i] >= -tol else f"{lab}:lower(violated)")
+                elif u[i] - cx[i] <= tol:
+                    binding.append(f"{lab}:upper" if u[i] - cx[i] >= -tol else f"{lab}:upper(violated)")
+        for G, hh, names in kept:
+            gx = G @ x
+            if np.any(gx - hh >= -BINDING_TOL * (1 + np.abs(hh))):
+                binding.extend(f"task:{n}" for n in names)
+        return Solution(x, reports, residuals, binding, hard_res, time.perf_counter() - t_start)

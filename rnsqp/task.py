@@ -1,0 +1,194 @@
+"""The task protocol: a task yields rows over the QP variables each tick (in the spirit of Pink/mink).
+
+QP variables ``x = [dv; lambda_1; ...; lambda_k]``: the generalized acceleration (Pinocchio
+coordinates, nv) followed by each contact's force (its own rows and frame, see the contact).
+A task returns equality rows ``A x = b`` (met in least squares at its level) or inequality rows
+``A x <= b``. Motion tasks are written as ``compute_error`` / ``compute_jacobian`` and servo with
+``Kp``/``Kd`` gains; their reference is a constant or a trajectory object sampled at the tick time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+from .dynamics import Dynamics
+from .system import State, System
+
+if TYPE_CHECKING:
+    from .stack import Level, Stack
+
+
+class TaskError(ValueError):
+    """A task was given something it cannot use (unknown frame/joint, wrong size, NaN); names the task."""
+
+
+@dataclass
+class Layout:
+    """Where each block of the QP variable x lives."""
+
+    nv: int
+    contacts: dict[str, slice] = field(default_factory=dict)
+
+    @property
+    def nx(self) -> int:
+        return self.nv + sum(s.stop - s.start for s in self.contacts.values())
+
+    def force(self, contact: str) -> slice:
+        try:
+            return self.contacts[contact]
+        except KeyError:
+            raise TaskError(f"no contact named {contact!r} (contacts: {', '.join(self.contacts) or 'none'})") from None
+
+
+@dataclass
+class TickContext:
+    """What a task may read on one control tick."""
+
+    system: System
+    state: State
+    dyn: Dynamics
+    layout: Layout
+    dt: float  # control period [s]
+    cache: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def t(self) -> float:
+        return self.state.t
+
+    def acc_rows(self, J: np.ndarray) -> np.ndarray:
+        """Rows over x for a Jacobian J (r x nv) acting on dv (zeros over contact forces)."""
+        A = np.zeros((J.shape[0], self.layout.nx))
+        A[:, : self.layout.nv] = J
+        return A
+
+
+@dataclass
+class TaskRows:
+    """One task's rows at one tick: ``A x = b`` (kind "eq") or ``A x <= b`` (kind "ineq")."""
+
+    A: np.ndarray
+    b: np.ndarray
+    kind: str = "eq"
+    labels: list[str] | None = None  # per-row names (inequalities: reported when binding)
+
+
+class Trajectory(Protocol):
+    """A reference sampled by time: value, its rate and its second derivative (same shapes)."""
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+
+class Constant:
+    """A constant reference (zero rates)."""
+
+    def __init__(self, value):
+        self.value = np.atleast_1d(np.asarray(value, dtype=float))
+
+    def sample(self, t: float):
+        z = np.zeros_like(self.value)
+        return self.value, z, z
+
+
+def as_trajectory(ref) -> Trajectory:
+    """A trajectory object as is; anything array-like as a :class:`Constant`."""
+    return ref if hasattr(ref, "sample") else Constant(ref)
+
+
+def sample_reference(task_name: str, ref: Trajectory, t: float, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sample a reference and check its size and finiteness, naming the task otherwise."""
+    out = tuple(np.atleast_1d(np.asarray(x, dtype=float)) for x in ref.sample(t))
+    for label, x in zip(("value", "rate", "acceleration"), out):
+        if x.shape != (size,):
+            raise TaskError(f"task {task_name!r}: reference {label} has shape {x.shape}, expected ({size},)")
+        if not np.all(np.isfinite(x)):
+            raise TaskError(f"task {task_name!r}: reference {label} is not finite at t={t:.4f} s: {x}")
+    return out  # type: ignore[return-value]
+
+
+class Task:
+    """Base class. Subclasses implement :meth:`rows` (or the motion-task pair below).
+
+    Attributes:
+        name: unique name in a stack (residuals and errors are reported by it).
+        weight: scalar weight inside its level (weighted sum with the other tasks of the level).
+    """
+
+    name: str = "task"
+    weight: float = 1.0
+
+    def bind(self, system: System) -> None:
+        """Resolve names (frames, joints, partitions) once; raise TaskError naming what is unknown."""
+
+    def rows(self, ctx: TickContext) -> TaskRows:
+        raise NotImplementedError
+
+    # ---- composing stacks: `/` strict priority, `+` weighted sum, `w * task` weight -----------
+    def __truediv__(self, other) -> "Stack":
+        from .stack import as_stack
+
+        return as_stack(self) / other
+
+    def __add__(self, other) -> "Level":
+        from .stack import Level
+
+        return Level([self]) + other
+
+    def __rmul__(self, w: float) -> "Task":
+        import copy
+
+        t = copy.copy(self)
+        t.weight = self.weight * float(w)
+        return t
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r})"
+
+
+class MotionTask(Task):
+    """A servoed task: ``J dv = a_ref + Kd (v_ref - J v) - Kp e - dJ/dt v`` (Pink/mink style pair).
+
+    Subclasses give ``compute_error(ctx) -> (e, v_ref, a_ref)`` with e the current minus the wanted
+    value, and ``compute_jacobian(ctx) -> (J, drift)`` with drift = dJ/dt v.
+    """
+
+    kp: float = 0.0
+    kd: float = 0.0
+
+    def compute_error(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def compute_jacobian(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def rows(self, ctx: TickContext) -> TaskRows:
+        e, v_ref, a_ref = self.compute_error(ctx)
+        J, drift = self.compute_jacobian(ctx)
+        a_des = a_ref + self.kd * (v_ref - J @ ctx.state.v) - self.kp * e
+        return TaskRows(ctx.acc_rows(J), a_des - drift)
+
+
+class Contact:
+    """A contact: adds force variables to x, acceleration constraints and force inequalities.
+
+    Subclasses (tasks/contact.py) give ``force_dim``; ``jacobian_transpose(ctx)``, the nv x force_dim
+    map of the contact force into generalized forces; ``constraint(ctx)``, equality rows over x (the
+    contact does not accelerate); ``force_limits(ctx)``, inequality rows over x (unilateral normal
+    force, friction pyramid, CoP in the sole) or None. Its force block is ``ctx.layout.force(name)``.
+    """
+
+    name: str = "contact"
+    force_dim: int = 0
+
+    def bind(self, system: System) -> None: ...
+
+    def jacobian_transpose(self, ctx: TickContext) -> np.ndarray:
+        raise NotImplementedError
+
+    def constraint(self, ctx: TickContext) -> TaskRows:
+        raise NotImplementedError
+
+    def force_limits(self, ctx: TickContext) -> TaskRows | None:
+        return None
