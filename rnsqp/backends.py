@@ -34,7 +34,7 @@ class ProxsuiteBackend(Backend):
 
     name = "proxsuite"
 
-    def __init__(self, eps_abs: float = 1e-11, max_iter: int = 10_000):
+    def __init__(self, eps_abs: float = 1e-9, max_iter: int = 10_000):
         import proxsuite
 
         self._px = proxsuite.proxqp
@@ -83,7 +83,7 @@ class QpsolversBackend(Backend):
         if G is not None and G.shape[0] == 0:
             G = h = None
         init = self._last if self._last is not None and self._last.shape == g.shape else None
-        kwargs = {"eps_abs": 1e-9, "eps_rel": 0.0, "polishing": True} if self.name == "osqp" else {}
+        kwargs = {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True, "verbose": False} if self.name == "osqp" else {}
         problem = self._qps.Problem(H, g, G, h)
         sol = self._qps.solve_problem(problem, solver=self.name, initvals=init, **kwargs)
         ok = bool(sol.found) and sol.x is not None

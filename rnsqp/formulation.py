@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .qp import HardConstraints
-from .task import Contact, Layout, TickContext
+from .task import Contact, Layout, TaskRows, TickContext
 
 
 def contact_jacobian_transpose(ctx: TickContext, contacts: list[Contact]) -> np.ndarray:
@@ -48,30 +48,15 @@ def hard_constraints(ctx: TickContext, contacts: list[Contact], torque_limits: b
             lo.append(np.full(lim.A.shape[0], -np.inf))
             hi.append(lim.b)
             labels.extend(lim.labels or [f"{c.name}:{i}" for i in range(lim.A.shape[0])])
-    if torque_limits:
-        a = sys_.actuated
-        limited = np.isfinite(sys_.torque_lower) | np.isfinite(sys_.torque_upper)
-        if np.any(limited):
-            Ct = np.zeros((int(limited.sum()), nx))
-            Ct[:, :nv] = dyn.M[a[limited]]
-            Ct[:, nv:] = -JcT[a[limited]]
-            C_rows.append(Ct)
-            lo.append(sys_.torque_lower[limited] - dyn.h[a[limited]])
-            hi.append(sys_.torque_upper[limited] - dyn.h[a[limited]])
-            labels.extend(f"torque:{sys_.actuator_names[i]}" for i in np.flatnonzero(limited))
-    if joint_limits:
-        qd = sys_.joint_positions(ctx.state.q)
-        T = limit_horizon
-        idx = [i for i in range(nv) if np.isfinite(sys_.q_lower[i]) or np.isfinite(sys_.q_upper[i])]
-        if idx:
-            Cj = np.zeros((len(idx), nx))
-            Cj[np.arange(len(idx)), idx] = 1.0
-            v = ctx.state.v[idx]
-            C_rows.append(Cj)
-            lo.append(2.0 * (sys_.q_lower[idx] - qd[idx] - v * T) / T**2)
-            hi.append(2.0 * (sys_.q_upper[idx] - qd[idx] - v * T) / T**2)
-            names = {sl.start: n for n, sl in sys_.dof_slices.items() if sl.stop - sl.start == 1}
-            labels.extend(f"joint_limit:{names.get(i, i)}" for i in idx)
+    for enabled, block in ((torque_limits, lambda: torque_limit_bounds(ctx, contacts)),
+                           (joint_limits, lambda: joint_limit_bounds(ctx, limit_horizon))):
+        if enabled:
+            Cb, lb, ub, lab = block()
+            if Cb.shape[0]:
+                C_rows.append(Cb)
+                lo.append(lb)
+                hi.append(ub)
+                labels.extend(lab)
     E = np.vstack(E_rows) if E_rows else np.zeros((0, nx))
     f = np.concatenate(f_rows) if f_rows else np.zeros(0)
     C = np.vstack(C_rows) if C_rows else np.zeros((0, nx))
@@ -100,3 +85,47 @@ def complete_acceleration(hard: HardConstraints, dv_partial: np.ndarray, layout:
         rhs = hard.f - hard.E[:, known] @ x[known]
         x[unknown] = np.linalg.lstsq(hard.E[:, unknown], rhs, rcond=None)[0]
     return x
+
+
+Bounds = tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]
+
+
+def torque_limit_bounds(ctx: TickContext, contacts: list[Contact]) -> Bounds:
+    """``tau_lo - h_a <= M_a dv - J_c,a^T lambda <= tau_hi - h_a`` on actuators with finite limits."""
+    sys_, dyn, nv = ctx.system, ctx.dyn, ctx.layout.nv
+    a = sys_.actuated
+    limited = np.isfinite(sys_.torque_lower) | np.isfinite(sys_.torque_upper)
+    C = np.zeros((int(limited.sum()), ctx.layout.nx))
+    C[:, :nv] = dyn.M[a[limited]]
+    C[:, nv:] = -contact_jacobian_transpose(ctx, contacts)[a[limited]]
+    labels = [f"torque:{sys_.actuator_names[i]}" for i in np.flatnonzero(limited)]
+    return C, sys_.torque_lower[limited] - dyn.h[a[limited]], sys_.torque_upper[limited] - dyn.h[a[limited]], labels
+
+
+def joint_limit_bounds(ctx: TickContext, horizon: float) -> Bounds:
+    """``q + v T + 1/2 dv T^2`` inside the joint range, i.e. bounds on dv over the horizon T [s]."""
+    sys_ = ctx.system
+    qd = sys_.joint_positions(ctx.state.q)
+    idx = [i for i in range(ctx.layout.nv) if np.isfinite(sys_.q_lower[i]) or np.isfinite(sys_.q_upper[i])]
+    C = np.zeros((len(idx), ctx.layout.nx))
+    C[np.arange(len(idx)), idx] = 1.0
+    v, T = ctx.state.v[idx], horizon
+    names = {sl.start: n for n, sl in sys_.dof_slices.items() if sl.stop - sl.start == 1}
+    return (C, 2.0 * (sys_.q_lower[idx] - qd[idx] - v * T) / T**2, 2.0 * (sys_.q_upper[idx] - qd[idx] - v * T) / T**2,
+            [f"joint_limit:{names.get(i, i)}" for i in idx])
+
+
+def as_inequality_rows(bounds: Bounds) -> TaskRows:
+    """Two-sided bounds ``l <= C x <= u`` as one-sided task rows ``[C; -C] x <= [u; -l]`` (finite ones)."""
+    C, l, u, labels = bounds
+    up, lo = np.isfinite(u), np.isfinite(l)
+    return TaskRows(np.vstack([C[up], -C[lo]]), np.concatenate([u[up], -l[lo]]), "ineq",
+                    [f"{x}:upper" for x, k in zip(labels, up) if k] + [f"{x}:lower" for x, k in zip(labels, lo) if k])
+
+
+def torque_limit_rows(ctx: TickContext, contacts: list[Contact]) -> TaskRows:
+    return as_inequality_rows(torque_limit_bounds(ctx, contacts))
+
+
+def joint_limit_rows(ctx: TickContext, horizon: float) -> TaskRows:
+    return as_inequality_rows(joint_limit_bounds(ctx, horizon))

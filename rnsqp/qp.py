@@ -74,10 +74,43 @@ def null_basis(A: np.ndarray, rtol: float = 1e-10) -> tuple[np.ndarray, int]:
     return vt[r:].T.copy(), r
 
 
+def polish(y: np.ndarray, L: np.ndarray, c: np.ndarray, C: np.ndarray, l: np.ndarray, u: np.ndarray,
+           tol: float = 1e-7) -> np.ndarray:
+    """Exact minimum-norm solution of ``min |L y - c|^2`` on the backend's active set.
+
+    The backend (tight tolerances, tiny regularisation) finds which inequality rows are active;
+    the equality-constrained least-squares problem on that set is then solved by SVD, so that
+    with nothing active the answer is the pseudoinverse solution of the paper's closed forms.
+    Kept only if it stays feasible; otherwise the backend's y is returned.
+    """
+    if C.shape[0]:
+        cy = C @ y
+        scale = 1.0 + np.abs(np.where(np.isfinite(u), u, 0.0)) + np.abs(np.where(np.isfinite(l), l, 0.0))
+        act_u = np.isfinite(u) & (u - cy <= tol * scale)
+        act_l = np.isfinite(l) & (cy - l <= tol * scale) & ~act_u
+        Ca = C[act_u | act_l]
+        ba = np.where(act_u, u, l)[act_u | act_l]
+    else:
+        Ca, ba = np.zeros((0, y.size)), np.zeros(0)
+    if Ca.shape[0]:
+        y0 = np.linalg.lstsq(Ca, ba, rcond=None)[0]
+        N, _ = null_basis(Ca)
+    else:
+        y0, N = np.zeros_like(y), np.eye(y.size)
+    w = np.linalg.lstsq(L @ N, c - L @ y0, rcond=1e-12)[0] if N.shape[1] else np.zeros(0)
+    yp = y0 + N @ w
+    if C.shape[0]:
+        cy = C @ yp
+        scale = 1.0 + np.abs(np.where(np.isfinite(u), u, 0.0)) + np.abs(np.where(np.isfinite(l), l, 0.0))
+        if np.any(cy > u + 10 * tol * scale) or np.any(cy < l - 10 * tol * scale):
+            return y
+    return yp
+
+
 class HierarchicalQP:
     """Solves a stack level by level; one backend instance per level (warm starts stay level-local)."""
 
-    def __init__(self, solver: str = "proxsuite", regularization: float = 1e-12):
+    def __init__(self, solver: str = "proxsuite", regularization: float = 1e-9):
         self.solver = solver
         self.regularization = regularization
         self._backends: dict[int, Backend] = {}
@@ -138,7 +171,10 @@ class HierarchicalQP:
                 res = self._backend(k).solve(H, g, Cq, lq, uq)
                 iters = res.iterations
                 if res.ok:
-                    y = res.y
+                    L = np.zeros((Az.shape[0] + ns, nz + ns))
+                    L[: Az.shape[0], :nz] = Az
+                    L[Az.shape[0] :, nz:] = np.diag(np.sqrt(ws))
+                    y = polish(res.y, L, np.concatenate([r, np.zeros(ns)]), Cq, lq, uq)
                 else:  # never die on a tick: least squares without the limits, reported as relaxed
                     y = np.concatenate([np.linalg.lstsq(Az, r, rcond=None)[0] if Az.size else np.zeros(nz), np.zeros(ns)])
                     status = "relaxed"

@@ -85,6 +85,19 @@ def coupling_inertia_of(dyn: Dynamics, partition: Partition, cols: tuple[int, ..
     return _schur(dyn.M, dyn.Mdot, index_array(partition.base), index_array(cols), index_array(partition.eliminate))
 
 
+def coupling_bias(dyn: Dynamics, partition: Partition, forces: np.ndarray | None = None) -> np.ndarray:
+    """Bias of the base rows with the free coordinates eliminated: ``h_b - M_be M_ee^-1 h_e``.
+
+    ``forces`` defaults to the full bias h (Coriolis, gravity, springs, dampers); pass e.g. the
+    Coriolis part only. This is C_b (+ G_b, elastic terms) of Eqs. 15–18 in the partition's rows.
+    """
+    h = dyn.h if forces is None else forces
+    b, e = index_array(partition.base), index_array(partition.eliminate)
+    if len(e) == 0:
+        return h[b].copy()
+    return h[b] - dyn.M[np.ix_(b, e)] @ np.linalg.solve(dyn.M[np.ix_(e, e)], h[e])
+
+
 def coupling_momentum(M_bm: np.ndarray, dtheta: np.ndarray) -> np.ndarray:
     """Coupling momentum L_bm = M_bm dtheta (Eq. 9), in the base rows' coordinates."""
     return M_bm @ dtheta

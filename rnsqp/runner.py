@@ -5,17 +5,18 @@ The loop, at each controller tick k (every ``n = 1 / (rate_hz * dt)`` physics st
 1. read the state from MuJoCo only: ``state = system.state_from_mujoco(data)``;
 2. ``command = controller.step(state)`` (wall time measured: ``tick_time_s``);
 3. ``data.ctrl = system.torque_to_ctrl(command.tau)``, held for the ``n`` physics steps (zero-order hold);
-4. ``mj_forward`` at the tick's state with the new ctrl and the disturbances at time t: MuJoCo's own
-   acceleration under the command is logged as ``ddq_mujoco`` (Pinocchio coordinates) beside the
-   planned ``ddq``, and ``on_tick(t, state, command, data)`` sees a consistent ``data``;
+4. ``mj_forward`` at the tick's state with the new ctrl and the disturbances at time t (on logged ticks
+   and whenever ``on_tick`` is given): MuJoCo's own acceleration under the command is logged as
+   ``qacc`` (MuJoCo coordinates; :meth:`Run.ddq_mujoco` converts it for comparison with the planned
+   ``ddq``), and ``on_tick(t, state, command, data)`` sees a consistent ``data``;
 5. ``n`` calls of ``mj_step``; disturbances are re-evaluated before every physics step.
 
 The controller is duck-typed (anything with ``.step(state) -> command`` and optionally ``.system`` and
 ``.reset()``). The command needs ``tau`` (actuator order, N·m); ``ddq``, ``residuals``, ``binding``,
 ``infeasible``, ``solve_time_s``, ``closed_form_ddq`` and ``closed_form_diff`` are read when present.
 
-NaN handling: a tick whose MuJoCo state is not finite (or at which MuJoCo reported a bad qpos/qvel/qacc,
-after which it silently resets the data), or whose command has a non-finite ``tau`` or ``ddq``, is a
+NaN handling: a tick whose MuJoCo state is not finite (or after which MuJoCo reported a bad qpos/qvel/qacc,
+whereupon it silently resets the data, or a bad ctrl, which it silently zeroes), or whose command has a non-finite ``tau`` or ``ddq``, is a
 *nan tick*. A non-finite torque is never sent: the previous ctrl is held. With ``stop_on_nan`` the run
 stops at the first nan tick (logged, counted in the metrics); nothing raises.
 
@@ -66,6 +67,7 @@ _BAD_STATE_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
     mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADCTRL,  # MuJoCo zeroes a ctrl beyond 1e10: the command was not applied
 )
 
 
@@ -153,7 +155,7 @@ _UNITS = {
     "tau": "τ [N·m | N]",
     "ctrl": "ctrl [actuator units]",
     "ddq": "q̈ [rad/s² | m/s²]",
-    "ddq_mujoco": "q̈ [rad/s² | m/s²]",
+    "qacc": "qacc [rad/s² | m/s²]",
     "closed_form_ddq": "q̈ [rad/s² | m/s²]",
     "timing": "wall time [µs]",
     "closed_form_diff": "relative |q̈_QP − q̈_CF| [–]",
@@ -187,8 +189,8 @@ def _json_clean(x: Any) -> Any:
 class Run:
     """The result of :func:`simulate`: the tick log (one row per logged controller tick) and metrics.
 
-    ``log`` keys: ``t`` (s), ``qpos``, ``qvel`` (MuJoCo), ``q``, ``v`` (Pinocchio), ``ctrl``, ``tau``, ``ddq``
-    (planned), ``ddq_mujoco`` (MuJoCo's acceleration under the command, Pinocchio coordinates),
+    ``log`` keys: ``t`` (s), ``qpos``, ``qvel``, ``qacc`` (MuJoCo; qacc is MuJoCo's acceleration under the
+    tick's command), ``q``, ``v`` (Pinocchio), ``ctrl``, ``tau``, ``ddq`` (planned),
     ``solve_time_s``, ``tick_time_s``, ``infeasible``, ``nan``, ``closed_form_diff`` (NaN when None),
     ``closed_form_ddq`` (if ever given), ``residual/<task>``, ``n_binding``, ``disturbance/<body>``
     ([f; m] at the CoM, world axes), and the ``on_tick`` extras. Values missing on a tick are NaN.
@@ -199,6 +201,19 @@ class Run:
     t: np.ndarray
     log: dict[str, np.ndarray]
     metrics: dict
+
+    def ddq_mujoco(self) -> np.ndarray:
+        """MuJoCo's acceleration at each logged tick in Pinocchio coordinates (compare with ``log["ddq"]``).
+
+        Converted after the run through the bridge (the one owner of conversions); the conversion costs
+        ~0.1 ms a row for a free-floating model, too much to pay inside the loop.
+        """
+        q, v, qacc = self.log["q"], self.log["v"], self.log["qacc"]
+        out = np.full(qacc.shape, np.nan)
+        for i in range(len(out)):
+            if np.all(np.isfinite(q[i])) and np.all(np.isfinite(v[i])) and np.all(np.isfinite(qacc[i])):
+                out[i] = self.system.bridge.a_from_qacc(q[i], v[i], qacc[i])
+        return out
 
     def save(self, out_dir: str | Path) -> None:
         """Write ``out_dir/log.npz`` (compressed) and ``out_dir/metrics.json`` (NaN and inf as null)."""
@@ -212,6 +227,10 @@ class Run:
     def _groups(self, signals: list[str] | None) -> dict[str, list[str]]:
         skip = {"t", "nan"}
         keys = [k for k in self.log if k not in skip]
+        if signals is None:  # default: the Pinocchio-side signals, nothing duplicated, nothing empty
+            dup = {"qpos", "qvel", "ctrl", "qacc"}
+            keys = [k for k in keys if k not in dup and np.any(np.isfinite(np.asarray(self.log[k], dtype=float)))
+                    and not (k in ("infeasible", "n_binding") and not np.any(np.asarray(self.log[k], dtype=float) > 0))]
         if signals is not None:
             wanted = []
             for s in signals:
@@ -235,7 +254,7 @@ class Run:
         s = self.system
         if key in ("tau", "ctrl") and width == s.nu:
             return list(s.actuator_names)
-        if key in ("v", "qvel", "ddq", "ddq_mujoco", "closed_form_ddq") and width == s.nv:
+        if key in ("v", "qvel", "qacc", "ddq", "closed_form_ddq") and width == s.nv:
             out = [""] * s.nv
             for name, sl in s.dof_slices.items():
                 for i in range(sl.start, sl.stop):
@@ -254,7 +273,9 @@ class Run:
     def plot(self, out_dir: str | Path, signals: list[str] | None = None) -> list[Path]:
         """Time-series PNGs, one figure per signal group (``q``, ``v``, ``tau``, ``residual``, ``timing``...).
 
-        ``signals`` picks log keys or group prefixes (e.g. ``["q", "residual", "timing"]``); default: all.
+        ``signals`` picks log keys or group prefixes (e.g. ``["q", "residual", "timing"]``); default: every
+        signal but the MuJoCo-coordinate duplicates (qpos, qvel, qacc, ctrl), all-NaN ones, and
+        ``infeasible``/``n_binding`` when always zero.
         Uses matplotlib's Agg canvas directly (no pyplot, no display). Returns the written paths.
         """
         from matplotlib.figure import Figure  # lazy: plotting is optional for a run
@@ -358,15 +379,23 @@ class _Progress:
 
 
 def _finite(x) -> bool:
-    return x is not None and bool(np.all(np.isfinite(np.asarray(x, dtype=float))))
+    # one reduction instead of isfinite + all: a NaN or inf anywhere makes the sum non-finite (values
+    # near 1e308 that overflow the sum count as non-finite too: no physical state is that large)
+    return x is not None and math.isfinite(np.asarray(x, dtype=float).sum())
 
 
 def _float_or_nan(x) -> float:
     return math.nan if x is None else float(x)
 
 
-def _bad_state_count(data: mujoco.MjData) -> int:
-    return sum(int(data.warning[w].number) for w in _BAD_STATE_WARNINGS)
+class _BadStateCounter:
+    """Sum of MuJoCo's bad-state warning counters (the structs are live views; cached for speed)."""
+
+    def __init__(self, data: mujoco.MjData):
+        self.stats = [data.warning[int(w)] for w in _BAD_STATE_WARNINGS]
+
+    def __call__(self) -> int:
+        return sum(w.number for w in self.stats)
 
 
 def simulate(
@@ -423,7 +452,7 @@ def simulate(
                          f"does not match {system.name!r} (nq={system.nq}, nv={system.nv}, nu={system.nu})")
 
     disturber = _Disturber(system, disturbances)
-    data = system.make_mujoco_data(state or system.keyframe())
+    data = system.make_mujoco_data(state if state is not None else system.keyframe())
     t_start = float(data.time)
     n_ticks = max(0, math.ceil(duration * rate_hz - 1e-9))
     if hasattr(controller, "reset"):
@@ -437,7 +466,9 @@ def simulate(
     nan_ticks = infeasible_ticks = 0
     first_nan_t = None
     stopped = False
-    bad_seen = _bad_state_count(data)
+    bad_count = _BadStateCounter(data)
+    bad_seen = bad_count()
+    t_prev = -math.inf
     nan_vec_v, nan_vec_u = np.full(system.nv, np.nan), np.full(system.nu, np.nan)
     wall0 = time.perf_counter()
     ticks_done = 0
@@ -445,9 +476,10 @@ def simulate(
     for k in range(n_ticks):
         t = float(data.time)
         qpos, qvel = data.qpos.copy(), data.qvel.copy()
-        bad = _bad_state_count(data)
-        state_ok = _finite(qpos) and _finite(qvel) and bad == bad_seen
-        bad_seen = bad
+        bad = bad_count()
+        # MuJoCo's autoreset also sets time back to 0: a tick whose time went backwards is not physics
+        state_ok = _finite(qpos) and _finite(qvel) and bad == bad_seen and t > t_prev
+        bad_seen, t_prev = bad, t
         command = None
         tick_s = math.nan
         if state_ok:
@@ -463,8 +495,8 @@ def simulate(
 
         tau = np.asarray(getattr(command, "tau", nan_vec_u), dtype=float)
         ddq = getattr(command, "ddq", None)
+        cmd_ok = command is not None and _finite(tau) and (ddq is None or _finite(ddq))
         ddq = nan_vec_v if ddq is None else np.asarray(ddq, dtype=float)
-        cmd_ok = command is not None and _finite(tau) and _finite(ddq)
         if cmd_ok:
             data.ctrl[:] = system.torque_to_ctrl(tau)  # raises on a wrong shape: a contract violation
         is_nan = not (state_ok and cmd_ok)
@@ -482,18 +514,19 @@ def simulate(
 
         wrenches = disturber.apply(model, data, t)
         extras = None
-        ddq_mj = nan_vec_v
-        if state_ok:
-            mujoco.mj_forward(model, data)
-            ddq_mj = system.bridge.a_from_qacc(st.q, st.v, data.qacc)
+        logged = k % log_every == 0 or is_nan
+        qacc = nan_vec_v
+        if state_ok and (logged or on_tick is not None):
+            mujoco.mj_forward(model, data)  # pure: recomputes derived quantities, leaves the state alone
+            qacc = data.qacc.copy()  # MuJoCo's acceleration under this command (see Run.ddq_mujoco)
             if on_tick is not None and command is not None:
                 extras = on_tick(t, st, command, data)
 
-        if k % log_every == 0 or is_nan:
+        if logged:
             row = {
                 "t": t, "qpos": qpos, "qvel": qvel, "q": st.q, "v": st.v, "ctrl": data.ctrl.copy(),
                 "tau": tau if tau.shape == (system.nu,) else nan_vec_u, "ddq": ddq if ddq.shape == (system.nv,) else nan_vec_v,
-                "ddq_mujoco": ddq_mj,
+                "qacc": qacc,
                 "solve_time_s": _float_or_nan(getattr(command, "solve_time_s", None)),
                 "tick_time_s": tick_s, "infeasible": infeasible, "nan": is_nan,
                 "closed_form_diff": math.nan if cfd is None else float(cfd),
@@ -503,7 +536,7 @@ def simulate(
             if cf_ddq is not None:
                 row["closed_form_ddq"] = cf_ddq
             for name, r in (getattr(command, "residuals", None) or {}).items():
-                row[f"residual/{name}"] = float(r)
+                row[f"residual/{name}"] = _float_or_nan(r)
             for bid, w in wrenches.items():
                 row[f"disturbance/{disturber.names[bid]}"] = w
             for name, val in (extras or {}).items():

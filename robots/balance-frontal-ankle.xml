@@ -2,7 +2,9 @@
      (ankle roll, hip roll), for a push at the shoulder in the frontal plane (Nenchev 2013, Sect. 6.1, Fig. 12 a-c;
      Yoshida et al. 2011). The legs move in parallel and are lumped into one link (Sect. 6.1); both feet form
      one body with a sole spanning both feet. The foot is the unfixed base: planar unactuated joints foot_y,
-     foot_z (slides) and foot_roll (hinge about x at the sole centre) in one body.
+     foot_z (slides) and foot_roll (hinge about x at the sole centre), on the rigid body "foot".
+     Bodies named *_carrierN carry one joint each with negligible inertia (1e-6 kg, 1e-9 kg m2),
+     per robots/CONVENTIONS.md (one joint per body, pinocchio#2053); layout of scripts/split_joints.py.
      The push acts on the left shoulder (site "shoulder") towards -y, i.e. towards the right foot.
      Masses, COMs, inertias and lengths: Webots Hoap2.proto (cyberbotics/webots,
      projects/robots/fujitsu/hoap2/protos/Hoap2.proto, modelled by P. Cominoli; not datasheet values;
@@ -14,64 +16,66 @@
      (TouchSensor plate bottom) and 0.01 m behind the sole centre (FOOT_BO offset) (Hoap2.proto).
      Lumping of the parallel legs: both legs overlaid at y = 0 (each leg rotates about its own ankle). -->
 <mujoco model="balance-frontal-ankle">
-  <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
-  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81"/>
+  <compiler angle="radian" autolimits="true" inertiafromgeom="false" />
+  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81" />
   <default>
-    <joint damping="0"/>
-    <geom contype="0" conaffinity="0" rgba="0.8 0.8 0.85 1"/>
+    <joint damping="0" />
+    <geom contype="0" conaffinity="0" rgba="0.8 0.8 0.85 1" />
   </default>
-
   <worldbody>
-    <light pos="0.5 -1 1.5" dir="-0.3 0.6 -1"/>
+    <light pos="0.5 -1 1.5" dir="-0.3 0.6 -1" />
     <!-- floor: friction 1 (chosen), condim 3, stiff contact solref 0.005 1 (chosen) -->
-    <geom name="floor" type="plane" size="1 1 0.05" contype="1" conaffinity="1" condim="3" friction="1 0.005 0.0001" solref="0.005 1" rgba="0.5 0.55 0.6 1"/>
+    <geom name="floor" type="plane" size="1 1 0.05" contype="1" conaffinity="1" condim="3" friction="1 0.005 0.0001" solref="0.005 1" rgba="0.5 0.55 0.6 1" />
     <!-- feet (both, one body): 0.313506 kg; origin = sole bottom centre (between the feet) -->
-    <body name="foot" pos="0 0 0">
-      <joint name="foot_y" type="slide" axis="0 1 0"/>
-      <joint name="foot_z" type="slide" axis="0 0 1"/>
-      <joint name="foot_roll" type="hinge" axis="1 0 0"/>
-      <inertial pos="-0.00523405 0 0.0145899" mass="0.313506" fullinertia="0.000649474 0.000312203 0.000831068 0 -1.39085e-05 0"/>
-      <!-- sole spanning both feet: 0.095 m long, 2 x 0.039 + 0.065 = 0.143 m wide (Hoap2.proto feet at
+    <body name="foot_carrier0" pos="0 0 0">
+      <joint name="foot_y" type="slide" axis="0 1 0" />
+      <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-9 1e-9 1e-9" />
+      <body name="foot_carrier1">
+        <joint name="foot_z" type="slide" axis="0 0 1" />
+        <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-9 1e-9 1e-9" />
+        <body name="foot">
+          <joint name="foot_roll" type="hinge" axis="1 0 0" />
+          <inertial pos="-0.00523405 0 0.0145899" mass="0.313506" fullinertia="0.000649474 0.000312203 0.000831068 0 -1.39085e-05 0" />
+          <!-- sole spanning both feet: 0.095 m long, 2 x 0.039 + 0.065 = 0.143 m wide (Hoap2.proto feet at
            y = +-0.039 m, FOOT_BO 0.095 x 0.065 m), thickness 0.02 m (chosen) -->
-      <geom name="sole" type="box" size="0.0475 0.0715 0.01" pos="0 0 0.01" contype="1" conaffinity="1" condim="3" friction="1 0.005 0.0001" solref="0.005 1" rgba="0.2 0.2 0.2 1"/>
-      <site name="sole_center" pos="0 0 0" size="0.005"/>
-      <!-- legs (both, lumped): 2.21519 kg; ankle roll axis at the ankle midpoint -->
-      <body name="legs" pos="-0.01 0 0.0405">
-        <joint name="ankle_roll" type="hinge" axis="1 0 0" actuatorfrcrange="-9 9"/>
-        <inertial pos="0.0042874 0.000895505 0.132198" mass="2.21519" fullinertia="0.0168866 0.0169284 0.000509029 -1.07202e-05 0.00090721 0.000150068"/>
-        <geom type="box" size="0.03 0.03 0.1" pos="0.008 0.039 0.1"/>
-        <geom type="box" size="0.03 0.03 0.1" pos="0.008 -0.039 0.1"/>
-        <!-- upper body (trunk, waist, head, both arms hanging): 4.63119 kg; hip roll axis at the hip midpoint -->
-        <body name="upper_body" pos="0 0 0.2">
-          <joint name="hip_roll" type="hinge" axis="1 0 0" actuatorfrcrange="-9 9"/>
-          <inertial pos="0.00248423 0.000126522 0.103325" mass="4.631194" fullinertia="0.0357213 0.0231636 0.0268773 -1.13155e-05 0.000337656 -3.21482e-06"/>
-          <geom type="box" size="0.05 0.067 0.0675" pos="0.013 0 0.111"/>
-          <geom type="box" size="0.0315 0.067 0.0665" pos="-0.065 0 0.145"/>
-          <geom type="sphere" size="0.038" pos="0.008 0 0.219"/>
-          <geom type="capsule" fromto="0 0.0995 0.145 0 0.0995 -0.056" size="0.018"/>
-          <geom type="capsule" fromto="0 -0.0995 0.145 0 -0.0995 -0.056" size="0.018"/>
-          <!-- push point: outer side of the left shoulder (Hoap2.proto shoulder at y = 0.0995 m plus the upper-arm
+          <geom name="sole" type="box" size="0.0475 0.0715 0.01" pos="0 0 0.01" contype="1" conaffinity="1" condim="3" friction="1 0.005 0.0001" solref="0.005 1" rgba="0.2 0.2 0.2 1" />
+          <site name="sole_center" pos="0 0 0" size="0.005" />
+          <!-- legs (both, lumped): 2.21519 kg; ankle roll axis at the ankle midpoint -->
+          <body name="legs" pos="-0.01 0 0.0405">
+            <joint name="ankle_roll" type="hinge" axis="1 0 0" actuatorfrcrange="-9 9" />
+            <inertial pos="0.0042874 0.000895505 0.132198" mass="2.21519" fullinertia="0.0168866 0.0169284 0.000509029 -1.07202e-05 0.00090721 0.000150068" />
+            <geom type="box" size="0.03 0.03 0.1" pos="0.008 0.039 0.1" />
+            <geom type="box" size="0.03 0.03 0.1" pos="0.008 -0.039 0.1" />
+            <!-- upper body (trunk, waist, head, both arms hanging): 4.63119 kg; hip roll axis at the hip midpoint -->
+            <body name="upper_body" pos="0 0 0.2">
+              <joint name="hip_roll" type="hinge" axis="1 0 0" actuatorfrcrange="-9 9" />
+              <inertial pos="0.00248423 0.000126522 0.103325" mass="4.631194" fullinertia="0.0357213 0.0231636 0.0268773 -1.13155e-05 0.000337656 -3.21482e-06" />
+              <geom type="box" size="0.05 0.067 0.0675" pos="0.013 0 0.111" />
+              <geom type="box" size="0.0315 0.067 0.0665" pos="-0.065 0 0.145" />
+              <geom type="sphere" size="0.038" pos="0.008 0 0.219" />
+              <geom type="capsule" fromto="0 0.0995 0.145 0 0.0995 -0.056" size="0.018" />
+              <geom type="capsule" fromto="0 -0.0995 0.145 0 -0.0995 -0.056" size="0.018" />
+              <!-- push point: outer side of the left shoulder (Hoap2.proto shoulder at y = 0.0995 m plus the upper-arm
                half width 0.021 m) -->
-          <site name="shoulder" pos="0 0.1205 0.145" size="0.006"/>
+              <site name="shoulder" pos="0 0.1205 0.145" size="0.006" />
+            </body>
+          </body>
         </body>
       </body>
     </body>
   </worldbody>
-
   <!-- torque limits +-9 N m: Hoap2.proto RotationalMotor maxTorque (parameters.md); kept per lumped joint
        although a lumped joint stands for two motors in parallel (conservative) -->
   <actuator>
-    <motor name="ankle_roll" joint="ankle_roll" gear="1" forcerange="-9 9"/>
-    <motor name="hip_roll" joint="hip_roll" gear="1" forcerange="-9 9"/>
+    <motor name="ankle_roll" joint="ankle_roll" gear="1" forcerange="-9 9" />
+    <motor name="hip_roll" joint="hip_roll" gear="1" forcerange="-9 9" />
   </actuator>
-
   <custom>
-    <text name="rnsqp:partition:foot-moment" data="base=foot_roll; active=ankle_roll hip_roll"/>
-    <text name="rnsqp:partition:foot" data="base=foot_y foot_z foot_roll; active=*"/>
+    <text name="rnsqp:partition:foot-moment" data="base=foot_roll; active=ankle_roll hip_roll" />
+    <text name="rnsqp:partition:foot" data="base=foot_y foot_z foot_roll; active=*" />
   </custom>
-
   <keyframe>
     <!-- standing upright, sole on the floor (foot_y foot_z foot_roll ankle_roll hip_roll) -->
-    <key name="home" qpos="0 0 0 0 0"/>
+    <key name="home" qpos="0 0 0 0 0" />
   </keyframe>
 </mujoco>

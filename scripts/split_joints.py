@@ -29,7 +29,7 @@ def split(body: ET.Element) -> None:
     for i, j in enumerate(joints[:-1]):
         outer.append(j)
         ET.SubElement(outer, "inertial", CARRIER)
-        inner = ET.SubElement(outer, "body", {"name": ff"{name}_carrier{i + 1}"})
+        inner = ET.SubElement(outer, "body", {"name": f"{name}_carrier{i + 1}"})
         outer = inner
     outer.append(joints[-1])
     for c in rest:

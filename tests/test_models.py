@@ -40,6 +40,7 @@ def test_state_round_trip_and_acceleration_map(name, rng):
     np.testing.assert_allclose(back.v, st.v, atol=1e-12)
     # forward dynamics with zero control: MuJoCo's qacc equals Pinocchio's, mapped by the bridge
     d.ctrl[:] = 0
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT  # random states may put a sole into the floor
     mujoco.mj_forward(m, d)
     dyn = system.dynamics(st.q, st.v)
     a_pin = np.linalg.solve(dyn.M, -dyn.h)

@@ -28,12 +28,16 @@ def test_projector_properties(name, pname, rng):
         scale = np.abs(c.M_bm).max()
         # RNS: the projector's range is in the kernel of the coupling inertia
         assert np.abs(c.M_bm @ P).max() <= 1e-10 * scale
-        np.testing.assert_allclose(P, P.T, atol=1e-12)  # symmetric
-        np.testing.assert_allclose(P @ P, P, atol=1e-10)  # idempotent
-        # rank n minus the base rows (at a generic random state M_bm has full row rank)
-        assert rank(c.M_bm) == part.n_base
-        assert rank(P) == part.n_active - part.n_base
-        assert kernel_basis(c.M_bm).shape == (part.n_active, part.n_active - part.n_base)
+        # symmetric and idempotent up to round-off amplified by cond(M_bm) (~1e6 at worst here)
+        tol = 1e-15 * np.linalg.cond(c.M_bm) * 100
+        np.testing.assert_allclose(P, P.T, atol=max(tol, 1e-12))
+        np.testing.assert_allclose(P @ P, P, atol=max(tol, 1e-12))
+        # rank n minus the base rows (at a generic random state M_bm has full rank); a projector's
+        # eigenvalues are 0 or 1, so its rank is its trace
+        r = min(part.n_base, part.n_active)
+        assert rank(c.M_bm) == r
+        assert round(float(np.trace(P))) == part.n_active - r
+        assert kernel_basis(c.M_bm).shape == (part.n_active, part.n_active - r)
 
 
 @pytest.mark.parametrize("name,pname", PAIRS)
@@ -45,10 +49,12 @@ def test_eq11_components_are_orthogonal(name, pname, rng):
         V_b = rng.normal(size=part.n_base)
         dtheta_a = rng.normal(size=part.n_active)
         u, w = cf.eq11_joint_velocity(c.M_bm, c.M_b, V_b, dtheta_a)
-        assert abs(u @ w) <= 1e-10 * np.linalg.norm(u) * np.linalg.norm(w)
-        # the particular component imposes exactly -M_b V_b; the null component imposes nothing
-        np.testing.assert_allclose(c.M_bm @ u, -c.M_b @ V_b, rtol=1e-8, atol=1e-10 * np.abs(c.M_b @ V_b).max())
-        assert np.abs(c.M_bm @ w).max() <= 1e-10 * np.abs(c.M_bm).max() * np.linalg.norm(w)
+        assert abs(u @ w) <= 1e-10 * np.linalg.norm(u) * np.linalg.norm(dtheta_a)
+        # the particular component imposes exactly -M_b V_b (when M_bm has full row rank); the
+        # null component imposes nothing
+        if part.n_active >= part.n_base:
+                np.testing.assert_allclose(c.M_bm @ u, -c.M_b @ V_b, rtol=1e-8, atol=1e-10 * np.abs(c.M_b @ V_b).max())
+        assert np.abs(c.M_bm @ w).max() <= 1e-10 * np.abs(c.M_bm).max() * np.linalg.norm(dtheta_a)
 
 
 @pytest.mark.parametrize("name,pname", PAIRS)

@@ -1,0 +1,58 @@
+"""Reference trajectories: ``sample(t) -> (value, rate, acceleration)`` (TSID-style reference objects)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _min_jerk(s: float) -> tuple[float, float, float]:
+    """Minimum-jerk time scaling on [0, 1]: position, rate and acceleration in normalised time."""
+    s = min(max(s, 0.0), 1.0)
+    return 10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4, 60 * s - 180 * s**2 + 120 * s**3
+
+
+class MinJerkLine:
+    """Straight line from p0 to p1 over [t0, t0 + duration] with minimum-jerk timing; holds after."""
+
+    def __init__(self, p0, p1, duration: float, t0: float = 0.0):
+        if duration <= 0:
+            raise ValueError(f"duration must be positive, got {duration}")
+        self.p0, self.p1 = np.asarray(p0, float), np.asarray(p1, float)
+        self.duration, self.t0 = duration, t0
+
+    def sample(self, t: float):
+        s, ds, dds = _min_jerk((t - self.t0) / self.duration)
+        if t < self.t0 or t > self.t0 + self.duration:
+            ds = dds = 0.0
+        d = self.p1 - self.p0
+        return self.p0 + s * d, ds / self.duration * d, dds / self.duration**2 * d
+
+
+class Arc:
+    """Circular arc in the plane of unit vectors (u, w) about ``center``: angle phi0 -> phi1 (min-jerk)."""
+
+    def __init__(self, center, radius: float, u, w, phi0: float, phi1: float, duration: float, t0: float = 0.0):
+        self.c, self.r = np.asarray(center, float), float(radius)
+        self.u, self.w = np.asarray(u, float), np.asarray(w, float)
+        self.phi0, self.phi1, self.duration, self.t0 = phi0, phi1, duration, t0
+
+    def sample(self, t: float):
+        s, ds, dds = _min_jerk((t - self.t0) / self.duration)
+        if t < self.t0 or t > self.t0 + self.duration:
+            ds = dds = 0.0
+        dphi = self.phi1 - self.phi0
+        phi, w, a = self.phi0 + s * dphi, ds / self.duration * dphi, dds / self.duration**2 * dphi
+        e = np.cos(phi) * self.u + np.sin(phi) * self.w
+        de = -np.sin(phi) * self.u + np.cos(phi) * self.w
+        return self.c + self.r * e, self.r * w * de, self.r * (a * de - w**2 * e)
+
+
+class Offset:
+    """Another trajectory plus a constant offset (e.g. a path relative to the initial pose)."""
+
+    def __init__(self, base, offset):
+        self.base, self.offset = base, np.asarray(offset, float)
+
+    def sample(self, t: float):
+        p, v, a = self.base.sample(t)
+        return p + self.offset, v, a

@@ -1,0 +1,54 @@
+"""Posture (joint-space PD) and a plain joint-acceleration task (the paper's arbitrary ddtheta_a)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rnsqp.task import Task, TaskError, TaskRows, TickContext, as_trajectory, sample_reference
+
+from ._common import joint_indices
+
+
+class Posture(Task):
+    """``ddq_j = Kp (q_ref - q) + Kd (dq_ref - dq) + ddq_ref`` on the chosen joints (default: actuated)."""
+
+    def __init__(self, target=None, kp: float = 10.0, kd: float = 2.0 * np.sqrt(10.0), joints=None,
+                 name: str = "posture", weight: float = 1.0):
+        self.target, self.kp, self.kd, self.joints = target, kp, kd, joints
+        self.name, self.weight = name, weight
+
+    def bind(self, system) -> None:
+        self.idx = joint_indices(self.name, system, self.joints)
+        if self.target is None:
+            self.target = system.joint_positions(system.keyframe().q)[self.idx]
+        self._ref = as_trajectory(self.target)
+
+    def rows(self, ctx: TickContext) -> TaskRows:
+        q = ctx.system.joint_positions(ctx.state.q)[self.idx]
+        qr, vr, ar = sample_reference(self.name, self._ref, ctx.t, self.idx.size)
+        A = np.zeros((self.idx.size, ctx.layout.nx))
+        A[np.arange(self.idx.size), self.idx] = 1.0
+        return TaskRows(A, ar + self.kp * (qr - q) + self.kd * (vr - ctx.state.v[self.idx]))
+
+
+class JointAcceleration(Task):
+    """``ddq_j = a(t)``: an explicit joint acceleration (e.g. the null-space input of Eqs. 11–41)."""
+
+    def __init__(self, acceleration, joints=None, name: str = "joint_acceleration", weight: float = 1.0):
+        self.acc, self.joints, self.name, self.weight = acceleration, joints, name, weight
+
+    def bind(self, system) -> None:
+        self.idx = joint_indices(self.name, system, self.joints)
+        if not callable(self.acc):
+            self._ref = as_trajectory(self.acc)
+        else:
+            self._ref = None
+
+    def rows(self, ctx: TickContext) -> TaskRows:
+        a = self.acc(ctx) if self._ref is None else sample_reference(self.name, self._ref, ctx.t, self.idx.size)[0]
+        a = np.asarray(a, float)
+        if a.shape != (self.idx.size,):
+            raise TaskError(f"task {self.name!r}: acceleration has shape {a.shape}, expected ({self.idx.size},)")
+        A = np.zeros((self.idx.size, ctx.layout.nx))
+        A[np.arange(self.idx.size), self.idx] = 1.0
+        return TaskRows(A, a)

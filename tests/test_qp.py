@@ -1,0 +1,251 @@
+"""The prioritised QP — the certificate against the paper's closed forms, limits, backends, errors.
+
+With no inequality binding, the strict-priority QP must give the closed-form acceleration
+``M^+ (F_ref - dM/dt dtheta) + P ddtheta_a`` with ddtheta_a taken from the lower-priority task, to
+1e-8 relative: the lower level only acts in the RNS (strict priority), the upper level is met exactly.
+"""
+
+import numpy as np
+import pytest
+
+import rnsqp
+from rnsqp import closed_form as cf
+from rnsqp.controller import Controller
+from rnsqp.rns import coupling, coupling_bias, coupling_inertia_of
+from rnsqp.task import TaskError
+from tasks import (BaseAttitude, CompensatingSubsystem, EndLinkMotion, ImposedForce, InertialDamping,
+                   JointAcceleration, Posture, Reactionless)
+
+REL = 1e-8
+
+
+def _rel(a, b):
+    return np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-12)
+
+
+def _state(system, rng, speed=0.3):
+    # random joint state well inside the limits, home base pose (no limit binds)
+    st = system.keyframe()
+    q = st.q.copy()
+    qd = system.joint_positions(q)
+    for i in range(system.nv):
+        if np.isfinite(qd[i]):
+            q[i + system._q_offset(i)] += rng.uniform(-0.2, 0.2) if system.stiffness[i] == 0 else rng.uniform(-0.01, 0.01)
+    return rnsqp.State(q, speed * rng.normal(size=system.nv))
+
+
+def _check(system, stack, law, rng, n=3, **kw):
+    ctrl = Controller(system, stack, closed_form=law, **kw)
+    worst = 0.0
+    for _ in range(n):
+        cmd = ctrl.step(_state(system, rng))
+        assert not cmd.binding, cmd.binding
+        assert cmd.levels[0].status == "ok"
+        worst = max(worst, cmd.closed_form_diff)
+    print(f"{system.name}: worst relative |ddq_qp - ddq_closed_form| = {worst:.2e}")
+    assert worst < REL
+    return ctrl
+
+
+def test_s1_reactionless_eq41_form(rng):
+    s = rnsqp.load("space-arm7")
+    p = s.partition("base")
+    a = rng.normal(size=p.n_active)
+
+    def law(ctx):  # Eq. 18 with F_ext = 0 read as zero imposed force: M^+(-dM/dt dtheta) + P ddtheta_a
+        c = coupling(ctx.dyn, p)
+        return cf.eq41_reactionless_acceleration(c.M_bm, c.Mdot_bm, ctx.state.v[list(p.active)], a)
+
+    _check(s, Reactionless(p) / JointAcceleration(a, name="ddtheta_a"), law, rng)
+
+
+def test_s1_attitude_feedback_eq18(rng):
+    s = rnsqp.load("space-arm7")
+    p = s.partition("attitude")
+    a = rng.normal(size=p.n_active)
+    task = BaseAttitude(kp=4.0, kd=4.0)
+
+    def law(ctx):  # Eq. 18: the pseudoinverse component realises the wanted base angular acceleration
+        c = coupling(ctx.dyn, p)
+        rows = task.rows(ctx)
+        dV_b = rows.b  # wanted angular acceleration
+        return cf.eq18_joint_acceleration(c.M_bm, c.M_b, np.zeros(3), dV_b, coupling_bias(ctx.dyn, p), a)
+
+    _check(s, task / JointAcceleration(a, name="ddtheta_a"), law, rng)
+
+
+def test_s1_ets7_orientation_rns(rng):
+    s = rnsqp.load("space-ets7")
+    p = s.partition("attitude")
+    a = rng.normal(size=p.n_active)
+
+    def law(ctx):
+        c = coupling(ctx.dyn, p)
+        return cf.eq41_reactionless_acceleration(c.M_bm, c.Mdot_bm, ctx.state.v[list(p.active)], a)
+
+    _check(s, Reactionless(p) / JointAcceleration(a, name="ddtheta_a"), law, rng)
+
+
+def test_s2_damping_injection_eq23(rng):
+    s = rnsqp.load("flexible-base")
+    p = s.partition("base")
+    a = rng.normal(size=p.n_active)
+    G = np.diag([20.0, 20, 20, 2, 2, 2])
+
+    def law(ctx):
+        c = coupling(ctx.dyn, p)
+        return cf.eq23_damping_acceleration(c.M_bm, c.Mdot_bm, G, ctx.state.v[list(p.base)], ctx.state.v[list(p.active)], a)
+
+    _check(s, InertialDamping(p, G) / JointAcceleration(a, name="ddtheta_a"), law, rng)
+
+
+def test_s3_macro_damping_eq27(rng):
+    s = rnsqp.load("macro-mini")
+    p = s.partition("macro")
+    a = rng.normal(size=p.n_active)
+    G = 50.0 * np.eye(3)
+
+    def law(ctx):
+        c = coupling(ctx.dyn, p)
+        return cf.eq27_macro_damping_acceleration(c.M_bm, c.Mdot_bm, G, ctx.state.v[list(p.base)], ctx.state.v[list(p.active)], a)
+
+    _check(s, InertialDamping(p, G) / JointAcceleration(a, name="ddtheta_a"), law, rng)
+
+
+def test_s4_compensating_subsystem_eq30(rng):
+    s = rnsqp.load("upper-body")
+    p = s.partition("compensate-left")
+    right = [f"r{i}" for i in range(1, 8)]
+    torso = ["t1", "t2", "t3"]
+    a_r = rng.normal(size=7)
+    a_c = rng.normal(size=7)
+    G = 5.0 * np.eye(2)
+    comp = CompensatingSubsystem(p, task_joints=right, gain=G, nonlinear="coriolis")
+    stack = (JointAcceleration(a_r, joints=right, name="right_task") + JointAcceleration(np.zeros(3), joints=torso, name="torso_still")) \
+        / comp / JointAcceleration(a_c, joints=[f"l{i}" for i in range(1, 8)], name="ddq_ca")
+
+    def law(ctx):
+        rr = [s.dof_slices[j].start for j in right]
+        M_bc, _ = coupling_inertia_of(ctx.dyn, p, p.active)
+        M_br, _ = coupling_inertia_of(ctx.dyn, p, tuple(rr))
+        ddq_c = cf.eq30_compensating_acceleration(M_bc, M_br, a_r, comp.base_nonlinear(ctx), G, ctx.state.v[list(p.base)], a_c)
+        out = np.full(s.nv, np.nan)
+        out[rr] = a_r
+        out[[s.dof_slices[j].start for j in torso]] = 0.0
+        out[list(p.active)] = ddq_c
+        return out
+
+    _check(s, stack, law, rng)
+
+
+def test_torque_limit_binds_in_qp_not_in_closed_form(rng):
+    # A tight limit on joint j2: the QP keeps |tau| <= limit, the closed form exceeds it.
+    s = rnsqp.load("space-arm7")
+    p = s.partition("base")
+    a = 20.0 * rng.normal(size=p.n_active)
+    st = _state(s, rng)
+
+    def law(ctx):
+        c = coupling(ctx.dyn, p)
+        return cf.eq41_reactionless_acceleration(c.M_bm, c.Mdot_bm, ctx.state.v[list(p.active)], a)
+
+    stack = Reactionless(p) / JointAcceleration(a, name="ddtheta_a")
+    free = Controller(s, stack, closed_form=law, joint_limits=False).step(st)
+    rl_only = Controller(s, Reactionless(p), joint_limits=False).step(st)  # minimum-norm reactionless
+    # on the joint where the null-space input raises the torque most, a limit between the
+    # reactionless-only torque and the closed form's: level 1 stays feasible, level 2 must give way
+    k = int(np.argmax(np.abs(free.closed_form_tau) - np.abs(rl_only.tau)))
+    lim = 0.5 * (abs(rl_only.tau[k]) + abs(free.closed_form_tau[k]))
+    assert abs(free.closed_form_tau[k]) > abs(rl_only.tau[k]) + 1.0
+    s.torque_lower[k], s.torque_upper[k] = -lim, lim
+    cmd = Controller(s, stack, closed_form=law, joint_limits=False).step(st)
+    print(f"limit {lim:.3f}: tau_qp[j2] = {cmd.tau[k]:.3f}, tau_closed_form[j2] = {cmd.closed_form_tau[k]:.3f}")
+    assert abs(cmd.closed_form_tau[k]) > lim + 1e-3
+    assert abs(cmd.tau[k]) <= lim * (1 + 1e-9)
+    assert any(b.startswith(f"torque:{s.actuator_names[k]}") for b in cmd.binding)
+    assert cmd.levels[0].status == "ok"  # the reactionless level is still met exactly
+    assert cmd.residuals["reactionless"] < 1e-8 * (1 + np.abs(cmd.ddq).max())
+
+
+@pytest.mark.parametrize("solver,tol", [("daqp", 1e-9), ("osqp", 1e-5)])
+def test_backends_agree(solver, tol, rng):
+    s = rnsqp.load("space-arm7")
+    p = s.partition("base")
+    stack = Reactionless(p) / EndLinkMotion("tool", kp=50.0, kd=10.0) / Posture(kp=5.0, kd=4.0)
+    st = _state(s, rng)
+    ref = Controller(s, stack).step(st)
+    other = Controller(s, stack, solver=solver).step(st)
+    assert _rel(other.ddq, ref.ddq) < tol
+
+
+def test_backends_agree_with_a_binding_limit(rng):
+    s = rnsqp.load("space-arm7")
+    p = s.partition("base")
+    k = s.actuator_names.index("j2")
+    s.torque_lower[k], s.torque_upper[k] = -5.0, 5.0
+    stack = Reactionless(p) / JointAcceleration(20.0 * rng.normal(size=7), name="ddtheta_a")
+    st = _state(s, rng)
+    ref = Controller(s, stack, joint_limits=False).step(st)
+    assert ref.binding
+    for solver, tol in (("daqp", 1e-9), ("osqp", 1e-5)):
+        assert _rel(Controller(s, stack, solver=solver, joint_limits=False).step(st).ddq, ref.ddq) < tol
+
+
+def test_warm_start_needs_fewer_iterations_on_a_nearby_tick(rng):
+    s = rnsqp.load("space-arm7")
+    p = s.partition("base")
+    k = s.actuator_names.index("j2")
+    s.torque_lower[k], s.torque_upper[k] = -5.0, 5.0  # an active constraint: the solver must work
+    stack = Reactionless(p) / JointAcceleration(20.0 * rng.normal(size=7), name="ddtheta_a")
+    st = _state(s, rng)
+    ctrl = Controller(s, stack, joint_limits=False)
+    first = ctrl.step(st).levels[1].iterations
+    st2 = rnsqp.State(st.q, st.v * (1 + 1e-4))
+    second = ctrl.step(st2).levels[1].iterations
+    cold = Controller(s, stack, joint_limits=False).step(st2).levels[1].iterations
+    print(f"proxsuite iterations: first {first}, warm second {second}, cold second {cold}")
+    assert second < cold
+
+
+def test_infeasible_level_is_named_and_lower_levels_still_solve(rng):
+    s = rnsqp.load("space-arm7")
+    p = s.partition("attitude")  # a 4-dimensional RNS leaves room below level 2
+    # two contradicting equality tasks on the same joint at level 2: met in least squares
+    stack = Reactionless(p) / (JointAcceleration([1.0], joints=["j1"], name="a") + JointAcceleration([-1.0], joints=["j1"], name="b")) \
+        / Posture(kp=1.0, kd=1.0, name="posture")
+    cmd = Controller(s, stack).step(_state(s, rng))
+    assert cmd.levels[0].status == "ok"
+    assert cmd.levels[1].status == "unmet" and cmd.infeasible
+    assert cmd.residuals["a"] > 0.5 and cmd.residuals["b"] > 0.5
+    assert cmd.levels[2].status in ("ok", "unmet")  # solved, not skipped
+    assert np.all(np.isfinite(cmd.tau))
+
+
+def test_bad_inputs_give_clear_errors(rng):
+    s = rnsqp.load("space-arm7")
+    p = s.partition("base")
+    ctrl = Controller(s, Reactionless(p) / Posture())
+    st = _state(s, rng)
+    bad = rnsqp.State(st.q.copy(), st.v.copy())
+    bad.v[3] = np.nan
+    with pytest.raises(ValueError, match=r"velocity v is not finite at indices \[3\]"):
+        ctrl.step(bad)
+    with pytest.raises(TaskError, match="reference value has shape"):
+        Controller(s, Reactionless(p) / EndLinkMotion("tool", target=[0.1, 0.2])).step(st)
+    with pytest.raises(TaskError, match="no frame 'hand'"):
+        Controller(s, EndLinkMotion("hand"))
+    with pytest.raises(TaskError, match="no joint 'elbow'"):
+        Controller(s, Posture(joints=["elbow"]))
+    with pytest.raises(TaskError, match="reference value is not finite"):
+        Controller(s, ImposedForce(p, reference=[0, 0, np.nan, 0, 0, 0])).step(st)
+    with pytest.raises(ValueError, match="repeated: posture"):
+        Controller(s, Posture() / Posture())
+
+
+def test_stack_reads_like_its_priorities():
+    s = rnsqp.load("space-arm7")
+    stack = Reactionless("base") / (EndLinkMotion("tool") + 0.1 * Posture(name="soft")) / Posture()
+    assert [lvl.names for lvl in stack.levels] == [["reactionless"], ["endlink:tool", "soft"], ["posture"]]
+    table = Controller(s, stack).describe()
+    print(table)
+    assert "reactionless" in table and "6" in table.splitlines()[1]
