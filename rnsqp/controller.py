@@ -42,6 +42,7 @@ class Command:
     closed_form_tau: np.ndarray | None = None
     closed_form_diff: float | None = None
     rows: dict[str, int] = field(default_factory=dict)
+    unmet: list[int] = field(default_factory=list)  # levels met only in least squares
 
     @property
     def status(self) -> list[tuple[int, str, float]]:
@@ -103,6 +104,7 @@ class Controller:
             tau=tau, ddq=sol.x[: self.layout.nv].copy(), forces={n: sol.x[s].copy() for n, s in self.layout.contacts.items()},
             residuals=sol.residuals, binding=sol.binding, levels=sol.levels, infeasible=sol.infeasible,
             solve_time_s=sol.solve_time_s, rows={n: r.A.shape[0] for lvl in levels for n, r, _ in lvl},
+            unmet=sol.unmet,
         )
         if self.closed_form is not None:
             t0 = time.perf_counter()

@@ -51,7 +51,14 @@ class Solution:
 
     @property
     def infeasible(self) -> bool:
-        return any(lv.status in ("unmet", "relaxed", "failed") for lv in self.levels) or self.hard_residual > UNMET_TOL
+        """The physics or the limits could not be kept this tick (a level relaxed/failed, or the hard
+        equalities inconsistent). A level met only in least squares is reported in ``unmet``."""
+        return any(lv.status in ("relaxed", "failed") for lv in self.levels) or self.hard_residual > UNMET_TOL
+
+    @property
+    def unmet(self) -> list[int]:
+        """Levels met only in least squares (normal for a lower level with more rows than freedom)."""
+        return [lv.index for lv in self.levels if lv.status == "unmet"]
 
 
 @dataclass

@@ -215,7 +215,7 @@ def test_infeasible_level_is_named_and_lower_levels_still_solve(rng):
         / Posture(kp=1.0, kd=1.0, name="posture")
     cmd = Controller(s, stack).step(_state(s, rng))
     assert cmd.levels[0].status == "ok"
-    assert cmd.levels[1].status == "unmet" and cmd.infeasible
+    assert cmd.levels[1].status == "unmet" and 2 in cmd.unmet and not cmd.infeasible
     assert cmd.residuals["a"] > 0.5 and cmd.residuals["b"] > 0.5
     assert cmd.levels[2].status in ("ok", "unmet")  # solved, not skipped
     assert np.all(np.isfinite(cmd.tau))
