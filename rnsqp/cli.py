@@ -12,6 +12,8 @@ from .system import list_robots, load
 
 
 def _progress(i: int, n: int, label: str) -> None:
+    if not sys.stderr.isatty():
+        return
     width = 24
     done = int(width * i / max(n, 1))
     sys.stderr.write(f"\r[{'#' * done}{'.' * (width - done)}] {i}/{n} {label:<28}")
@@ -51,7 +53,8 @@ def run_model_check(states: int, json_path: str | None) -> tuple[int, dict]:
         res = check_model(load(name), states=states)
         rows.append({"name": name, "mass_matrix_err": res.mass_matrix_err, "bias_err": res.bias_err,
                      "jacobian_err": res.jacobian_err})
-        sys.stderr.write("\r" + " " * 64 + "\r")
+        if sys.stderr.isatty():
+            sys.stderr.write("\r" + " " * 64 + "\r")
         print(f"{name:<26} {res.mass_matrix_err:16.2e} {res.bias_err:12.2e} {res.jacobian_err:13.2e}")
     worst = max((max(r["mass_matrix_err"], r["bias_err"], r["jacobian_err"]) for r in rows), default=0.0)
     report = {"robots": rows, "worst": worst, "tolerance": TOLERANCE, "states": states}
@@ -97,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--states", type=int, default=50)
     p.add_argument("--quick", action="store_true", help="short scenario runs")
     p.set_defaults(func=cmd_report)
-    sim_cmds = _register_sim_commands(sub)
+    _register_sim_commands(sub)
     args = parser.parse_args(argv)
     return int(args.func(args) or 0)
 
