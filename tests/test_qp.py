@@ -47,9 +47,11 @@ def _check(system, stack, law, rng, n=3, **kw):
     return ctrl
 
 
-def test_s1_reactionless_eq41_form(rng):
-    s = rnsqp.load("space-arm7")
-    p = s.partition("base")
+@pytest.mark.parametrize("robot,pname", [("space-arm7", "base"), ("space-ets7", "attitude")])
+def test_s1_reactionless_eq41_form(robot, pname, rng):
+    # full 6-row RNS of the 7-DOF arm; orientation-only RNS (dimension 3) of the ETS-VII-class arm
+    s = rnsqp.load(robot)
+    p = s.partition(pname)
     a = rng.normal(size=p.n_active)
 
     def law(ctx):  # Eq. 18 with F_ext = 0 read as zero imposed force: M^+(-dM/dt dtheta) + P ddtheta_a
@@ -72,18 +74,6 @@ def test_s1_attitude_feedback_eq18(rng):
         return cf.eq18_joint_acceleration(c.M_bm, c.M_b, np.zeros(3), dV_b, coupling_bias(ctx.dyn, p), a)
 
     _check(s, task / JointAcceleration(a, name="ddtheta_a"), law, rng)
-
-
-def test_s1_ets7_orientation_rns(rng):
-    s = rnsqp.load("space-ets7")
-    p = s.partition("attitude")
-    a = rng.normal(size=p.n_active)
-
-    def law(ctx):
-        c = coupling(ctx.dyn, p)
-        return cf.eq41_reactionless_acceleration(c.M_bm, c.Mdot_bm, ctx.state.v[list(p.active)], a)
-
-    _check(s, Reactionless(p) / JointAcceleration(a, name="ddtheta_a"), law, rng)
 
 
 def test_s2_damping_injection_eq23(rng):
