@@ -70,7 +70,11 @@ class EndLinkModel:
             self.model = system.model
             self.floating_added = False
         else:
-            self.model = pin.buildModelFromMJCF(str(system.path), pin.JointModelFreeFlyer())
+            # B floating: the fixed-base model hung under a free-flyer (buildModelFromMJCF ignores a
+            # root joint for MJCF files in Pinocchio 3.8)
+            ff = pin.Model()
+            jid = ff.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "floating_base_B")
+            self.model = pin.appendModel(ff, system.model, ff.addJointFrame(jid), pin.SE3.Identity())
             self.model.gravity = system.model.gravity
             self.floating_added = True
         if not self.model.existFrame(link):

@@ -91,3 +91,20 @@ def test_endlink_coordinates_equal_a_rerooted_model(tmp_path, rng):
 def test_endlink_of_unknown_link_is_a_clear_error():
     with pytest.raises(KeyError, match="no link/frame 'nowhere'"):
         EndLinkModel(rnsqp.load("endlink-planar"), "nowhere")
+
+
+def test_endlink_rns_of_a_fixed_base_arm():
+    # S5's planar arm: B (the ground link) is made floating; the end-link coupling inertia's kernel
+    # holds joint motions that leave the end-link's CRB momentum untouched. With A fixed the
+    # manipulator block M_m is the chain's inertia seen from A: positive semi-definite, singular in
+    # exactly one direction (joint a1 then only moves B, the ground link, which has no mass).
+    system = rnsqp.load("endlink-planar")
+    el = EndLinkModel(system, system.partition("endlink").link)
+    st = system.keyframe()
+    e = el.dynamics(st.q, np.zeros(system.nv))
+    assert e.M.shape == (6 + system.nv, 6 + system.nv)
+    np.testing.assert_allclose(e.M, e.M.T, atol=1e-12)
+    eig = np.linalg.eigvalsh(e.M_m)
+    assert eig.min() > -1e-12 and np.sum(eig < 1e-9) == 1
+    P = reactionless_projector(e.M_Am)
+    assert np.abs(e.M_Am @ P).max() < 1e-10 * np.abs(e.M_Am).max()

@@ -117,3 +117,23 @@ def test_damped_inverse_is_bounded_at_an_algorithmic_singularity():
     np.testing.assert_allclose(damped_pinv(A, 0.0), pinv(A))
     with pytest.raises(ValueError):
         damped_pinv(A, -1.0)
+
+
+def test_integrated_reactionless_path_conserves_zero_coupling_momentum():
+    # Eq. 13 integrated with RK4: along the path M_bm dtheta stays 0 and the base does not turn,
+    # while the joints move at the commanded speed (the tool's path is printed).
+    from rnsqp.paths import integrate_reactionless_path
+
+    system = rnsqp.load("space-arm7")
+    part = system.partition("base")
+    path = integrate_reactionless_path(system, part, system.keyframe(), speed=0.5, duration=1.0, dt=0.01, frame="tool")
+    for q, v in zip(path.q[::10], path.v[::10]):
+        c = coupling(system.dynamics(q, v), part, False)
+        assert np.abs(c.M_bm @ v[list(part.active)]).max() < 1e-10
+    R0 = pin.Quaternion(*path.q[0, 3:7]).matrix()
+    R1 = pin.Quaternion(*path.q[-1, 3:7]).matrix()
+    assert np.degrees(np.linalg.norm(pin.log3(R0.T @ R1))) < 1e-9
+    travel = np.sum(np.linalg.norm(np.diff(path.frame_positions, axis=0), axis=1))
+    print(f"tool travel along the reactionless path: {travel:.3f} m")
+    joint_travel = np.sum(np.linalg.norm(np.diff(path.q[:, 7:], axis=0), axis=1))
+    assert abs(joint_travel - 0.5 * 1.0) < 1e-3  # |dtheta| = speed, so the joint path length is speed * T
