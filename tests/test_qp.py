@@ -239,3 +239,34 @@ def test_stack_reads_like_its_priorities():
     table = Controller(s, stack).describe()
     print(table)
     assert "reactionless" in table and "6" in table.splitlines()[1]
+
+
+def test_s6_foot_moment_rns_eq41_with_a_planar_sole_contact(rng):
+    # Sagittal HOAP-2-class model standing on its sole (planar contact: unilateral, friction, CoP).
+    # Eq. 41: zero imposed foot moment, ddtheta = -M_fm^+ dM_fm/dt dtheta + P_fm ddtheta_a.
+    from tasks import PlanarContact
+
+    s = rnsqp.load("balance-sagittal")
+    p = s.partition("foot-moment")
+    a = 0.5 * rng.normal(size=p.n_active)
+    sole = PlanarContact("sole_center", length=0.095, width=0.065, mu=1.0, name="sole")
+
+    def law(ctx):
+        c = coupling(ctx.dyn, p)
+        return cf.eq41_reactionless_acceleration(c.M_bm, c.Mdot_bm, ctx.state.v[list(p.active)], a)
+
+    ctrl = Controller(s, Reactionless(p) / JointAcceleration(a, name="ddtheta_a"), contacts=[sole], closed_form=law)
+    st = s.keyframe()
+    st = rnsqp.State(st.q, np.r_[0.0, 0.0, 0.0, 0.1 * rng.normal(size=2)])  # foot at rest on the floor
+    cmd = ctrl.step(st)
+    assert not cmd.binding and cmd.levels[0].status == "ok"
+    print(f"balance-sagittal: relative |ddq_qp - ddq_closed_form| = {cmd.closed_form_diff:.2e}")
+    assert cmd.closed_form_diff < REL
+    # the foot stays put and carries the robot: vertical force = m g + the CoM's vertical acceleration
+    assert np.abs(cmd.ddq[:3]).max() < 1e-9
+    f = cmd.forces["sole"]
+    dyn = ctrl.context(st).dyn
+    mass = sum(s.model.inertias[i].mass for i in range(1, s.model.njoints))
+    acc_z = (dyn.com_jacobian @ cmd.ddq + dyn.com_drift)[2]
+    assert f[2] == pytest.approx(mass * (9.81 + acc_z), rel=1e-6)
+    assert abs(f[4]) <= 0.5 * 0.095 * f[2] + 1e-9  # centre of pressure inside the sole
