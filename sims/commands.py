@@ -1,0 +1,40 @@
+"""``rnsqp run NAME [--controller C] [--duration S] [--out DIR]`` (registered by rnsqp/cli.py)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .registry import SCENARIOS
+
+    scen = SCENARIOS.get(args.name)
+    if scen is None:
+        print(f"no scenario {args.name!r} (scenarios: {', '.join(SCENARIOS)})", file=sys.stderr)
+        return 2
+    if args.controller not in scen.controllers:
+        print(f"scenario {args.name!r} has no controller {args.controller!r} (controllers: {', '.join(scen.controllers)})",
+              file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else Path("out") / f"{args.name}-{args.controller}"
+    run = scen.run(controller=args.controller, duration=args.duration, out=out, progress=not args.no_progress)
+    m = run.metrics
+    keys = ["scenario", "robot", "controller", "duration_s", "ticks", "tick_us_median", "tick_us_p99",
+            "qp_vs_closed_form_max", "nan_ticks", "infeasible_ticks", *scen.targets]
+    for k in dict.fromkeys(keys):
+        print(f"{k:<28} {json.dumps(m.get(k))}")
+    print(f"written to {out}/ (metrics.json, log.npz, *.png)")
+    return 1 if m.get("nan_ticks") else 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("run", help="run one scenario in closed loop against MuJoCo")
+    p.add_argument("name", help="scenario name (see `rnsqp list`)")
+    p.add_argument("--controller", default="qp", help="qp (default), closed-form or none")
+    p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
+    p.add_argument("--out", default=None, help="output folder (default out/NAME-CONTROLLER)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_run)

@@ -1,0 +1,62 @@
+"""``rnsqp report``'s scenario part: every scenario with every controller, and out/report.md."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import traceback
+from pathlib import Path
+
+from .registry import SCENARIOS
+
+_CORE = ("duration_s", "ticks", "tick_us_median", "qp_vs_closed_form_max", "nan_ticks", "infeasible_ticks")
+
+
+def _fmt(x) -> str:
+    if x is None:
+        return "–"
+    if isinstance(x, bool):
+        return str(x)
+    if isinstance(x, int):
+        return str(x)
+    if isinstance(x, float):
+        if not math.isfinite(x):
+            return str(x)
+        return f"{x:.3g}" if (x == 0 or 1e-3 <= abs(x) < 1e4) else f"{x:.2e}"
+    return str(x)
+
+
+def run_all(out: Path, quick: bool) -> int:
+    """Run every scenario with every controller into out/<name>-<controller>/; write out/report.md.
+
+    Returns 1 if any run produced NaN ticks or failed, else 0.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    code = 0
+    lines = ["# rnsqp scenario report", "", f"Runs: {'quick' if quick else 'full-length'}. "
+             "Each run: MuJoCo closed loop at 1 kHz; metrics.json, log.npz and plots in `<scenario>-<controller>/`.", ""]
+    for name, scen in SCENARIOS.items():
+        duration = scen.quick_duration_s if quick else scen.duration_s
+        lines += [f"## {name}", "", scen.description, ""]
+        keys = list(scen.targets)
+        header = ["controller", *_CORE, *keys]
+        lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        for c in scen.controllers:
+            sys.stderr.write(f"{name} / {c} ({duration:g} s)\n")
+            try:
+                run = scen.run(controller=c, duration=duration, out=out / f"{name}-{c}", progress=True)
+                m = run.metrics
+            except Exception as exc:  # one failing run must not hide the others
+                traceback.print_exc()
+                code = 1
+                lines.append(f"| {c} | FAILED: {type(exc).__name__}: {exc} |")
+                continue
+            if m.get("nan_ticks"):
+                code = 1
+            lines.append("| " + " | ".join([c] + [_fmt(m.get(k)) for k in (*_CORE, *keys)]) + " |")
+        lines += ["", "Targets (issue 4): " + "; ".join(f"`{k}` {v}" for k, v in scen.targets.items()), ""]
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+    print(f"scenario report written to {out / 'report.md'}")
+    return code

@@ -1,0 +1,344 @@
+"""S1 — free-floating space robots in zero gravity (Nenchev 2013, Sect. 3), closed loop against MuJoCo.
+
+Three scenarios, each with the controllers ``qp`` (prioritised QP, the paper's law computed beside it),
+``closed-form`` (the paper's law sends the torques) and ``none`` (a plain controller, no RNS):
+
+* ``space-arm7``: 7-DOF arm, full spatial partition ``base`` (RNS dimension n-6 = 1). The joints follow
+  the reactionless vector field (Eq. 13): ``ddtheta_a = KV (b(t) n_bm(q) - dtheta)`` with ``n_bm`` the unit
+  kernel vector of M_bm (sign kept continuous tick to tick) and ``b(t)`` a joint-speed profile ramping to
+  ``SPEED``. Stack ``Reactionless(base) / JointAcceleration(ddtheta_a)``; closed form Eq. 41's form
+  ``M_bm^+ (-dM_bm/dt dtheta) + P_bm ddtheta_a`` (= Eq. 18 with zero imposed force).
+  ``none``: a joint velocity of the same speed profile along a fixed direction of the row space of M_bm
+  (the one that turns the base fastest), tracked by the same joint-velocity loop with no RNS level —
+  "non-reactionless joint motion of the same speed" (metrics["none_motion"]).
+* ``space-ets7``: ETS-VII-class 6-DOF arm, orientation-only partition ``attitude`` (RNS dimension n-3 = 3);
+  the same structure, the vector field being the kernel projection of the previous direction.
+* ``space-attitude``: 7-DOF arm, partition ``attitude``; the base starts 1 deg off its home attitude and
+  ``BaseAttitude(kp, kd)`` (the pseudoinverse component of Eq. 18) removes the error while the lower level
+  runs a null-space motion. ``none``: the same null-space motion with no attitude feedback.
+
+Units: SI; angles reported in degrees where the key says so.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+import rnsqp
+from rnsqp import closed_form as cf
+from rnsqp.controller import Controller
+from rnsqp.rns import coupling, coupling_bias, reactionless_vector_field
+from rnsqp.runner import Run, base_attitude_deg, settling_time, simulate
+from rnsqp.system import State, System
+from tasks import BaseAttitude, JointAcceleration, Reactionless
+
+CONTROLLERS = ("qp", "closed-form", "none")
+SPEED = 0.6  # rad/s: joint-speed norm of space-attitude's null-space motion (as tests/test_reactionless_mujoco.py)
+RAMP = 0.3  # s: space-attitude's speed profile rises smoothly from 0 to SPEED over this time
+# space-arm7/space-ets7: b(t) = SWING_SPEED sin(2 pi t / SWING_PERIOD), a back-and-forth swing along the
+# reactionless path. Why a swing: on space-arm7 the 1-D RNS is ~99% wrist roll j7 (the tool moves only
+# ~5 mm per rad of joint path), and j7 has +-170 deg of range: a one-way path would reach the j7 limit after
+# ~1.5 cm of tool travel. The swing's joint excursion is 2 SWING_SPEED T / (2 pi) = 3.2 rad (j7 from 0.6 to
+# -2.6 rad, inside its -2.97 limit), and the tool accumulates its >= 10 cm over ~3 swings.
+SWING_SPEED = 2.0  # rad/s, peak joint-speed norm
+SWING_PERIOD = 2 * math.pi * 3.2 / (2 * SWING_SPEED)  # s (5.03 s): joint excursion 3.2 rad per half-period
+KV = 40.0  # 1/s: joint-velocity feedback gain (time constant 25 ms)
+ATT_KP, ATT_KD = 16.0, 8.0  # 1/s^2, 1/s: base attitude PD, critically damped at 4 rad/s (1% at ~1.7 s)
+ATT_ERROR_DEG = 1.0  # initial base attitude error of space-attitude
+ATT_AXIS = np.array([1.0, 2.0, -1.0]) / math.sqrt(6.0)  # axis of the initial attitude error (any axis)
+
+
+def speed_profile(t: float) -> float:
+    """Joint-speed norm b(t) [rad/s]: a C1 smoothstep from 0 to SPEED over RAMP seconds, then constant."""
+    s = min(max(t / RAMP, 0.0), 1.0)
+    return SPEED * s * s * (3.0 - 2.0 * s)
+
+
+@dataclass(frozen=True)
+class Swing:
+    """Signed joint speed b(t) = speed sin(2 pi t / period) [rad/s] along a path (back and forth)."""
+
+    speed: float
+    period: float
+
+    def __call__(self, t: float) -> float:
+        return self.speed * math.sin(2 * math.pi * t / self.period)
+
+
+swing_profile = Swing(SWING_SPEED, SWING_PERIOD)
+# space-ets7: the orientation RNS moves the whole arm (~0.2 m of tool path per rad of joint path), so a
+# slower swing suffices; at 2 rad/s the open-loop drift of the momentum constraint (nothing feeds the
+# velocity-level coupling momentum back) reached 1.5e-4 deg in 2 s, at 0.6 rad/s it is far smaller.
+ETS7_SWING = Swing(0.6, 2 * math.pi * 1.5 / (2 * 0.6))  # joint excursion 1.5 rad per half-period (7.85 s)
+
+
+class VectorField:
+    """``ddtheta_a = KV (b(t) n_bm - dtheta)``: the reactionless vector field of Eq. 13 as a velocity reference.
+
+    ``n_bm`` is recomputed each tick from M_bm of ``partition`` with its sign continuous with the previous
+    tick (for a kernel of dimension > 1, the kernel projection of the previous direction). The direction
+    is cached per simulated time so the QP task and the closed-form law of one tick see the same value.
+    """
+
+    def __init__(self, partition, kv: float = KV, profile: Callable[[float], float] = speed_profile,
+                 initial: np.ndarray | None = None):
+        self.partition, self.kv, self.profile, self.initial = partition, kv, profile, initial
+        self.active = list(partition.active)
+        self.reset()
+
+    def reset(self) -> None:
+        self.prev: np.ndarray | None = None if self.initial is None else np.asarray(self.initial, float)
+        self._t: float | None = None
+        self._n: np.ndarray | None = None
+
+    def direction(self, ctx) -> np.ndarray:
+        if self._t != ctx.t or self._n is None:
+            M_bm = ctx.cache.get(("rns_M_bm", self.partition.name))
+            if M_bm is None:
+                M_bm = coupling(ctx.dyn, self.partition, with_derivative=False).M_bm
+            n = reactionless_vector_field(M_bm, previous=self.prev)
+            self.prev, self._t, self._n = n, ctx.t, n
+        return self._n
+
+    def __call__(self, ctx) -> np.ndarray:
+        th = ctx.state.v[self.active]
+        return self.kv * (self.profile(ctx.t) * self.direction(ctx) - th)
+
+
+class FixedDirection:
+    """``ddtheta_a = KV (b(t) d - dtheta)`` along a fixed unit joint direction d (the ``none`` motion)."""
+
+    def __init__(self, active, d: np.ndarray, kv: float = KV, profile: Callable[[float], float] = swing_profile):
+        self.active, self.d, self.kv, self.profile = list(active), np.asarray(d, float), kv, profile
+
+    def __call__(self, ctx) -> np.ndarray:
+        return self.kv * (self.profile(ctx.t) * self.d - ctx.state.v[self.active])
+
+
+def fastest_turning_direction(system: System, state: State, partition) -> np.ndarray:
+    """Unit joint velocity (row space of M_bm) that turns the base fastest at zero momentum, at ``state``.
+
+    Top right-singular vector of ``dtheta -> omega_b = -[M_b^-1 M_bm]_angular dtheta`` (free-flyer rows).
+    """
+    dyn = system.dynamics(state.q, state.v)
+    act = list(partition.active)
+    to_omega = -np.linalg.solve(dyn.M[:6, :6], dyn.M[:6, act])[3:6]
+    return np.linalg.svd(to_omega)[2][0]
+
+
+class _Resetting:
+    """A Controller whose callables are reset with it (the runner calls ``reset`` before the run)."""
+
+    def __init__(self, ctrl: Controller, *resettable):
+        self.ctrl, self.resettable = ctrl, resettable
+        self.system = ctrl.system
+
+    def reset(self) -> None:
+        for r in self.resettable:
+            r.reset()
+
+    def step(self, state):
+        return self.ctrl.step(state)
+
+
+# ---- the scenarios -----------------------------------------------------------------------------
+@dataclass
+class _Setup:
+    system: System
+    controller: object
+    state: State
+    metrics: dict = field(default_factory=dict)
+    tool: int = -1
+
+
+def _rns_law(partition, field_: Callable):
+    """Eq. 41's form (Eq. 18 with zero imposed force): ``M_bm^+ (-dM_bm/dt dtheta) + P_bm ddtheta_a``."""
+    act = list(partition.active)
+
+    def law(ctx):
+        c = coupling(ctx.dyn, partition)
+        return cf.eq41_reactionless_acceleration(c.M_bm, c.Mdot_bm, ctx.state.v[act], field_(ctx))
+
+    return law
+
+
+def _reactionless_setup(robot: str, partition_name: str, controller: str) -> _Setup:
+    system = rnsqp.load(robot)
+    p = system.partition(partition_name)
+    state = system.keyframe()
+    swing = swing_profile if robot == "space-arm7" else ETS7_SWING
+    metrics = {"partition": partition_name, "rns_dim_full": system.nu - 6, "rns_dim_orientation": system.nu - 3,
+               "swing_speed_rad_s": swing.speed, "swing_period_s": swing.period, "kv_per_s": KV}
+    if controller == "none":
+        # the plain joint motion closest to the reactionless one: the joint with the largest share of the
+        # initial reactionless direction n_bm (j7 on space-arm7, ~99%) alone, same signed speed profile
+        n0 = VectorField(p, profile=swing, initial=_initial_direction(system, p, robot))
+        dyn = system.dynamics(state.q, state.v)
+        n = reactionless_vector_field(coupling(dyn, p, with_derivative=False).M_bm, previous=n0.prev)
+        k = int(np.argmax(np.abs(n)))
+        d = np.zeros(p.n_active)
+        d[k] = np.sign(n[k])
+        ctrl = Controller(system, JointAcceleration(FixedDirection(p.active, d, profile=swing), name="joint_velocity"))
+        joint = system.joint_names[[i for i, sl in enumerate(system.dof_slices.values()) if sl.start == p.active[k]][0]]
+        metrics["none_motion"] = (f"plain joint-velocity loop on joint {joint} alone (the largest component, "
+                                  f"{abs(n[k]):.3f}, of the initial reactionless direction), same speed profile, no RNS level")
+        return _Setup(system, ctrl, state, metrics)
+    # start toward the side with the most joint range: on space-arm7 that is j7 decreasing (from 0.6 rad)
+    vf = VectorField(p, profile=swing, initial=_initial_direction(system, p, robot))
+    stack = Reactionless(p) / JointAcceleration(vf, name="ddtheta_a")
+    ctrl = Controller(system, stack, closed_form=_rns_law(p, vf), mode=controller)
+    return _Setup(system, _Resetting(ctrl, vf), state, metrics)
+
+
+def _initial_direction(system: System, p, robot: str) -> np.ndarray | None:
+    """Sign hint for n_bm at t = 0: on space-arm7, j7 decreasing (3.6 rad of range that way from 0.6 rad)."""
+    if robot != "space-arm7":
+        return None
+    initial = np.zeros(p.n_active)
+    initial[list(p.active).index(system.dof_slices["j7"].start)] = -1.0
+    return initial
+
+
+def _tool_logger(system: System):
+    sid = mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_SITE, "tool")
+    if sid < 0:
+        raise KeyError(f"robot {system.name!r} has no site 'tool'")
+
+    def on_tick(t, state, command, data):
+        return {"tool_pos": data.site_xpos[sid].copy()}
+
+    return on_tick
+
+
+def _path_length(x: np.ndarray) -> float:
+    x = np.asarray(x, float)
+    ok = np.all(np.isfinite(x), axis=1)
+    x = x[ok]
+    return float(np.sum(np.linalg.norm(np.diff(x, axis=0), axis=1))) if len(x) > 1 else 0.0
+
+
+def _finish(run: Run, scenario: str, setup: _Setup, out: Path | None) -> Run:
+    run.metrics["scenario"] = scenario
+    run.metrics.update(setup.metrics)
+    if out is not None:
+        out = Path(out)
+        run.save(out)
+        run.plot(out)
+    return run
+
+
+def _run_reactionless(scenario: str, robot: str, partition: str, controller: str, duration: float,
+                      out: Path | None, progress: bool) -> Run:
+    if controller not in CONTROLLERS:
+        raise ValueError(f"scenario {scenario!r}: controller must be one of {CONTROLLERS}, got {controller!r}")
+    setup = _reactionless_setup(robot, partition, controller)
+    run = simulate(setup.system, setup.controller, duration, state=setup.state, on_tick=_tool_logger(setup.system),
+                   progress=progress, controller_name=controller)
+    att = base_attitude_deg(setup.system, run.log["qpos"])
+    run.log["base_attitude_deg"] = att
+    run.metrics["base_attitude_max_deg"] = float(np.nanmax(att)) if att.size else None
+    run.metrics["base_attitude_final_deg"] = float(att[-1]) if att.size else None
+    run.metrics["ee_travel_m"] = _path_length(run.log["tool_pos"])
+    run.metrics["ee_displacement_m"] = float(np.linalg.norm(run.log["tool_pos"][-1] - run.log["tool_pos"][0]))
+    return _finish(run, scenario, setup, out)
+
+
+def run_space_arm7(controller: str = "qp", duration: float | None = None, out: Path | None = None,
+                   progress: bool = True) -> Run:
+    """S1, 7-DOF arm, full spatial RNS (dimension 1): reactionless motion of the end-effector."""
+    return _run_reactionless("space-arm7", "space-arm7", "base", controller, DURATIONS["space-arm7"] if duration is None
+                             else duration, out, progress)
+
+
+def run_space_ets7(controller: str = "qp", duration: float | None = None, out: Path | None = None,
+                   progress: bool = True) -> Run:
+    """S1, ETS-VII-class 6-DOF arm, orientation-only RNS (dimension 3): reactionless motion for the attitude."""
+    return _run_reactionless("space-ets7", "space-ets7", "attitude", controller, DURATIONS["space-ets7"] if duration is None
+                             else duration, out, progress)
+
+
+def rotated_home(system: System, angle_deg: float, axis: np.ndarray) -> tuple[State, np.ndarray]:
+    """The home state with the base rotated by ``angle_deg`` about ``axis`` (world), and the home rotation."""
+    st = system.keyframe()
+    f = system.bridge.free[0]
+    q = st.q.copy()
+    M0 = pin.XYZQUATToSE3(q[f.qadr : f.qadr + 7])
+    R_home_world = (f.placement * M0).rotation
+    dR = pin.exp3(math.radians(angle_deg) * np.asarray(axis, float))
+    M = pin.SE3(f.placement.rotation.T @ dR @ R_home_world, M0.translation)  # rotate the world orientation
+    q[f.qadr : f.qadr + 7] = pin.SE3ToXYZQUAT(M)
+    return State(q=q, v=st.v.copy()), R_home_world
+
+
+def run_space_attitude(controller: str = "qp", duration: float | None = None, out: Path | None = None,
+                       progress: bool = True) -> Run:
+    """S1, 7-DOF arm: a 1 deg base attitude error removed by Eq. 18's pseudoinverse component."""
+    scenario = "space-attitude"
+    if controller not in CONTROLLERS:
+        raise ValueError(f"scenario {scenario!r}: controller must be one of {CONTROLLERS}, got {controller!r}")
+    duration = DURATIONS[scenario] if duration is None else duration
+    system = rnsqp.load("space-arm7")
+    p = system.partition("attitude")
+    act = list(p.active)
+    state, R_home = rotated_home(system, ATT_ERROR_DEG, ATT_AXIS)
+    vf = VectorField(p)
+    metrics = {"partition": "attitude", "rns_dim_full": system.nu - 6, "rns_dim_orientation": system.nu - 3,
+               "attitude_kp_per_s2": ATT_KP, "attitude_kd_per_s": ATT_KD, "speed_rad_s": SPEED}
+    if controller == "none":
+        ctrl = Controller(system, Reactionless(p) / JointAcceleration(vf, name="ddtheta_a"))
+        metrics["none_motion"] = "the same null-space motion with no attitude feedback"
+    else:
+        task = BaseAttitude(target=R_home, kp=ATT_KP, kd=ATT_KD)
+
+        def law(ctx):  # Eq. 18: ddtheta = M_bm^+ (F_ext - M_b dV_b - C_b) + P_bm ddtheta_a, F_ext = 0
+            c = coupling(ctx.dyn, p)
+            dV_b = task.rows(ctx).b  # the wanted base angular acceleration
+            return cf.eq18_joint_acceleration(c.M_bm, c.M_b, np.zeros(3), dV_b, coupling_bias(ctx.dyn, p), vf(ctx))
+
+        ctrl = Controller(system, task / JointAcceleration(vf, name="ddtheta_a"), closed_form=law, mode=controller)
+    f = system.bridge.free[0]
+
+    def on_tick(t, st, command, data):
+        R = (f.placement * pin.XYZQUATToSE3(st.q[f.qadr : f.qadr + 7])).rotation
+        return {"attitude_error_deg": math.degrees(np.linalg.norm(pin.log3(R_home.T @ R)))}
+
+    setup = _Setup(system, _Resetting(ctrl, vf), state, metrics)
+    run = simulate(system, setup.controller, duration, state=state, on_tick=on_tick, progress=progress,
+                   controller_name=controller)
+    err = run.log["attitude_error_deg"]
+    run.metrics["attitude_error_initial_deg"] = float(err[0])
+    run.metrics["base_attitude_final_deg"] = float(err[-1])
+    run.metrics["attitude_error_max_deg"] = float(np.nanmax(err))
+    settled = np.abs(err) <= 0.01 * err[0]
+    # settling: last time the error is outside 1% of its initial value (to zero); None if never inside
+    run.metrics["attitude_settling_time_s"] = (settling_time(run.t, err, 0.01, final=0.0) if settled[-1] else None)
+    run.metrics["attitude_settled"] = bool(settled[-1])
+    return _finish(run, scenario, setup, out)
+
+
+DURATIONS = {"space-arm7": 16.0, "space-ets7": 8.0, "space-attitude": 4.0}  # s, full-length runs
+QUICK_DURATIONS = {"space-arm7": 1.0, "space-ets7": 1.0, "space-attitude": 2.0}  # s, `report --quick`
+
+# the issue's targets, for the report: metric -> (description, check(metrics_by_controller) -> bool | None)
+TARGETS = {
+    "space-arm7": {
+        "ee_travel_m": ">= 0.10 m (qp)",
+        "base_attitude_max_deg": "<= 1e-3 deg (qp); none for comparison",
+    },
+    "space-ets7": {
+        "ee_travel_m": "reported",
+        "base_attitude_max_deg": "<= 1e-3 deg (qp); none for comparison",
+    },
+    "space-attitude": {
+        "attitude_error_initial_deg": "1 deg",
+        "attitude_settling_time_s": "reported (1% of initial)",
+        "base_attitude_final_deg": "<= 0.01 deg (1% of 1 deg)",
+    },
+}
