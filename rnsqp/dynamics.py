@@ -33,7 +33,6 @@ class Dynamics:
         q, v: the state (Pinocchio coordinates).
         M: joint-space inertia (nv x nv), armature included.
         h: bias forces (Coriolis, centrifugal, gravity, minus springs and dampers) [N·m].
-        g: gravity part of h alone.
     """
 
     def __init__(self, system: "System", q: np.ndarray, v: np.ndarray):
@@ -44,11 +43,15 @@ class Dynamics:
         M = pin.crba(model, data, q)
         self.M = np.triu(M) + np.triu(M, 1).T
         self.h = pin.nonLinearEffects(model, data, q, v) - system.passive_force(q, v)
-        self.g = pin.computeGeneralizedGravity(model, data, q).copy()
         # kinematics with zero acceleration: frame accelerations are then the drift terms dJ/dt v
         pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
+
+    @cached_property
+    def g(self) -> np.ndarray:
+        """Gravity part of h alone [N·m] (own data: the tick's kinematics stay untouched)."""
+        return pin.computeGeneralizedGravity(self._model, self._model.createData(), self.q).copy()
 
     @cached_property
     def Mdot(self) -> np.ndarray:

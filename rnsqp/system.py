@@ -75,6 +75,9 @@ class System:
         # Pinocchio's MJCF parser keeps its own default gravity; the file's <option gravity> rules
         self.model.gravity = pin.Motion(np.concatenate([self.mj_model.opt.gravity, np.zeros(3)]))
         self.bridge = StateBridge(self.model, self.mj_model)
+        # velocity index of each single-dof joint and its index in q (free joints shift q by one)
+        self._scalar_dofs = np.array([sl.start for sl in self.dof_slices.values() if sl.stop - sl.start == 1], dtype=int)
+        self._scalar_q = self._scalar_dofs + np.array([self._q_offset(i) for i in self._scalar_dofs], dtype=int)
         self._read_actuators()
         self.partitions: dict[str, Partition] = {}
         self._read_partitions()
@@ -277,9 +280,7 @@ class System:
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
         """Per-dof joint positions from a configuration (Pinocchio coordinates; NaN on free-joint dofs)."""
         out = np.full(self.nv, np.nan)
-        for sl in self.dof_slices.values():
-            if sl.stop - sl.start == 1:
-                out[sl.start] = q[sl.start + self._q_offset(sl.start)]
+        out[self._scalar_dofs] = q[self._scalar_q]
         return out
 
     def passive_force(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -40,3 +40,11 @@ def gain_matrix(task_name: str, gain, n: int) -> np.ndarray:
     if G.shape == (n, n):
         return G
     raise TaskError(f"task {task_name!r}: gain has shape {G.shape}, expected a scalar, ({n},) or ({n}, {n})")
+
+
+def check_frame(owner: str, system: System, frame: str) -> None:
+    """Raise TaskError naming the task/contact ``owner`` if the robot has no such frame."""
+    try:
+        system.frame_id(frame)
+    except KeyError as exc:
+        raise TaskError(f"{owner}: {exc.args[0]}") from None

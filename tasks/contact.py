@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from rnsqp.task import Contact, TaskError, TaskRows, TickContext
+from rnsqp.task import Contact, TaskRows, TickContext
+
+from ._common import check_frame
 
 
 def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -30,10 +32,7 @@ class _FrameContact(Contact):
         self.frame, self.name, self.kd = frame, name or f"contact:{frame}", kd
 
     def bind(self, system) -> None:
-        try:
-            system.frame_id(self.frame)
-        except KeyError as exc:
-            raise TaskError(f"contact {self.name!r}: {exc.args[0]}") from None
+        check_frame(f"contact {self.name!r}", system, self.frame)
         st = system.keyframe()
         J = system.dynamics(st.q, st.v).frame_jacobian(self.frame)[list(self.rows_used)]
         # rows with no dof at all (planar models): keep the force variable, it is regularised to 0

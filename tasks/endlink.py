@@ -14,6 +14,8 @@ import pinocchio as pin
 
 from rnsqp.task import MotionTask, TaskError, TickContext, as_trajectory, sample_reference
 
+from ._common import check_frame
+
 _ROWS = {"position": (0, 1, 2), "orientation": (3, 4, 5), "pose": (0, 1, 2, 3, 4, 5)}
 
 
@@ -28,10 +30,7 @@ class EndLinkMotion(MotionTask):
         self.name, self.weight = name or f"endlink:{frame}", weight
 
     def bind(self, system) -> None:
-        try:
-            system.frame_id(self.frame)
-        except KeyError as exc:
-            raise TaskError(f"task {self.name!r}: {exc.args[0]}") from None
+        check_frame(f"task {self.name!r}", system, self.frame)
         st = system.keyframe()
         pose0 = system.dynamics(st.q, st.v).frame_placement(self.frame)
         tgt = self.target

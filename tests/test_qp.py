@@ -76,28 +76,18 @@ def test_s1_attitude_feedback_eq18(rng):
     _check(s, task / JointAcceleration(a, name="ddtheta_a"), law, rng)
 
 
-def test_s2_damping_injection_eq23(rng):
-    s = rnsqp.load("flexible-base")
-    p = s.partition("base")
+@pytest.mark.parametrize("robot,pname,G,law_fn", [
+    ("flexible-base", "base", np.diag([20.0, 20, 20, 2, 2, 2]), cf.eq23_damping_acceleration),  # S2, Eq. 23
+    ("macro-mini", "macro", 50.0 * np.eye(3), cf.eq27_macro_damping_acceleration),  # S3, Eq. 27
+])
+def test_s2_s3_damping_injection(robot, pname, G, law_fn, rng):
+    s = rnsqp.load(robot)
+    p = s.partition(pname)
     a = rng.normal(size=p.n_active)
-    G = np.diag([20.0, 20, 20, 2, 2, 2])
 
     def law(ctx):
         c = coupling(ctx.dyn, p)
-        return cf.eq23_damping_acceleration(c.M_bm, c.Mdot_bm, G, ctx.state.v[list(p.base)], ctx.state.v[list(p.active)], a)
-
-    _check(s, InertialDamping(p, G) / JointAcceleration(a, name="ddtheta_a"), law, rng)
-
-
-def test_s3_macro_damping_eq27(rng):
-    s = rnsqp.load("macro-mini")
-    p = s.partition("macro")
-    a = rng.normal(size=p.n_active)
-    G = 50.0 * np.eye(3)
-
-    def law(ctx):
-        c = coupling(ctx.dyn, p)
-        return cf.eq27_macro_damping_acceleration(c.M_bm, c.Mdot_bm, G, ctx.state.v[list(p.base)], ctx.state.v[list(p.active)], a)
+        return law_fn(c.M_bm, c.Mdot_bm, G, ctx.state.v[list(p.base)], ctx.state.v[list(p.active)], a)
 
     _check(s, InertialDamping(p, G) / JointAcceleration(a, name="ddtheta_a"), law, rng)
 
