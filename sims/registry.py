@@ -1,45 +1,29 @@
-"""The scenario registry: name -> :class:`Scenario` (robot, controllers, run function, durations, targets).
-
-Other scenario modules (S2–S4) add themselves by extending :data:`SCENARIOS` here.
+"""The scenario registry: every module of sims/ that defines ``SCENARIOS`` (a list of
+:class:`~sims.scenario.Scenario`) is collected here, so a new scenario module registers itself.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Callable
+import importlib
+import pkgutil
 
-from . import space
+from .scenario import Scenario
 
-
-@dataclass(frozen=True)
-class Scenario:
-    """One closed-loop scenario.
-
-    ``run(controller="qp", duration=None, out=None, progress=True) -> rnsqp.runner.Run``; ``duration``
-    None is the full-length run (``duration_s``), ``quick_duration_s`` is used by ``rnsqp report --quick``.
-    ``targets``: metric key -> the issue's target as text (for the report table).
-    """
-
-    name: str
-    robot: str
-    controllers: tuple[str, ...]
-    run: Callable
-    duration_s: float
-    quick_duration_s: float
-    description: str = ""
-    targets: dict = field(default_factory=dict)
+_SKIP = {"registry", "scenario", "commands", "report"}
 
 
-def _space(name: str, robot: str, fn: Callable, description: str) -> Scenario:
-    return Scenario(name, robot, space.CONTROLLERS, fn, space.DURATIONS[name], space.QUICK_DURATIONS[name],
-                    description, space.TARGETS[name])
+def _collect() -> dict[str, Scenario]:
+    out: dict[str, Scenario] = {}
+    package = importlib.import_module(__package__)
+    for info in sorted(pkgutil.iter_modules(package.__path__), key=lambda m: m.name):
+        if info.name in _SKIP or info.name.startswith("_"):
+            continue
+        module = importlib.import_module(f"{__package__}.{info.name}")
+        for sc in getattr(module, "SCENARIOS", []):
+            if sc.name in out:
+                raise ValueError(f"scenario {sc.name!r} is defined twice ({info.name})")
+            out[sc.name] = sc
+    return out
 
 
-SCENARIOS: dict[str, Scenario] = {
-    "space-arm7": _space("space-arm7", "space-arm7", space.run_space_arm7,
-                         "S1: 7-DOF arm, full spatial RNS (dim 1), reactionless end-effector motion (Eq. 13)"),
-    "space-ets7": _space("space-ets7", "space-ets7", space.run_space_ets7,
-                         "S1: ETS-VII-class 6-DOF arm, orientation-only RNS (dim 3)"),
-    "space-attitude": _space("space-attitude", "space-arm7", space.run_space_attitude,
-                             "S1: 1 deg base attitude error removed by Eq. 18 during a null-space motion"),
-}
+SCENARIOS: dict[str, Scenario] = _collect()

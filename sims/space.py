@@ -39,6 +39,8 @@ from rnsqp.runner import Run, base_attitude_deg, settling_time, simulate
 from rnsqp.system import State, System
 from tasks import BaseAttitude, JointAcceleration, Reactionless
 
+from .scenario import Scenario
+
 CONTROLLERS = ("qp", "closed-form", "none")
 SPEED = 0.6  # rad/s: joint-speed norm of space-attitude's null-space motion (as tests/test_reactionless_mujoco.py)
 RAMP = 0.3  # s: space-attitude's speed profile rises smoothly from 0 to SPEED over this time
@@ -342,3 +344,18 @@ TARGETS = {
         "base_attitude_final_deg": "<= 0.01 deg (1% of 1 deg)",
     },
 }
+
+
+def _space(name: str, robot: str, fn: Callable, description: str) -> Scenario:
+    return Scenario(name, robot, CONTROLLERS, fn, DURATIONS[name], QUICK_DURATIONS[name],
+                    description, TARGETS[name])
+
+
+SCENARIOS = [
+    _space("space-arm7", "space-arm7", run_space_arm7,
+           "S1: 7-DOF arm, full spatial RNS (dim 1), reactionless end-effector motion (Eq. 13)"),
+    _space("space-ets7", "space-ets7", run_space_ets7,
+           "S1: ETS-VII-class 6-DOF arm, orientation-only RNS (dim 3)"),
+    _space("space-attitude", "space-arm7", run_space_attitude,
+           "S1: 1 deg base attitude error removed by Eq. 18 during a null-space motion"),
+]
