@@ -43,25 +43,35 @@ class ProxsuiteBackend(Backend):
         self._qp = None
         self._dims: tuple[int, int] | None = None
 
+    def _new(self, n: int, m: int, H, g, C, l, u, precondition: bool):
+        qp = self._px.dense.QP(n, 0, m)
+        qp.settings.eps_abs = self.eps_abs
+        qp.settings.eps_rel = 0.0
+        qp.settings.max_iter = self.max_iter
+        qp.settings.initial_guess = self._px.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        qp.init(H, g, None, None, C, l, u, compute_preconditioner=precondition)
+        return qp
+
     def solve(self, H, g, C, l, u) -> QPResult:
         n, m = H.shape[0], C.shape[0]
-        Cm = C if m else None
-        lm = l if m else None
-        um = u if m else None
+        Cm, lm, um = (C, l, u) if m else (None, None, None)
         if self._dims != (n, m):
-            qp = self._px.dense.QP(n, 0, m)
-            qp.settings.eps_abs = self.eps_abs
-            qp.settings.eps_rel = 0.0
-            qp.settings.max_iter = self.max_iter
-            qp.settings.initial_guess = self._px.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            qp.init(H, g, None, None, Cm, lm, um)
-            self._qp, self._dims = qp, (n, m)
+            self._qp, self._dims = self._new(n, m, H, g, Cm, lm, um, True), (n, m)
         else:
             self._qp.update(H, g, None, None, Cm, lm, um)
         self._qp.solve()
+        iters = int(self._qp.results.info.iter)
+        if self._qp.results.info.status != self._px.QPSolverOutput.PROXQP_SOLVED:
+            # badly scaled Hessians (eigenvalues 1e-9 next to 0.2) can make the equilibration report a
+            # spurious dual infeasibility: retry once, cold, without the preconditioner
+            retry = self._new(n, m, H, g, Cm, lm, um, False)
+            retry.solve()
+            iters += int(retry.results.info.iter)
+            if retry.results.info.status == self._px.QPSolverOutput.PROXQP_SOLVED:
+                self._qp = retry
         info = self._qp.results.info
         ok = info.status == self._px.QPSolverOutput.PROXQP_SOLVED
-        return QPResult(self._qp.results.x.copy() if ok else None, ok, str(info.status).split(".")[-1], int(info.iter))
+        return QPResult(self._qp.results.x.copy() if ok else None, ok, str(info.status).split(".")[-1], iters)
 
 
 class QpsolversBackend(Backend):
