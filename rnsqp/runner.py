@@ -472,6 +472,7 @@ def simulate(
     nan_vec_v, nan_vec_u = np.full(system.nv, np.nan), np.full(system.nu, np.nan)
     wall0 = time.perf_counter()
     ticks_done = 0
+    t_reached = float(data.time)  # latest simulated time; a MuJoCo autoreset sets data.time back to 0
 
     for k in range(n_ticks):
         t = float(data.time)
@@ -510,7 +511,7 @@ def simulate(
         nan_ticks += is_nan
         infeasible_ticks += infeasible
         if is_nan and first_nan_t is None:
-            first_nan_t = t
+            first_nan_t = t if t > t_reached - 0.5 * dt * steps else t_reached
 
         wrenches = disturber.apply(model, data, t)
         extras = None
@@ -553,6 +554,7 @@ def simulate(
             if s:
                 disturber.apply(model, data, float(data.time))
             mujoco.mj_step(model, data)
+        t_reached = max(t_reached, float(data.time))
         bar.update(float(data.time) - t_start, tick_times[-1] if tick_times else math.nan)
 
     bar.close(float(data.time) - t_start, float(np.median(tick_times)) if tick_times else math.nan)
@@ -562,7 +564,7 @@ def simulate(
         "scenario": None,
         "robot": system.name,
         "controller": controller_name,
-        "duration_s": float(data.time) - t_start,
+        "duration_s": t_reached - t_start,
         "ticks": ticks_done,
         "tick_us_median": float(np.median(tt)) if tt.size else None,
         "tick_us_p99": float(np.percentile(tt, 99)) if tt.size else None,

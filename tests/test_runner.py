@@ -48,8 +48,9 @@ def _pendulum(tmp_path, dt=0.001):
 class PD:
     """tau = g(q) + Kp (q* - q) - Kd v; records every state it is given and counts its calls."""
 
-    def __init__(self, system, target=0.0, nan_after=math.inf, tau_override=None):
+    def __init__(self, system, target=0.0, nan_after=math.inf, tau_override=None, override_after=0.0):
         self.system, self.target, self.nan_after, self.tau_override = system, target, nan_after, tau_override
+        self.override_after = override_after
         self.seen = []
         self.calls = 0
 
@@ -63,7 +64,7 @@ class PD:
         tau = dyn.g + KP * (self.target - state.q) - KD * state.v
         if state.t >= self.nan_after:
             tau = np.full(1, np.nan)
-        if self.tau_override is not None:
+        if self.tau_override is not None and state.t >= self.override_after:
             tau = np.full(1, self.tau_override)
         ddq = np.linalg.solve(dyn.M, tau - dyn.h)
         return SimpleNamespace(tau=tau, ddq=ddq, residuals={"track": float(abs(self.target - state.q[0]))},
@@ -244,6 +245,17 @@ def test_mujoco_blow_up_is_a_nan_tick(tmp_path, tau):
     run = simulate(system, PD(system, tau_override=tau), duration=0.05, progress=False)
     assert run.metrics["nan_ticks"] == 1 and run.metrics["stopped_on_nan"] and run.metrics["ticks"] == 2
     assert run.metrics["first_nan_t"] == pytest.approx(0.001, abs=1e-12)
+
+
+def test_time_of_a_late_blow_up_survives_mujocos_reset(tmp_path):
+    # MuJoCo's autoreset sets data.time back to 0; the run's duration and the first NaN tick's time must
+    # still be those of the physics: the huge torque is sent at t = 0.030 s and MuJoCo resets as soon as it
+    # is applied, so the physics was last valid at 0.030 s (before the fix both read 0.001 s).
+    system = _pendulum(tmp_path)
+    run = simulate(system, PD(system, tau_override=5e9, override_after=0.03 - 1e-9), duration=0.1, progress=False)
+    assert run.metrics["stopped_on_nan"]
+    assert run.metrics["first_nan_t"] == pytest.approx(0.030, abs=1e-9)
+    assert run.metrics["duration_s"] == pytest.approx(0.030, abs=1e-9)
 
 
 def test_settling_time_of_an_exponential_is_analytic_within_one_sample():
