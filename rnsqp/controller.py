@@ -4,8 +4,9 @@
     cmd = ctrl.step(state)          # cmd.tau for MuJoCo's actuators, plus diagnostics
 
 With ``closed_form=law`` the paper's law for the same scenario runs on the same tick (``law(ctx)``
-returns joint accelerations: an nu-vector for the actuated joints, or an nv-vector with NaN where
-the physics decides); ``mode="closed-form"`` sends its torques instead of the QP's.
+returns joint accelerations: an nu-vector for the actuated joints, an nv-vector with NaN where the
+physics decides, or a full x = [dv; lambda] with NaN where the physics decides, when the law also
+sets contact forces); ``mode="closed-form"`` sends its torques instead of the QP's.
 """
 
 from __future__ import annotations
@@ -129,10 +130,10 @@ class Controller:
         if dd.shape == (nu,):
             full = np.full(nv, np.nan)
             full[self.system.actuated] = dd
-        elif dd.shape == (nv,):
+        elif dd.shape in ((nv,), (self.layout.nx,)):
             full = dd
         else:
-            raise TaskError(f"closed-form law returned shape {dd.shape}; expected ({nu},) or ({nv},)")
+            raise TaskError(f"closed-form law returned shape {dd.shape}; expected ({nu},), ({nv},) or ({self.layout.nx},)")
         return complete_acceleration(hard, full, self.layout)
 
     def describe(self) -> str:

@@ -70,16 +70,18 @@ def torques(ctx: TickContext, contacts: list[Contact], x: np.ndarray) -> np.ndar
     return gen[ctx.system.actuated]
 
 
-def complete_acceleration(hard: HardConstraints, dv_partial: np.ndarray, layout: Layout) -> np.ndarray:
-    """x from prescribed accelerations (NaN where unknown): solve the hard equalities for the rest.
+def complete_acceleration(hard: HardConstraints, x_partial: np.ndarray, layout: Layout) -> np.ndarray:
+    """x from prescribed entries (NaN where unknown): solve the hard equalities for the rest.
 
-    This is how a closed-form law's joint accelerations become a full state acceleration and
-    contact forces (base rows of Eqs. 14/33, contact constraints), in least squares.
+    ``x_partial`` is an nv-vector of accelerations or a full nx-vector that may also prescribe contact
+    forces (e.g. a force the law regulates, which the hard rows alone cannot tell from the other
+    contacts' forces). This is how a closed-form law's joint accelerations become a full state
+    acceleration and contact forces (base rows of Eqs. 14/33, contact constraints), in least squares.
     """
-    known = np.zeros(layout.nx, dtype=bool)
-    known[: layout.nv] = np.isfinite(dv_partial)
-    x = np.zeros(layout.nx)
-    x[: layout.nv][known[: layout.nv]] = dv_partial[known[: layout.nv]]
+    x = np.full(layout.nx, np.nan)
+    x[: x_partial.size] = x_partial
+    known = np.isfinite(x)
+    x[~known] = 0.0
     unknown = ~known
     if hard.E.shape[0] and np.any(unknown):
         rhs = hard.f - hard.E[:, known] @ x[known]

@@ -31,7 +31,7 @@ Controllers (the same motion/force task, gains and contact model):
   on the surface, unilateral normal force). Level 1: :class:`tasks.endlink_rns.EndLinkRNS` (the hand's
   tangential acceleration through Eq. 34, with the base force F_B as the Lagrange multiplier of the fixed
   base) + :class:`tasks.force.ContactForce` (normal force = F_ref, Eq. 35's S-perp part). Level 2:
-  :class:`tasks.endlink_null_space.EndLinkNullSpace`, ``P_Am (ddθ - ddθ_a) = 0`` with ddθ_a = 0.
+  :class:`tasks.endlink_reactionless.EndLinkReactionless`, ``P_Am (ddθ - ddθ_a) = 0`` with ddθ_a = 0.
 * ``closed-form`` — Eq. 37 with the pseudoinverse (``rnsqp.closed_form.eq37_endlink_acceleration``) and
   the torques of Eq. 38 (``eq38_endlink_torque``) drive MuJoCo; see :class:`Eq37Law`: Eq. 37 needs F_B and
   the whole end-link acceleration dV_A, of which the task fixes only the hand's linear part (orientation
@@ -83,7 +83,7 @@ from rnsqp.runner import Run, simulate
 from rnsqp.system import State, System, robot_path
 from rnsqp.trajectory import Arc
 from tasks._endlink_terms import cross, skew
-from tasks.endlink_null_space import EndLinkNullSpace
+from tasks.endlink_reactionless import EndLinkReactionless
 from tasks.endlink_rns import EndLinkRNS
 from tasks.force import ContactForce
 from tasks.sliding_contact import Cylinder, SlidingContact
@@ -246,7 +246,7 @@ class RNSSetup:
     contact: SlidingContact
     motion: EndLinkRNS
     force: ContactForce
-    null: EndLinkNullSpace
+    null: EndLinkReactionless
 
     @property
     def stack(self):
@@ -264,7 +264,7 @@ def rns_setup(system: System, spec: PathSpec, null_space_input=None, path=None, 
     motion = EndLinkRNS(HAND, hand_path(spec) if path is None else path, tangent, partition="endlink",
                         contacts=[contact], kp=KP, kd=KD, name="hand_path")
     force = ContactForce("hand", ForceRamp() if force_ref is None else force_ref, rows=(0,), name="hand_force")
-    null = EndLinkNullSpace("endlink", acceleration=null_space_input, contacts=[contact], name="no_null_space_motion")
+    null = EndLinkReactionless("endlink", acceleration=null_space_input, name="no_null_space_motion")
     return RNSSetup(system, spec, contact, motion, force, null)
 
 
