@@ -1,4 +1,4 @@
-"""RNS w.r.t. the end-link for a robot whose base B is free (a foot held by contacts): ``P_Am (ddθ - ddθ_a) = 0``.
+"""RNS w.r.t. the end-link, B fixed (an arm on the ground) or free (a foot held by contacts): ``P_Am (ddθ - ddθ_a) = 0``.
 
 Eq. 37's second term. At a level below the end-link motion/force tasks this fixes the component of the
 joint acceleration in ker M_Am, the Reaction Null Space w.r.t. end-link A: ``ddθ_a = 0`` puts ddθ in the
