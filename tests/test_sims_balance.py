@@ -1,0 +1,119 @@
+"""S6 balance scenarios (sims/balance.py), short closed-loop MuJoCo runs: the physical facts of issue 5.
+
+A push of P newtons on the back (sagittal) or the left shoulder (frontal), raised-cosine rise over 0.5 s from
+t = 0.3 s, held, and released at t = 2.3 s. The controller reads only MuJoCo's state; the centre of pressure is
+measured from MuJoCo's contact forces. A 1 kHz tick costs 1.5-3 ms: the sagittal recovery run (4.8 s) is the
+longest test; runs of a robot that falls stop at the first tick beyond 0.5 deg of foot tilt.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from sims import balance as b
+from sims.registry import SCENARIOS
+
+
+@pytest.fixture(scope="module")
+def sagittal_qp():
+    # the nominal push (11 N), full length: push and 2.5 s of recovery
+    return b.run_push(b.SAGITTAL, "qp", b.SAGITTAL.nominal_push_N)
+
+
+def test_registry_lists_the_s6_scenarios():
+    for name in ("balance-sagittal", "balance-frontal", "balance-frontal-liftleg"):
+        assert SCENARIOS[name].controllers == ("qp", "closed-form", "none")
+        assert "max_push_survived_N" in SCENARIOS[name].targets
+
+
+def test_standing_cop_is_the_com_projection_and_the_floor_carries_the_weight():
+    # static stance, no push: MuJoCo's sole forces sum to m g and their CoP lies under the CoM. Tolerances:
+    # 1 % of the weight and 1 mm (the soft contact settles in 0.3 s; residual motion is ~1e-5 m/s)
+    run, oc = b.run_push(b.SAGITTAL, "qp", 0.0, duration=0.1)
+    system = run.system
+    weight = b.total_mass(system) * b.G
+    fn = run.log["sole_force_N"][-1].sum()
+    assert fn == pytest.approx(weight, rel=0.01)
+    com_x = run.log["com_u_m"][-1]  # u = x for the sagittal model, relative to the sole centre
+    assert abs(run.log["cop_axis_m"][-1] - com_x) < 1e-3
+    assert oc.survived and oc.foot_tilt_max_deg < 0.05
+
+
+def test_pure_eq41_cannot_stand_a_continuous_push():
+    # Eq. 41 alone (zero imposed foot moment, posture in the kernel) under a 5 N step on the back: the push adds
+    # mu = M_fm M_m^-1 J_e^T F_e to the rate of the angular momentum about the foot axis whatever the lower
+    # level does, so L grows like the integral of mu (computed from the model along the run; measured 0.68 vs
+    # 0.79 N m s). 25 %: the model's mu assumes a fixed foot while MuJoCo's soft sole already rocks (0.2 deg).
+    # Nothing in the stack brings L back: the robot keeps rotating about its sole
+    d = b.pure_eq41_drift(b.SAGITTAL, 5.0, duration=0.4)
+    print(f"\nEq. 41 only, 5 N: L(0.4 s) = {d['L_end']:.3f} N m s, integral of mu = {d['L_predicted']:.3f}, "
+          f"tilt {d['foot_tilt_max_deg']:.3f} deg")
+    assert d["L_predicted"] > 0.5
+    assert d["L_end"] == pytest.approx(d["L_predicted"], rel=0.25)
+
+
+def test_sagittal_qp_survives_and_recovers_from_a_push_that_fells_none(sagittal_qp):
+    run, oc = sagittal_qp
+    _, none = b.run_push(b.SAGITTAL, "none", b.SAGITTAL.nominal_push_N, abort=True)
+    q = np.degrees(np.array([run.system.joint_positions(x)[run.system.actuated] for x in run.log["q"]]))
+    print(f"\n11 N on the back: qp tilt max {oc.foot_tilt_max_deg:.3f} deg, CoP margin min {oc.cop_margin_min_m * 1e3:.1f} mm, "
+          f"hip max {q[:, 1].max():.1f} deg, ankle min {q[:, 0].min():.1f} deg, final error {oc.joint_error_final_deg:.3f} deg; "
+          f"none: tilt {none.foot_tilt_max_deg:.2f} deg (stopped at the 0.5 deg limit)")
+    # the issue's definition: foot flat within 0.5 deg; measured ~0.03 deg
+    assert oc.survived and oc.foot_tilt_max_deg <= b.TILT_LIMIT_DEG
+    # the CoP stays inside the sole: the law keeps the model's CoP 5 mm inside; measured 7 mm (filtered 10 ms)
+    assert oc.cop_margin_min_m > 0.002
+    # hip strategy: the hips bend forward and the ankles backward (kernel of M_fm), by degrees, not noise
+    assert q[:, 1].max() > 5.0 and q[:, 0].min() < -3.0
+    # recovery upright: every joint within 0.5 deg of home 2.5 s after the push (measured ~0.01 deg)
+    assert oc.recovered
+    # the stiff posture controller tips over under the same push
+    assert not none.survived and none.foot_tilt_max_deg > b.TILT_LIMIT_DEG
+
+
+def test_sagittal_qp_equals_the_closed_form_while_nothing_binds(sagittal_qp):
+    # Eq. 41 + M_fm^+ F_ref with the posture acceleration as ddtheta_a is the strict-priority QP's answer when
+    # no inequality binds (the law clips F_ref itself); the QP's equality accuracy is ~1e-9 relative
+    run, _ = sagittal_qp
+    m = run.metrics
+    assert not m["binding_ticks"], m["binding_ticks"]
+    assert m["qp_vs_closed_form_max"] is not None and m["qp_vs_closed_form_max"] < 1e-6
+    assert m["nan_ticks"] == 0 and m["infeasible_ticks"] == 0
+
+
+def test_frontal_ankle_strategy_survives_a_push_that_fells_none():
+    # 15 N towards -y at the shoulder, to the end of the push (2.3 s): the robot leans into the push (CoM towards
+    # +y) and keeps the foot flat; the stiff posture controller tips over the sole's edge (stopped at 0.5 deg)
+    P = b.FRONTAL.nominal_push_N
+    run, oc = b.run_push(b.FRONTAL, "qp", P, duration=b.PUSH_T0 + b.PUSH_DURATION, log_every=10)
+    _, none = b.run_push(b.FRONTAL, "none", P, abort=True)
+    lean = -np.min(run.log["com_u_m"])  # u = -y: the CoM's largest move towards +y, into the push [m]
+    print(f"\n15 N at the shoulder: qp tilt max {oc.foot_tilt_max_deg:.3f} deg, lean {lean * 1e3:.0f} mm; "
+          f"none tilt {none.foot_tilt_max_deg:.2f} deg")
+    assert oc.survived and oc.foot_tilt_max_deg <= b.TILT_LIMIT_DEG
+    # static balance needs u_cop = u + P h / (m g) inside the 71.5 mm half-sole: P h/(m g) = 82 mm at 15 N, so the
+    # CoM must move > 10 mm into the push; the lean limit is 59 mm
+    assert lean > 0.010
+    assert not none.survived
+
+
+def test_liftleg_lifts_the_left_foot_when_the_push_persists():
+    # the switching rule: once MuJoCo's CoP of both soles has moved 25 mm towards the push, the left contact is
+    # released and the left sole lifted; from then on the right sole carries the whole weight (1 N: the support
+    # polygon's contact threshold), and up to 1.0 s the right foot stays flat (0.5 deg)
+    run, oc = b.run_push(b.LIFTLEG, "qp", 6.0, duration=1.0, log_every=1)
+    t_lift = next(t for t, ph in oc.switches if ph == "single")
+    fn = np.asarray(run.log["sole_force_N"])
+    after = run.t > t_lift + 0.1
+    print(f"\nlift-leg: lift-off at {t_lift:.3f} s, left sole force after it max {fn[after, 1].max():.2f} N, "
+          f"tilt max {oc.foot_tilt_max_deg:.3f} deg")
+    assert b.PUSH_T0 < t_lift < b.PUSH_T0 + b.PUSH_RAMP
+    assert fn[after, 1].max() < b.CONTACT_MIN_N
+    assert fn[after, 0].min() > 0.9 * b.total_mass(run.system) * b.G
+    assert oc.foot_tilt_max_deg <= b.TILT_LIMIT_DEG
+    assert math.isfinite(oc.cop_margin_min_m)
+    # single support: the three-level QP equals its hierarchical closed form (Eq. 41 + M_fm^+ F_ref, ddtheta_a the
+    # lifted sole's row then the posture, each by pseudoinverse) while nothing binds; measured ~4e-13
+    assert not run.metrics["binding_ticks"]
+    assert run.metrics["qp_vs_closed_form_max"] < 1e-6
