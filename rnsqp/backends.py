@@ -34,12 +34,13 @@ class ProxsuiteBackend(Backend):
 
     name = "proxsuite"
 
-    def __init__(self, eps_abs: float = 1e-9, max_iter: int = 10_000):
+    def __init__(self, eps_abs: float = 1e-9, max_iter: int = 1_000, max_iter_in: int = 150):
         import proxsuite
 
         self._px = proxsuite.proxqp
         self.eps_abs = eps_abs
-        self.max_iter = max_iter
+        # bounded work per tick: a warm start on an infeasible level once ran 10,000 x 1,500 iterations (55 s)
+        self.max_iter, self.max_iter_in = max_iter, max_iter_in
         self._qp = None
         self._dims: tuple[int, int] | None = None
 
@@ -48,6 +49,7 @@ class ProxsuiteBackend(Backend):
         qp.settings.eps_abs = self.eps_abs
         qp.settings.eps_rel = 0.0
         qp.settings.max_iter = self.max_iter
+        qp.settings.max_iter_in = self.max_iter_in
         qp.settings.initial_guess = self._px.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         qp.init(H, g, None, None, C, l, u, compute_preconditioner=precondition)
         return qp
