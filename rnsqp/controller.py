@@ -1,12 +1,13 @@
 """The controller: each tick, stack + physics + limits -> prioritised QP -> torques.
 
-    ctrl = rnsqp.Controller(robot, stack, contacts=[...], solver="proxsuite")
+    ctrl = rnsqp.Controller(robot, stack, contacts=[...])   # solver="hqp": one DAQP call per tick
     cmd = ctrl.step(state)          # cmd.tau for MuJoCo's actuators, plus diagnostics
 
 With ``closed_form=law`` the paper's law for the same scenario runs on the same tick (``law(ctx)``
 returns joint accelerations: an nu-vector for the actuated joints, an nv-vector with NaN where the
 physics decides, or a full x = [dv; lambda] with NaN where the physics decides, when the law also
-sets contact forces); ``mode="closed-form"`` sends its torques instead of the QP's.
+sets contact forces); ``mode="closed-form"`` sends its torques instead of the QP's, and solves the QP
+beside it only with ``compare=True``.
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ from typing import Callable
 
 import numpy as np
 
-from .formulation import complete_acceleration, hard_constraints, torques
-from .qp import HierarchicalQP, LevelReport
+from .dynamics import Workspace
+from .formulation import LimitTables, complete_acceleration, hard_constraints, torques
+from .qp import DEFAULT_SOLVER, LevelReport, make_solver, report_solution
 from .stack import Stack, as_stack
 from .system import State, System
 from .task import Contact, Layout, TaskError, TaskRows, TickContext
@@ -44,6 +46,7 @@ class Command:
     closed_form_diff: float | None = None
     rows: dict[str, int] = field(default_factory=dict)
     unmet: list[int] = field(default_factory=list)  # levels met only in least squares
+    timing: dict[str, float] = field(default_factory=dict)  # seconds per part: dynamics, hard_rows, task_rows, solve, closed_form
 
     @property
     def status(self) -> list[tuple[int, str, float]]:
@@ -54,9 +57,23 @@ class Command:
 class Controller:
     """Prioritised-QP RNS controller (and the closed-form reference on the same tick)."""
 
-    def __init__(self, system: System, stack, contacts: list[Contact] | tuple = (), solver: str = "proxsuite",
+    def __init__(self, system: System, stack, contacts: list[Contact] | tuple = (), solver: str = DEFAULT_SOLVER,
                  mode: str = "qp", closed_form: ClosedFormLaw | None = None, torque_limits: bool = True,
-                 joint_limits: bool = True, dt: float = 1e-3, limit_horizon: float = 0.02):
+                 joint_limits: bool = True, dt: float = 1e-3, limit_horizon: float = 0.02, compare: bool | None = None):
+        """
+        Args:
+            system: the robot (Pinocchio + MuJoCo).
+            stack: tasks in strict priority (``a / b``), weighted inside a level (``a + w * b``).
+            contacts: contacts whose forces are QP variables.
+            solver: ``"hqp"`` (default: the whole hierarchy in one DAQP call), ``"proxsuite"`` or any
+                qpsolvers name (level-by-level cascade).
+            mode: ``"qp"`` sends the QP's torques, ``"closed-form"`` the law's.
+            closed_form: the paper's law for this stack, computed on the same tick.
+            torque_limits, joint_limits: keep the System's limits (read now, when the Controller is made).
+            dt: control period [s]; limit_horizon: look-ahead of the joint-limit rows [s].
+            compare: also solve the QP in closed-form mode (default False there; QP mode always
+                computes a given closed form beside it).
+        """
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         if mode == "closed-form" and closed_form is None:
@@ -78,47 +95,72 @@ class Controller:
             slices[c.name] = slice(off, off + c.force_dim)
             off += c.force_dim
         self.layout = Layout(system.nv, slices)
-        self.qp = HierarchicalQP(solver)
+        self.solver_name = solver
+        self.qp = make_solver(solver)
+        self.compare = (mode == "qp") if compare is None else bool(compare)
+        self.workspace = Workspace(system.model)  # Pinocchio Data reused every tick
+        self.limits = LimitTables(system)
 
     def context(self, state: State) -> TickContext:
-        """The tick context at a state (validates the state)."""
-        dyn = self.system.dynamics(state.q, state.v)
-        return TickContext(self.system, state, dyn, self.layout, self.dt)
+        """The tick context at a state (validates the state). Valid until the next call."""
+        dyn = self.system.dynamics(state.q, state.v, self.workspace)
+        return TickContext(self.system, state, dyn, self.layout, self.dt, limits=self.limits)
 
-    def _rows(self, ctx: TickContext, task) -> TaskRows:
-        rows = task.rows(ctx)
+    def _check_rows(self, ctx: TickContext, task, rows: TaskRows) -> None:
         nx = self.layout.nx
         if rows.A.ndim != 2 or rows.A.shape[1] != nx or rows.b.shape != (rows.A.shape[0],):
             raise TaskError(f"task {task.name!r}: rows have shapes A{rows.A.shape}, b{rows.b.shape}; expected A (r, {nx}), b (r,)")
         if not (np.all(np.isfinite(rows.A)) and np.all(np.isfinite(rows.b))):
             raise TaskError(f"task {task.name!r}: its rows are not finite at t={ctx.t:.4f} s (check its reference and gains)")
-        return rows
+
+    def _task_rows(self, ctx: TickContext):
+        levels = []
+        for lvl in self.stack.levels:
+            level = []
+            for t in lvl.tasks:
+                rows = t.rows(ctx)
+                self._check_rows(ctx, t, rows)
+                level.append((t.name, rows, t.weight))
+            levels.append(level)
+        return levels
 
     def step(self, state: State) -> Command:
         """One control tick at a measured state. Raises on bad input, never on an infeasible level."""
+        t0 = time.perf_counter()
         ctx = self.context(state)
+        t1 = time.perf_counter()
         hard = hard_constraints(ctx, self.contacts, self.torque_limits, self.joint_limits, self.limit_horizon)
-        levels = [[(t.name, self._rows(ctx, t), t.weight) for t in lvl.tasks] for lvl in self.stack.levels]
-        sol = self.qp.solve(hard, levels)
-        tau = torques(ctx, self.contacts, sol.x)
+        t2 = time.perf_counter()
+        levels = self._task_rows(ctx)
+        t3 = time.perf_counter()
+        timing = {"dynamics": t1 - t0, "hard_rows": t2 - t1, "task_rows": t3 - t2}
+        x_cf = None
+        if self.closed_form is not None:
+            x_cf = self.closed_form_solution(ctx, hard)
+            timing["closed_form"] = time.perf_counter() - t3
+        if self.mode == "qp" or self.compare:
+            sol = self.qp.solve(hard, levels)
+            timing["solve"] = sol.solve_time_s
+        else:  # closed-form mode, no comparison: the law's x, reported against the same rows
+            sol = report_solution(x_cf, hard, levels, 0.0, None)
+        nv = self.layout.nv
         cmd = Command(
-            tau=tau, ddq=sol.x[: self.layout.nv].copy(), forces={n: sol.x[s].copy() for n, s in self.layout.contacts.items()},
+            tau=torques(ctx, self.contacts, sol.x), ddq=sol.x[:nv].copy(),
+            forces={n: sol.x[s].copy() for n, s in self.layout.contacts.items()},
             residuals=sol.residuals, binding=sol.binding, levels=sol.levels, infeasible=sol.infeasible,
             solve_time_s=sol.solve_time_s, rows={n: r.A.shape[0] for lvl in levels for n, r, _ in lvl},
-            unmet=sol.unmet,
+            unmet=sol.unmet, timing=timing,
         )
-        if self.closed_form is not None:
-            t0 = time.perf_counter()
-            x_cf = self.closed_form_solution(ctx, hard)
-            cmd.closed_form_ddq = x_cf[: self.layout.nv]
-            cmd.closed_form_tau = torques(ctx, self.contacts, x_cf)
-            if not sol.binding:
+        if x_cf is not None:
+            cmd.closed_form_ddq = x_cf[:nv]
+            cmd.closed_form_tau = cmd.tau if sol.x is x_cf else torques(ctx, self.contacts, x_cf)
+            if sol.x is not x_cf and not sol.binding:
                 cmd.closed_form_diff = float(np.linalg.norm(cmd.ddq - cmd.closed_form_ddq)
                                              / max(np.linalg.norm(cmd.closed_form_ddq), 1e-12))
             if self.mode == "closed-form":
                 cmd.tau, cmd.ddq = cmd.closed_form_tau, cmd.closed_form_ddq
                 cmd.forces = {n: x_cf[s].copy() for n, s in self.layout.contacts.items()}
-                cmd.solve_time_s = time.perf_counter() - t0
+                cmd.solve_time_s = timing["closed_form"]
         return cmd
 
     def closed_form_solution(self, ctx: TickContext, hard=None) -> np.ndarray:
@@ -140,4 +182,4 @@ class Controller:
         """The stack as a table, with row counts from the home state."""
         ctx = self.context(self.system.keyframe())
         rows = {t.name: t.rows(ctx).A.shape[0] for t in self.stack.tasks}
-        return self.stack.table(rows)
+        return f"solver: {self.solver_name}\n" + self.stack.table(rows)

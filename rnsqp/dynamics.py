@@ -26,8 +26,23 @@ _REFERENCE_FRAMES = {
 }
 
 
+class Workspace:
+    """Pinocchio Data kept across ticks: ``createData`` costs ~300 µs on a humanoid, so a controller makes
+    one Workspace and every tick's Dynamics writes into it. ``data`` holds the tick's kinematics;
+    ``aux`` serves the quantities computed on demand (gravity, Coriolis, CoM) without disturbing them."""
+
+    def __init__(self, model: pin.Model):
+        self.data = model.createData()
+        self.aux = model.createData()
+        self.zero_v = np.zeros(model.nv)
+        self.lower = np.tril_indices(model.nv, -1)
+
+
 class Dynamics:
     """Snapshot of M, h, Mdot and frame kinematics at (q, v). Arrays are read-only by convention.
+
+    A Dynamics made with a shared :class:`Workspace` is valid until the next one made with it (the
+    controller makes one per tick); without one it owns its Data and stays valid.
 
     Attributes:
         q, v: the state (Pinocchio coordinates).
@@ -35,28 +50,31 @@ class Dynamics:
         h: bias forces (Coriolis, centrifugal, gravity, minus springs and dampers) [N·m].
     """
 
-    def __init__(self, system: "System", q: np.ndarray, v: np.ndarray):
+    def __init__(self, system: "System", q: np.ndarray, v: np.ndarray, workspace: Workspace | None = None):
         self.system = system
         self.q, self.v = q, v
-        model, data = system.model, system.model.createData()
-        self._model, self._data = model, data
-        M = pin.crba(model, data, q)
-        self.M = np.triu(M) + np.triu(M, 1).T
+        model = system.model
+        ws = workspace if workspace is not None else Workspace(model)
+        data = ws.data
+        self._model, self._data, self._ws = model, data, ws
+        M = pin.crba(model, data, q).copy()  # upper triangle only: mirror it
+        M[ws.lower] = M.T[ws.lower]
+        self.M = M
         self.h = pin.nonLinearEffects(model, data, q, v) - system.passive_force(q, v)
         # kinematics with zero acceleration: frame accelerations are then the drift terms dJ/dt v
-        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+        pin.forwardKinematics(model, data, q, v, ws.zero_v)
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
 
     @cached_property
     def g(self) -> np.ndarray:
-        """Gravity part of h alone [N·m] (own data: the tick's kinematics stay untouched)."""
-        return pin.computeGeneralizedGravity(self._model, self._model.createData(), self.q).copy()
+        """Gravity part of h alone [N·m] (aux data: the tick's kinematics stay untouched)."""
+        return pin.computeGeneralizedGravity(self._model, self._ws.aux, self.q).copy()
 
     @cached_property
     def Mdot(self) -> np.ndarray:
         """dM/dt along v, ``C + C^T`` from Pinocchio's Coriolis matrix (nv x nv)."""
-        C = pin.computeCoriolisMatrix(self._model, self._model.createData(), self.q, self.v)
+        C = pin.computeCoriolisMatrix(self._model, self._ws.aux, self.q, self.v)
         return C + C.T
 
     def frame_placement(self, frame: str) -> pin.SE3:
@@ -82,19 +100,26 @@ class Dynamics:
     @cached_property
     def com(self) -> np.ndarray:
         """Whole-body centre of mass in the world frame [m]."""
-        return pin.centerOfMass(self._model, self._model.createData(), self.q).copy()
+        self._com_terms()
+        return self._com
 
     @cached_property
     def com_jacobian(self) -> np.ndarray:
         """3 x nv Jacobian of the whole-body centre of mass (world axes)."""
-        return pin.jacobianCenterOfMass(self._model, self._model.createData(), self.q).copy()
+        return pin.jacobianCenterOfMass(self._model, self._ws.aux, self.q).copy()
 
     @cached_property
     def com_drift(self) -> np.ndarray:
         """Acceleration of the centre of mass at zero joint acceleration [m/s²]."""
-        data = self._model.createData()
-        pin.centerOfMass(self._model, data, self.q, self.v, np.zeros(self._model.nv))
-        return data.acom[0].copy()
+        self._com_terms()
+        return self._acom
+
+    def _com_terms(self) -> None:
+        # one pass gives the CoM and its drift (aux data; the tick's kinematics stay untouched)
+        if not hasattr(self, "_com"):
+            aux = self._ws.aux
+            pin.centerOfMass(self._model, aux, self.q, self.v, self._ws.zero_v)
+            self._com, self._acom = aux.com[0].copy(), aux.acom[0].copy()
 
 
 def _ref(reference: str) -> pin.ReferenceFrame:

@@ -18,9 +18,13 @@ from .task import Contact, Layout, TaskRows, TickContext
 
 
 def contact_jacobian_transpose(ctx: TickContext, contacts: list[Contact]) -> np.ndarray:
-    """nv x n_lambda matrix mapping all contact forces into generalized forces."""
-    blocks = [c.jacobian_transpose(ctx) for c in contacts]
-    return np.hstack(blocks) if blocks else np.zeros((ctx.layout.nv, 0))
+    """nv x n_lambda matrix mapping all contact forces into generalized forces (once per tick and contact set)."""
+    key = ("contact_jacobian_transpose", tuple(id(c) for c in contacts))
+    JcT = ctx.cache.get(key)
+    if JcT is None:
+        blocks = [c.jacobian_transpose(ctx) for c in contacts]
+        JcT = ctx.cache[key] = np.hstack(blocks) if blocks else np.zeros((ctx.layout.nv, 0))
+    return JcT
 
 
 def hard_constraints(ctx: TickContext, contacts: list[Contact], torque_limits: bool = True,
@@ -95,26 +99,45 @@ Bounds = tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]
 def torque_limit_bounds(ctx: TickContext, contacts: list[Contact]) -> Bounds:
     """``tau_lo - h_a <= M_a dv - J_c,a^T lambda <= tau_hi - h_a`` on actuators with finite limits."""
     sys_, dyn, nv = ctx.system, ctx.dyn, ctx.layout.nv
-    a = sys_.actuated
-    limited = np.isfinite(sys_.torque_lower) | np.isfinite(sys_.torque_upper)
-    C = np.zeros((int(limited.sum()), ctx.layout.nx))
-    C[:, :nv] = dyn.M[a[limited]]
-    C[:, nv:] = -contact_jacobian_transpose(ctx, contacts)[a[limited]]
-    labels = [f"torque:{sys_.actuator_names[i]}" for i in np.flatnonzero(limited)]
-    return C, sys_.torque_lower[limited] - dyn.h[a[limited]], sys_.torque_upper[limited] - dyn.h[a[limited]], labels
+    lim = _limit_tables(ctx)
+    rows = lim.torque_dofs
+    C = np.zeros((rows.size, ctx.layout.nx))
+    C[:, :nv] = dyn.M[rows]
+    C[:, nv:] = -contact_jacobian_transpose(ctx, contacts)[rows]
+    h = dyn.h[rows]
+    return C, lim.torque_lower - h, lim.torque_upper - h, lim.torque_labels
 
 
 def joint_limit_bounds(ctx: TickContext, horizon: float) -> Bounds:
     """``q + v T + 1/2 dv T^2`` inside the joint range, i.e. bounds on dv over the horizon T [s]."""
     sys_ = ctx.system
-    qd = sys_.joint_positions(ctx.state.q)
-    idx = [i for i in range(ctx.layout.nv) if np.isfinite(sys_.q_lower[i]) or np.isfinite(sys_.q_upper[i])]
-    C = np.zeros((len(idx), ctx.layout.nx))
-    C[np.arange(len(idx)), idx] = 1.0
+    lim = _limit_tables(ctx)
+    idx = lim.joint_dofs
+    qd = sys_.joint_positions(ctx.state.q)[idx]
+    C = np.zeros((idx.size, ctx.layout.nx))
+    C[np.arange(idx.size), idx] = 1.0
     v, T = ctx.state.v[idx], horizon
-    names = {sl.start: n for n, sl in sys_.dof_slices.items() if sl.stop - sl.start == 1}
-    return (C, 2.0 * (sys_.q_lower[idx] - qd[idx] - v * T) / T**2, 2.0 * (sys_.q_upper[idx] - qd[idx] - v * T) / T**2,
-            [f"joint_limit:{names.get(i, i)}" for i in idx])
+    return (C, 2.0 * (lim.q_lower - qd - v * T) / T**2, 2.0 * (lim.q_upper - qd - v * T) / T**2, lim.joint_labels)
+
+
+class LimitTables:
+    """Which dofs and actuators have limits, and their bounds: read once when a Controller is made."""
+
+    def __init__(self, sys_) -> None:
+        limited = np.isfinite(sys_.torque_lower) | np.isfinite(sys_.torque_upper)
+        self.torque_dofs = sys_.actuated[limited]
+        self.torque_lower, self.torque_upper = sys_.torque_lower[limited], sys_.torque_upper[limited]
+        self.torque_labels = [f"torque:{sys_.actuator_names[i]}" for i in np.flatnonzero(limited)]
+        self.joint_dofs = np.array([i for i in range(sys_.nv) if np.isfinite(sys_.q_lower[i]) or np.isfinite(sys_.q_upper[i])],
+                                   dtype=int)
+        self.q_lower, self.q_upper = sys_.q_lower[self.joint_dofs], sys_.q_upper[self.joint_dofs]
+        names = {sl.start: n for n, sl in sys_.dof_slices.items() if sl.stop - sl.start == 1}
+        self.joint_labels = [f"joint_limit:{names.get(i, i)}" for i in self.joint_dofs]
+
+
+def _limit_tables(ctx: TickContext) -> LimitTables:
+    # the controller's tables (read when it was made); a context without them reads the System now
+    return ctx.limits if ctx.limits is not None else LimitTables(ctx.system)
 
 
 def as_inequality_rows(bounds: Bounds) -> TaskRows:

@@ -9,6 +9,7 @@ are into Pinocchio's velocity vector (free-flyer rows: linear 0:3 then angular 3
 from __future__ import annotations
 
 import re
+from functools import lru_cache
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -144,6 +145,9 @@ def parse_partition(
     )
 
 
+@lru_cache(maxsize=256)
 def index_array(idx: tuple[int, ...]) -> np.ndarray:
-    """Indices as an integer array usable for numpy fancy indexing (also when empty)."""
-    return np.asarray(idx, dtype=int)
+    """Indices as a read-only integer array usable for numpy fancy indexing (also when empty); memoised."""
+    a = np.asarray(idx, dtype=int)
+    a.flags.writeable = False
+    return a

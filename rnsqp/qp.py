@@ -1,4 +1,8 @@
-"""Strict-priority QP by successive null spaces.
+"""Strict-priority QP: the shared problem and report types, and the level-by-level cascade.
+
+The default solver is one hierarchical call per tick (:mod:`rnsqp.hqp`); the cascade below, one QP per
+level over successive null spaces, stays as the ``solver=`` option for proxsuite or any qpsolvers
+backend, and as an independent second implementation of the same strict priority.
 
 Hard constraints come first: equalities ``E x = f`` (unactuated rows of the equation of motion,
 contacts) and inequalities ``l <= C x <= u`` (torque, joint and friction limits). Their equality
@@ -37,7 +41,7 @@ class LevelReport:
     residual: float
     solve_time_s: float
     iterations: int | None
-    dof_left: int  # dimension of the free space after this level
+    dof_left: int | None  # dimension of the free space after this level (cascade only; None for "hqp")
 
 
 @dataclass
@@ -63,12 +67,73 @@ class Solution:
 
 @dataclass
 class HardConstraints:
+    """What every tick must keep: ``E x = f`` (physics, contacts) and ``l <= C x <= u`` (limits, friction)."""
+
     E: np.ndarray
     f: np.ndarray
     C: np.ndarray
     l: np.ndarray
     u: np.ndarray
     labels: list[str] = field(default_factory=list)
+
+    @property
+    def nx(self) -> int | None:
+        """Number of QP variables, if any hard row tells it."""
+        if self.E.shape[0]:
+            return self.E.shape[1]
+        return self.C.shape[1] if self.C.shape[0] else None
+
+
+Level = list[tuple[str, TaskRows, float]]  # (task name, its rows this tick, its weight)
+
+
+def task_residuals(x: np.ndarray, level: Level, residuals: dict[str, float]) -> float:
+    """Each task's residual norm at x (into ``residuals``); the level's largest, relative to 1 + |b|."""
+    worst = 0.0
+    for n, rows, _ in level:
+        if not rows.A.shape[0]:
+            residuals[n] = 0.0
+            continue
+        d = rows.A @ x - rows.b
+        rv = float(np.linalg.norm(d if rows.kind == "eq" else np.maximum(d, 0.0)))
+        residuals[n] = rv
+        worst = max(worst, rv / (1.0 + float(np.linalg.norm(rows.b))))
+    return worst
+
+
+def binding_rows(x: np.ndarray, hard: HardConstraints, task_ineqs: list[tuple[np.ndarray, np.ndarray, list[str]]]) -> list[str]:
+    """Names of the limit rows at a bound (``:lower``/``:upper``, ``(violated)`` past it) and binding inequality tasks."""
+    binding: list[str] = []
+    if hard.C.shape[0]:
+        l, u = hard.l, hard.u
+        cx = hard.C @ x
+        fl, fu = np.isfinite(l), np.isfinite(u)
+        tol = BINDING_TOL * (1.0 + np.maximum(np.where(fl, np.abs(l), 0.0), np.where(fu, np.abs(u), 0.0)))
+        lo_gap, hi_gap = cx - l, u - cx
+        for i in np.flatnonzero((lo_gap <= tol) | (hi_gap <= tol)):
+            lab = hard.labels[i]
+            if lo_gap[i] <= tol[i]:
+                binding.append(f"{lab}:lower" if lo_gap[i] >= -tol[i] else f"{lab}:lower(violated)")
+            else:
+                binding.append(f"{lab}:upper" if hi_gap[i] >= -tol[i] else f"{lab}:upper(violated)")
+    for G, hh, names in task_ineqs:
+        if np.any(G @ x - hh >= -BINDING_TOL * (1 + np.abs(hh))):
+            binding.extend(f"task:{n}" for n in names)
+    return binding
+
+
+def report_solution(x: np.ndarray, hard: HardConstraints, levels: list[Level], solve_time_s: float,
+                    iterations: int | None, status: str = "ok") -> Solution:
+    """The Solution of a one-call solve: per-level status from the residuals (``status`` overrides "ok")."""
+    hard_res = float(np.linalg.norm(hard.E @ x - hard.f)) if hard.E.shape[0] else 0.0
+    residuals: dict[str, float] = {}
+    reports = []
+    for k, level in enumerate(levels):
+        worst = task_residuals(x, level, residuals)
+        st = status if status != "ok" else ("unmet" if worst > UNMET_TOL else "ok")
+        reports.append(LevelReport(k + 1, [n for n, _, _ in level], st, worst, solve_time_s, iterations, None))
+    ineqs = [(r.A, r.b, [n]) for level in levels for n, r, _ in level if r.kind == "ineq" and r.A.shape[0]]
+    return Solution(x, reports, residuals, binding_rows(x, hard, ineqs), hard_res, solve_time_s)
 
 
 def null_basis(A: np.ndarray, rtol: float = 1e-10) -> tuple[np.ndarray, int]:
@@ -114,7 +179,7 @@ def polish(y: np.ndarray, L: np.ndarray, c: np.ndarray, C: np.ndarray, l: np.nda
     return yp
 
 
-class HierarchicalQP:
+class CascadeQP:
     """Solves a stack level by level; one backend instance per level (warm starts stay level-local)."""
 
     def __init__(self, solver: str = "proxsuite", regularization: float = 1e-9):
@@ -127,10 +192,10 @@ class HierarchicalQP:
             self._backends[k] = make_backend(self.solver)
         return self._backends[k]
 
-    def solve(self, hard: HardConstraints, levels: list[list[tuple[str, TaskRows, float]]]) -> Solution:
+    def solve(self, hard: HardConstraints, levels: list[Level]) -> Solution:
         t_start = time.perf_counter()
         E, f = hard.E, hard.f
-        nx = E.shape[1] if E.size else (hard.C.shape[1] if hard.C.size else None)
+        nx = hard.nx
         if nx is None:
             nx = next(rows.A.shape[1] for lvl in levels for _, rows, _ in lvl)
         x = np.linalg.lstsq(E, f, rcond=None)[0] if E.shape[0] else np.zeros(nx)
@@ -189,16 +254,7 @@ class HierarchicalQP:
             x = x + Z @ z
             if ns:
                 kept.append((G, h + np.maximum(s, 0.0), [n for n, _, _ in ineqs]))
-            res_norm = 0.0
-            for n, rows, w in level:
-                if rows.kind == "eq":
-                    rv = float(np.linalg.norm(rows.A @ x - rows.b)) if rows.A.shape[0] else 0.0
-                    scale = 1.0 + float(np.linalg.norm(rows.b))
-                else:
-                    rv = float(np.linalg.norm(np.maximum(rows.A @ x - rows.b, 0.0))) if rows.A.shape[0] else 0.0
-                    scale = 1.0 + float(np.linalg.norm(rows.b))
-                residuals[n] = rv
-                res_norm = max(res_norm, rv / scale)
+            res_norm = task_residuals(x, level, residuals)
             if status == "ok" and res_norm > UNMET_TOL:
                 status = "unmet"
             if A.shape[0] and Z.shape[1]:
@@ -206,17 +262,21 @@ class HierarchicalQP:
                 Z = Z @ N
             reports.append(LevelReport(k + 1, [n for n, _, _ in level], status, res_norm,
                                        time.perf_counter() - t0, iters, Z.shape[1]))
-        binding = []
-        if C.shape[0]:
-            cx = C @ x
-            for i, lab in enumerate(labels):
-                tol = BINDING_TOL * (1.0 + max(abs(l[i]) if np.isfinite(l[i]) else 0.0, abs(u[i]) if np.isfinite(u[i]) else 0.0))
-                if cx[i] - l[i] <= tol:
-                    binding.append(f"{lab}:lower" if cx[i] - l[i] >= -tol else f"{lab}:lower(violated)")
-                elif u[i] - cx[i] <= tol:
-                    binding.append(f"{lab}:upper" if u[i] - cx[i] >= -tol else f"{lab}:upper(violated)")
-        for G, hh, names in kept:
-            gx = G @ x
-            if np.any(gx - hh >= -BINDING_TOL * (1 + np.abs(hh))):
-                binding.extend(f"task:{n}" for n in names)
+        binding = binding_rows(x, hard, kept)
         return Solution(x, reports, residuals, binding, hard_res, time.perf_counter() - t_start)
+
+
+DEFAULT_SOLVER = "hqp"
+
+
+def make_solver(name: str = DEFAULT_SOLVER, **options):
+    """A strict-priority solver by name: ``"hqp"`` (one DAQP call per tick, the default) or the cascade
+    with a backend: ``"proxsuite"`` or any qpsolvers name (``"daqp"``, ``"osqp"``, ...)."""
+    if not isinstance(name, str):
+        raise TypeError(f"solver must be a name (str), got {type(name).__name__}")
+    if name == "hqp":
+        from .hqp import OneCallHierarchy
+
+        return OneCallHierarchy(**options)
+    make_backend(name)  # fails now, naming the solver and the available ones, if it is not installed
+    return CascadeQP(name, **options)

@@ -46,8 +46,8 @@ class Coupling:
 
 def _schur(M: np.ndarray, Md: np.ndarray | None, rows, cols, elim):
     """``M[r,c] - M[r,e] M[e,e]^-1 M[e,c]`` and (if Md is given) its time derivative."""
-    A = M[np.ix_(rows, cols)]
-    dA = None if Md is None else Md[np.ix_(rows, cols)]
+    A = M[rows][:, cols]
+    dA = None if Md is None else Md[rows][:, cols]
     if len(elim) == 0:
         return A, dA
     Mre, Mee, Mec = M[np.ix_(rows, elim)], M[np.ix_(elim, elim)], M[np.ix_(elim, cols)]

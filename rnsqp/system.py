@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from .bridge import StateBridge
-from .dynamics import Dynamics
+from .dynamics import Dynamics, Workspace
 from .partition import Partition, PartitionError, parse_partition
 
 _PARTITION_PREFIX = "rnsqp:partition:"
@@ -285,11 +285,20 @@ class System:
 
     def passive_force(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Joint spring and damper forces in Pinocchio coordinates [N·m]: ``-K(q - q_s) - D v``."""
-        qd = np.nan_to_num(self.joint_positions(q))
-        return -self.stiffness * (qd - self._spring_rest) - self.damping * v
+        out = -self.damping * v
+        if self._scalar_dofs.size:  # springs sit on single-dof joints only (free joints have none)
+            k = self.stiffness[self._scalar_dofs]
+            out[self._scalar_dofs] -= k * (q[self._scalar_q] - self._spring_rest[self._scalar_dofs])
+        return out
 
     def frame_id(self, name: str) -> int:
         """Pinocchio frame id of a site or body; error naming the robot and the frame otherwise."""
+        cache = self.__dict__.setdefault("_frame_ids", {})
+        if name not in cache:
+            cache[name] = self._find_frame(name)
+        return cache[name]
+
+    def _find_frame(self, name: str) -> int:
         if not self.model.existFrame(name):
             frames = [f.name for f in self.model.frames if f.type in (pin.FrameType.OP_FRAME, pin.FrameType.BODY)]
             raise KeyError(f"robot {self.name!r} has no frame {name!r} (sites and bodies: {', '.join(frames)})")
@@ -298,8 +307,10 @@ class System:
                 return self.model.getFrameId(name, ftype)
         return self.model.getFrameId(name)
 
-    def dynamics(self, q: np.ndarray, v: np.ndarray) -> Dynamics:
-        """Everything the algebra and the QP need at one state (see :class:`rnsqp.dynamics.Dynamics`)."""
+    def dynamics(self, q: np.ndarray, v: np.ndarray, workspace: Workspace | None = None) -> Dynamics:
+        """Everything the algebra and the QP need at one state (see :class:`rnsqp.dynamics.Dynamics`).
+
+        ``workspace``: Pinocchio Data to reuse (a controller keeps one); None makes a fresh one."""
         for label, x, n in (("configuration q", q, self.nq), ("velocity v", v, self.nv)):
             x = np.asarray(x)
             if x.shape != (n,):
@@ -307,7 +318,7 @@ class System:
             if not np.all(np.isfinite(x)):
                 bad = np.flatnonzero(~np.isfinite(x)).tolist()
                 raise ValueError(f"robot {self.name!r}: {label} is not finite at indices {bad}")
-        return Dynamics(self, np.asarray(q, dtype=float), np.asarray(v, dtype=float))
+        return Dynamics(self, np.asarray(q, dtype=float), np.asarray(v, dtype=float), workspace)
 
     def __repr__(self) -> str:
         return f"System({self.name!r}, nq={self.nq}, nv={self.nv}, nu={self.nu}, partitions={list(self.partitions)})"

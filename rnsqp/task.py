@@ -18,6 +18,7 @@ from .dynamics import Dynamics
 from .system import State, System
 
 if TYPE_CHECKING:
+    from .rns import Coupling
     from .stack import Level, Stack
 
 
@@ -52,14 +53,27 @@ class TickContext:
     dyn: Dynamics
     layout: Layout
     dt: float  # control period [s]
-    cache: dict[str, Any] = field(default_factory=dict)
+    cache: dict[Any, Any] = field(default_factory=dict)  # free-form per-tick memo for task modules
+    limits: Any = None  # the controller's formulation.LimitTables (None: read from the System)
+    _couplings: dict[int, Any] = field(default_factory=dict, repr=False)
 
     @property
     def t(self) -> float:
         return self.state.t
 
+    def coupling(self, partition) -> "Coupling":
+        """The partition's coupling inertia and its derivative at this tick, computed once per tick."""
+        c = self._couplings.get(id(partition))
+        if c is None or c.partition is not partition:
+            from .rns import coupling  # rns builds on dynamics only; imported here to keep task.py light
+
+            c = self._couplings[id(partition)] = coupling(self.dyn, partition)
+        return c
+
     def acc_rows(self, J: np.ndarray) -> np.ndarray:
         """Rows over x for a Jacobian J (r x nv) acting on dv (zeros over contact forces)."""
+        if J.shape[1] == self.layout.nx:
+            return J
         A = np.zeros((J.shape[0], self.layout.nx))
         A[:, : self.layout.nv] = J
         return A
@@ -73,6 +87,7 @@ class TaskRows:
     b: np.ndarray
     kind: str = "eq"
     labels: list[str] | None = None  # per-row names (inequalities: reported when binding)
+    unit_rows: bool = False  # every row of A is a unit vector (a joint selection): lets "hqp" skip residual variables
 
 
 class Trajectory(Protocol):
@@ -86,10 +101,11 @@ class Constant:
 
     def __init__(self, value):
         self.value = np.atleast_1d(np.asarray(value, dtype=float))
+        self._zero = np.zeros_like(self.value)
+        self._checked: int | None = None  # the size it was validated against
 
     def sample(self, t: float):
-        z = np.zeros_like(self.value)
-        return self.value, z, z
+        return self.value, self._zero, self._zero
 
 
 def as_trajectory(ref) -> Trajectory:
@@ -99,12 +115,16 @@ def as_trajectory(ref) -> Trajectory:
 
 def sample_reference(task_name: str, ref: Trajectory, t: float, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sample a reference and check its size and finiteness, naming the task otherwise."""
+    if isinstance(ref, Constant) and ref._checked == size:  # checked on an earlier tick; it cannot change
+        return ref.value, ref._zero, ref._zero
     out = tuple(np.atleast_1d(np.asarray(x, dtype=float)) for x in ref.sample(t))
     for label, x in zip(("value", "rate", "acceleration"), out):
         if x.shape != (size,):
             raise TaskError(f"task {task_name!r}: reference {label} has shape {x.shape}, expected ({size},)")
         if not np.all(np.isfinite(x)):
             raise TaskError(f"task {task_name!r}: reference {label} is not finite at t={t:.4f} s: {x}")
+    if isinstance(ref, Constant):
+        ref._checked = size
     return out  # type: ignore[return-value]
 
 

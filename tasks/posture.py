@@ -28,7 +28,7 @@ class Posture(Task):
         qr, vr, ar = sample_reference(self.name, self._ref, ctx.t, self.idx.size)
         A = np.zeros((self.idx.size, ctx.layout.nx))
         A[np.arange(self.idx.size), self.idx] = 1.0
-        return TaskRows(A, ar + self.kp * (qr - q) + self.kd * (vr - ctx.state.v[self.idx]))
+        return TaskRows(A, ar + self.kp * (qr - q) + self.kd * (vr - ctx.state.v[self.idx]), unit_rows=True)
 
 
 class JointAcceleration(Task):
@@ -51,4 +51,4 @@ class JointAcceleration(Task):
             raise TaskError(f"task {self.name!r}: acceleration has shape {a.shape}, expected ({self.idx.size},)")
         A = np.zeros((self.idx.size, ctx.layout.nx))
         A[np.arange(self.idx.size), self.idx] = 1.0
-        return TaskRows(A, a)
+        return TaskRows(A, a, unit_rows=True)

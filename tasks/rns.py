@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from rnsqp.rns import coupling
 from rnsqp.task import Task, TaskRows, TickContext, as_trajectory, sample_reference
 
 from ._common import resolve_partition
@@ -23,6 +22,7 @@ class ImposedForce(Task):
 
     def bind(self, system) -> None:
         self.partition = resolve_partition(self.name, system, self.partition_spec)
+        self._active = np.asarray(self.partition.active, dtype=int)
         if self.reference is None:
             self.reference = np.zeros(self.partition.n_base)
         self._ref = as_trajectory(self.reference)
@@ -31,14 +31,10 @@ class ImposedForce(Task):
         return sample_reference(self.name, self._ref, ctx.t, self.partition.n_base)[0]
 
     def rows(self, ctx: TickContext) -> TaskRows:
-        c = ctx.cache.get(("coupling", self.partition.name, self.partition.base, self.partition.active))
-        if c is None:
-            c = coupling(ctx.dyn, self.partition)
-            ctx.cache[("coupling", self.partition.name, self.partition.base, self.partition.active)] = c
+        c = ctx.coupling(self.partition)
         A = np.zeros((self.partition.n_base, ctx.layout.nx))
-        A[:, list(self.partition.active)] = c.M_bm
-        th = ctx.state.v[list(self.partition.active)]
-        return TaskRows(A, self.imposed_force_reference(ctx) - c.Mdot_bm @ th)
+        A[:, self._active] = c.M_bm
+        return TaskRows(A, self.imposed_force_reference(ctx) - c.Mdot_bm @ ctx.state.v[self._active])
 
 
 class Reactionless(ImposedForce):

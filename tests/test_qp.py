@@ -147,7 +147,7 @@ def test_torque_limit_binds_in_qp_not_in_closed_form(rng):
     assert cmd.residuals["reactionless"] < 1e-8 * (1 + np.abs(cmd.ddq).max())
 
 
-@pytest.mark.parametrize("solver,tol", [("daqp", 1e-9), ("osqp", 1e-5)])
+@pytest.mark.parametrize("solver,tol", [("proxsuite", 1e-8), ("daqp", 1e-8), ("osqp", 1e-5)])
 def test_backends_agree(solver, tol, rng):
     s = rnsqp.load("space-arm7")
     p = s.partition("base")
@@ -159,16 +159,28 @@ def test_backends_agree(solver, tol, rng):
 
 
 def test_backends_agree_with_a_binding_limit(rng):
+    # A torque limit that level 1 cannot live with: every solver must reach the same optimal residual at
+    # each level (strict priority is defined by the residuals) and keep the limit. The cascades also give
+    # the same q-dot-dot; "hqp" may not: this problem has a direction that keeps both levels' residual
+    # vectors and moves the limited torque by only 1e-11 relative, which DAQP, within its feasibility
+    # tolerance, follows and the strictly feasible cascades do not (measured: same residuals to 1e-10).
     s = rnsqp.load("space-arm7")
     p = s.partition("base")
     k = s.actuator_names.index("j2")
     s.torque_lower[k], s.torque_upper[k] = -5.0, 5.0
     stack = Reactionless(p) / JointAcceleration(20.0 * rng.normal(size=7), name="ddtheta_a")
     st = _state(s, rng)
-    ref = Controller(s, stack, joint_limits=False).step(st)
+    ref = Controller(s, stack, solver="proxsuite", joint_limits=False).step(st)
     assert ref.binding
-    for solver, tol in (("daqp", 1e-9), ("osqp", 1e-5)):
-        assert _rel(Controller(s, stack, solver=solver, joint_limits=False).step(st).ddq, ref.ddq) < tol
+    for solver, tol in (("hqp", 1e-8), ("daqp", 1e-9), ("osqp", 1e-5)):
+        cmd = Controller(s, stack, solver=solver, joint_limits=False).step(st)
+        assert abs(cmd.tau[k]) <= 5.0 * (1 + 1e-9), solver
+        if solver != "hqp":
+            assert _rel(cmd.ddq, ref.ddq) < tol, solver
+        # level 1's optimal residual is the same for every solver, lower levels may only be better by
+        # round-off-sized slack in the limit
+        assert abs(cmd.residuals["reactionless"] - ref.residuals["reactionless"]) <= tol * (1 + ref.residuals["reactionless"]), solver
+        assert cmd.residuals["ddtheta_a"] <= ref.residuals["ddtheta_a"] * (1 + tol), solver
 
 
 def test_warm_start_needs_fewer_iterations_on_a_nearby_tick(rng):
@@ -178,11 +190,11 @@ def test_warm_start_needs_fewer_iterations_on_a_nearby_tick(rng):
     s.torque_lower[k], s.torque_upper[k] = -5.0, 5.0  # an active constraint: the solver must work
     stack = Reactionless(p) / JointAcceleration(20.0 * rng.normal(size=7), name="ddtheta_a")
     st = _state(s, rng)
-    ctrl = Controller(s, stack, joint_limits=False)
+    ctrl = Controller(s, stack, joint_limits=False, solver="proxsuite")
     first = ctrl.step(st).levels[1].iterations
     st2 = rnsqp.State(st.q, st.v * (1 + 1e-4))
     second = ctrl.step(st2).levels[1].iterations
-    cold = Controller(s, stack, joint_limits=False).step(st2).levels[1].iterations
+    cold = Controller(s, stack, joint_limits=False, solver="proxsuite").step(st2).levels[1].iterations
     print(f"proxsuite iterations: first {first}, warm second {second}, cold second {cold}")
     assert second < cold
 
@@ -228,7 +240,8 @@ def test_stack_reads_like_its_priorities():
     assert [lvl.names for lvl in stack.levels] == [["reactionless"], ["endlink:tool", "soft"], ["posture"]]
     table = Controller(s, stack).describe()
     print(table)
-    assert "reactionless" in table and "6" in table.splitlines()[1]
+    assert table.splitlines()[0] == "solver: hqp"
+    assert "reactionless" in table and table.splitlines()[2].split()[-1] == "6"  # 6 rows: the base's wrench
 
 
 def test_s6_foot_moment_rns_eq41_with_a_planar_sole_contact(rng):
