@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from . import urdf
 from .bridge import StateBridge
 from .dynamics import Dynamics
 from .partition import Partition, PartitionError, parse_partition
@@ -54,24 +55,40 @@ class System:
         q_lower, q_upper: joint position limits per dof in Pinocchio coordinates (±inf if none,
             NaN rows for free joints).
         partitions: name -> Partition, in file order; the first is the default.
+        velocity_limit: joint speed limit |v| per dof [rad/s or m/s] from a URDF's ``<limit velocity>``
+            (inf where none, and for every dof of an MJCF, which has no such field). Not enforced here.
     """
 
-    def __init__(self, path: str | Path, partition: str | Partition | None = None, name: str | None = None):
+    def __init__(self, path: str | Path, partition: str | Partition | None = None, name: str | None = None,
+                 floating: bool = False, srdf: str | Path | None = None, home: str | None = None,
+                 feet: tuple[str, ...] = ()):
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"robot model file not found: {path}")
         self.path = path
         self.name = name or path.stem
-        try:
-            self.mj_model = mujoco.MjModel.from_xml_path(str(path))
-        except Exception as exc:  # MuJoCo's error names the element; keep it
-            raise ModelError(f"{path}: MuJoCo cannot load it: {exc}") from exc
+        is_urdf = path.suffix.lower() == ".urdf"
+        if not is_urdf and (floating or srdf is not None or feet):
+            raise ModelError(f"{path}: floating/srdf/feet apply to URDF files; an MJCF declares its free joint and keys")
+        built = None
+        if is_urdf:  # rnsqp.urdf owns the conversion (package:// meshes, free joint, motors, SRDF keys)
+            try:
+                built = urdf.build(path, floating=floating, srdf=srdf, home=home, feet=feet)
+            except urdf.URDFError as exc:
+                raise ModelError(str(exc)) from exc
+            self.mj_model = built.mj_model
+        else:
+            try:
+                self.mj_model = mujoco.MjModel.from_xml_path(str(path))
+            except Exception as exc:  # MuJoCo's error names the element; keep it
+                raise ModelError(f"{path}: MuJoCo cannot load it: {exc}") from exc
         self.nq, self.nv, self.nu = self.mj_model.nq, self.mj_model.nv, self.mj_model.nu
         self._read_joints()  # before Pinocchio: it crashes on some joints we reject with a clear error
-        if path.suffix.lower() == ".urdf":
-            self.model = pin.buildModelFromUrdf(str(path))
-        else:
-            self.model = pin.buildModelFromMJCF(str(path))
+        self.model = built.pin_model if built is not None else pin.buildModelFromMJCF(str(path))
+        self.velocity_limit = np.full(self.nv, np.inf)
+        if built is not None:
+            for jname, vmax in built.velocity_limit.items():
+                self.velocity_limit[self.dof_slices[jname]] = vmax
         # Pinocchio's MJCF parser keeps its own default gravity; the file's <option gravity> rules
         self.model.gravity = pin.Motion(np.concatenate([self.mj_model.opt.gravity, np.zeros(3)]))
         self.bridge = StateBridge(self.model, self.mj_model)
@@ -84,9 +101,16 @@ class System:
         self._default_partition = self.partition(partition) if partition is not None else None
 
     @classmethod
-    def from_file(cls, path: str | Path, partition: str | Partition | None = None) -> "System":
-        """Load an MJCF (or URDF) file; ``partition`` selects the default partition by name."""
-        return cls(path, partition=partition)
+    def from_file(cls, path: str | Path, partition: str | Partition | None = None, floating: bool = False,
+                  srdf: str | Path | None = None, home: str | None = None, feet: tuple[str, ...] = ()) -> "System":
+        """Load an MJCF or URDF file; ``partition`` selects the default partition by name.
+
+        URDF only (see :mod:`rnsqp.urdf`): ``floating=True`` gives the root link a free joint
+        ``root_joint`` (MuJoCo free joint, Pinocchio ``JointModelFreeFlyer``) and adds a floor at
+        z = 0; ``srdf`` turns its ``group_state`` poses into keyframes, ``home`` names the one
+        copied to ``"home"``; ``feet`` are frames a floating robot's keyframes put on the floor.
+        """
+        return cls(path, partition=partition, floating=floating, srdf=srdf, home=home, feet=feet)
 
     # ---- reading the model -------------------------------------------------------------------
     def _read_joints(self) -> None:
@@ -159,6 +183,9 @@ class System:
                 clo, chi = m.actuator_ctrlrange[a] * gear
                 lo, hi = max(lo, min(clo, chi)), min(hi, max(clo, chi))
             self.torque_lower[a], self.torque_upper[a] = min(lo, hi), max(lo, hi)
+        if self.nu == 0:
+            raise ModelError(f"{self.path}: no actuator, so nothing to control (a URDF needs a non-fixed joint, "
+                             "an MJCF an <actuator> section)")
         if len(set(self.actuated.tolist())) != self.nu:
             raise ModelError(f"{self.path}: two actuators drive the same joint")
         # selection matrix S: tau_generalized = S^T tau_actuators (joint units)
@@ -314,7 +341,9 @@ class System:
 
 
 def robot_path(name: str) -> Path:
-    """Path of ``robots/<name>.xml``; error listing the robots otherwise."""
+    """Path of ``robots/<name>.xml`` or of a URDF robot's file; error listing the robots otherwise."""
+    if name in urdf.ROBOTS:
+        return urdf.robots_dir() / urdf.ROBOTS[name].urdf
     path = ROBOTS_DIR / f"{name}.xml"
     if not path.is_file():
         raise FileNotFoundError(f"no robot {name!r} in {ROBOTS_DIR} (robots: {', '.join(list_robots())})")
@@ -322,10 +351,15 @@ def robot_path(name: str) -> Path:
 
 
 def list_robots() -> list[str]:
-    """Names of the robots in robots/."""
-    return sorted(p.stem for p in ROBOTS_DIR.glob("*.xml"))
+    """Names of the robots: the MJCF files in robots/ and the URDF robots of :data:`rnsqp.urdf.ROBOTS`."""
+    return sorted([p.stem for p in ROBOTS_DIR.glob("*.xml")] + list(urdf.ROBOTS))
 
 
 def load(name: str, partition: str | None = None) -> System:
-    """Load robot ``name`` from robots/ into Pinocchio and MuJoCo."""
+    """Load robot ``name`` (robots/ MJCF, or a URDF robot of example-robot-data) into Pinocchio and MuJoCo."""
+    if name in urdf.ROBOTS:
+        r = urdf.ROBOTS[name]
+        srdf = urdf.robots_dir() / r.srdf if r.srdf else None
+        return System(robot_path(name), partition=partition, name=name, floating=r.floating, srdf=srdf,
+                      home=r.home, feet=r.feet)
     return System(robot_path(name), partition=partition, name=name)
