@@ -1,7 +1,7 @@
 """Independent check that Pinocchio (control model) and MuJoCo (physics) describe the same robot.
 
 At random states: mass matrix, bias forces (Coriolis, centrifugal, gravity, springs, dampers) and
-every site's Jacobian, compared after the coordinate change of :mod:`rnsqp.bridge`.
+the Jacobian of every site and every body (at the body frame's origin), compared after the coordinate change of :mod:`rnsqp.bridge`.
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 
 from .system import System
 
@@ -40,6 +41,9 @@ def check_model(system: System, states: int = 50, seed: int = 0) -> ModelCheck:
     m = system.mj_model
     d = mujoco.MjData(m)
     sites = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SITE, i) for i in range(m.nsite)]
+    # bodies Pinocchio also names as a body frame (a site of the same name would win in frame_id)
+    bodies = [(i, n) for i in range(1, m.nbody) if (n := mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, i))
+              and n not in sites and system.model.existFrame(n, pin.FrameType.BODY)]
     errs = np.zeros(3)
     M_mj = np.zeros((m.nv, m.nv))
     for _ in range(states):
@@ -57,4 +61,8 @@ def check_model(system: System, states: int = 50, seed: int = 0) -> ModelCheck:
             jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
             mujoco.mj_jacSite(m, d, jp, jr, i)
             errs[2] = max(errs[2], _rel(dyn.frame_jacobian(s) @ T, np.vstack([jp, jr])))
+        for i, b in bodies:
+            jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+            mujoco.mj_jacBody(m, d, jp, jr, i)
+            errs[2] = max(errs[2], _rel(dyn.frame_jacobian(b) @ T, np.vstack([jp, jr])))
     return ModelCheck(system.name, *errs)

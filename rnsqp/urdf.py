@@ -19,8 +19,12 @@ with ``mujoco.MjSpec`` before compiling it:
 * the SRDF ``<group_state>`` poses become keyframes (``home`` is the robot's chosen state); for a
   floating robot the base height puts the ``feet`` frames on the floor.
 
-Visual geometry is discarded (MuJoCo's URDF default): the collision geometry is what MuJoCo
-simulates and renders. Units: SI.
+Visual geometry is discarded (MuJoCo's URDF default): the URDF collision geometry is what MuJoCo
+simulates and renders. MuJoCo collides meshes as their convex hulls, which overlap between
+neighbouring links (Talos at half_sitting: hip and knee hulls 9 cm deep into the next link but one),
+so robot geoms collide with the world (floor, objects) and not with each other. Talos stands on its
+URDF foot collision meshes (``leg_*_6_link``: a 0.22 m x 0.135 m flat bottom 0.45 mm below the
+sole frame). Units: SI.
 """
 
 from __future__ import annotations
@@ -230,6 +234,8 @@ def build(
     # inertia only from <inertial>, as Pinocchio does: a link without one is massless in both engines
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     _resolve_meshes(spec, path, roots, dropped)
+    for g in spec.geoms:  # collide with the world, not with each other (see the module docstring)
+        g.contype, g.conaffinity = 1, 0
 
     by_name = {j.name: j for j in spec.joints}
     friction = [j.name for j in spec.joints if j.frictionloss != 0]
@@ -253,7 +259,7 @@ def build(
         if root is None:
             raise URDFError(f"{path}: no link to put a free joint on")
         root.add_freejoint(name=ROOT_JOINT)
-        spec.worldbody.add_geom(name=FLOOR, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05])
+        spec.worldbody.add_geom(name=FLOOR, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], contype=0, conaffinity=1)
 
     for j in joints:  # one motor per actuated joint, in URDF order; gear 1: ctrl is the joint torque
         act = spec.add_actuator(name=j.name, target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
