@@ -35,6 +35,11 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-12))
 
 
+def _jac(dyn, frame: str) -> np.ndarray:
+    # Pinocchio's Python binding returns a 6 x 1 Jacobian as a flat (6,) array: restore the matrix
+    return np.reshape(dyn.frame_jacobian(frame), (6, -1))
+
+
 def check_model(system: System, states: int = 50, seed: int = 0) -> ModelCheck:
     """Compare Pinocchio and MuJoCo at ``states`` random states."""
     rng = np.random.default_rng(seed)
@@ -60,9 +65,9 @@ def check_model(system: System, states: int = 50, seed: int = 0) -> ModelCheck:
         for i, s in enumerate(sites):
             jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
             mujoco.mj_jacSite(m, d, jp, jr, i)
-            errs[2] = max(errs[2], _rel(dyn.frame_jacobian(s) @ T, np.vstack([jp, jr])))
+            errs[2] = max(errs[2], _rel(_jac(dyn, s) @ T, np.vstack([jp, jr])))
         for i, b in bodies:
             jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
             mujoco.mj_jacBody(m, d, jp, jr, i)
-            errs[2] = max(errs[2], _rel(dyn.frame_jacobian(b) @ T, np.vstack([jp, jr])))
+            errs[2] = max(errs[2], _rel(_jac(dyn, b) @ T, np.vstack([jp, jr])))
     return ModelCheck(system.name, *errs)

@@ -316,6 +316,7 @@ def _in_pinocchio_order(path: Path) -> str:
 def _resolve_meshes(spec: mujoco.MjSpec, path: Path, roots: list[Path], dropped: list[str]) -> None:
     """Point every mesh at its file; drop meshes MuJoCo cannot read, and their geoms, with a warning."""
     spec.meshdir = ""
+    spec.strippath = False  # the resolved paths are absolute and must stay so
     unreadable = []
     for mesh in list(spec.meshes):
         file = resolve_package_uri(mesh.file, roots, path.parent, f"{path}: mesh {mesh.name!r}")

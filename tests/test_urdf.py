@@ -191,6 +191,20 @@ def test_bad_package_path_names_the_mesh_and_the_package(tmp_path):
         rnsqp.System.from_file(_urdf(tmp_path, joint, geom, "tiny2.urdf"))
 
 
+def test_unreadable_mesh_is_dropped_with_a_warning_and_the_inertia_kept(tmp_path):
+    # MuJoCo reads no DAE: the geom goes (warning names the mesh and the link); the link's
+    # <inertial> stays, so the mass matrix still agrees with Pinocchio's
+    (tmp_path / "paw.dae").write_text("<COLLADA/>")
+    joint = ('<joint name="hinge" type="revolute"><parent link="a"/><child link="b"/><axis xyz="1 0 0"/>'
+             '<origin xyz="0 0 0.1"/><limit effort="5" velocity="2" lower="-1" upper="1"/></joint>')
+    geom = '<collision><geometry><mesh filename="paw.dae"/></geometry></collision>'
+    with pytest.warns(UserWarning, match=r"dropped meshes paw .*links b"):
+        system = rnsqp.System.from_file(_urdf(tmp_path, joint, geom))
+    assert system.mj_model.ngeom == 0
+    assert system.mj_model.body_mass[mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_BODY, "b")] == 1.0
+    assert check_model(system, states=5).worst < TOLERANCE
+
+
 def test_floating_is_for_urdf_only():
     with pytest.raises(rnsqp.ModelError, match="floating"):
         rnsqp.System(rnsqp.system.robot_path("space-arm7"), floating=True)
