@@ -341,6 +341,8 @@ def _state_qpos(mj_model: mujoco.MjModel, pin_model: pin.Model, state: dict[str,
     qpos = mj_model.qpos0.copy()
     for jname, values in state.items():
         jid = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, jname)
+        if jid < 0 and jname == ROOT_JOINT and len(values) == 7:
+            continue  # a floating robot's SRDF loaded with a fixed base: the base stays where the URDF has it
         if jid < 0:
             raise URDFError(f"{srdf}: group_state {kname!r} sets joint {jname!r}, which the model does not have")
         width = 7 if mj_model.jnt_type[jid] == mujoco.mjtJoint.mjJNT_FREE else 1

@@ -128,23 +128,36 @@ def test_panda_mimic_joint_warning_names_the_joint():
         rnsqp.load("panda")
 
 
-def test_panda_held_by_pinocchio_gravity_torque_stays_still(panda):
-    # Pinocchio's gravity torque at home, held constant in MuJoCo (no contacts, fixed base): the
-    # arm stays put. The only forces left are round-off and Euler integration of a state that
-    # starts at rest, so 0.5 s must keep every joint within 1e-3 rad (or m for the fingers).
-    home = panda.keyframe("home")
-    g = pin.computeGeneralizedGravity(panda.model, panda.model.createData(), home.q)
-    d = panda.make_mujoco_data(home)
-    d.ctrl[:] = panda.torque_to_ctrl(g[panda.actuated])
+def _drift_under_gravity_torque(system, hold: bool, duration: float = 0.5) -> float:
+    home = system.keyframe("home")
+    g = pin.computeGeneralizedGravity(system.model, system.model.createData(), home.q)
+    d = system.make_mujoco_data(home)
+    if hold:
+        d.ctrl[:] = system.torque_to_ctrl(g[system.actuated])
     q0 = d.qpos.copy()
-    for _ in range(int(0.5 / panda.mj_model.opt.timestep)):
-        mujoco.mj_step(panda.mj_model, d)
-    assert np.max(np.abs(d.qpos - q0)) < 1e-3
-    # without it the arm falls far more than that (the test can fail)
-    d = panda.make_mujoco_data(home)
-    for _ in range(int(0.5 / panda.mj_model.opt.timestep)):
-        mujoco.mj_step(panda.mj_model, d)
-    assert np.max(np.abs(d.qpos - q0)) > 0.05
+    for _ in range(int(duration / system.mj_model.opt.timestep)):
+        mujoco.mj_step(system.mj_model, d)
+    return float(np.max(np.abs(d.qpos - q0)))
+
+
+@pytest.fixture(scope="module")
+def talos_welded():
+    r = urdf.ROBOTS["talos"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return rnsqp.System.from_file(urdf.robots_dir() / r.urdf, srdf=urdf.robots_dir() / r.srdf, home=r.home)
+
+
+@pytest.mark.parametrize("name", ["panda", "talos_welded"])
+def test_held_by_pinocchio_gravity_torque_it_stays_still(name, panda, talos_welded):
+    # Pinocchio's gravity torque at home, held constant in MuJoCo (fixed base: Panda, or Talos with
+    # its base welded; no contacts): the robot stays put. Only round-off and the integration of a
+    # state that starts at rest remain, so 0.5 s must keep every joint within 1e-3 rad (m for
+    # fingers); without the torque the robot falls far more than that, so the test can fail.
+    system = {"panda": panda, "talos_welded": talos_welded}[name]
+    assert not system.bridge.free
+    assert _drift_under_gravity_torque(system, hold=True) < 1e-3
+    assert _drift_under_gravity_torque(system, hold=False) > 0.05
 
 
 def test_robots_are_listed():
