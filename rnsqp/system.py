@@ -183,9 +183,10 @@ class System:
                 clo, chi = m.actuator_ctrlrange[a] * gear
                 lo, hi = max(lo, min(clo, chi)), min(hi, max(clo, chi))
             self.torque_lower[a], self.torque_upper[a] = min(lo, hi), max(lo, hi)
-        if self.nu == 0:
-            raise ModelError(f"{self.path}: no actuator, so nothing to control (a URDF needs a non-fixed joint, "
-                             "an MJCF an <actuator> section)")
+        if self.nu == 0 and self.path.suffix.lower() == ".urdf":
+            # a URDF gets one motor per non-fixed joint, so none means nothing to control. An MJCF
+            # without <actuator> stays allowed: passive models serve as references (tests/test_endlink)
+            raise ModelError(f"{self.path}: no actuator, so nothing to control (the URDF has no non-fixed joint)")
         if len(set(self.actuated.tolist())) != self.nu:
             raise ModelError(f"{self.path}: two actuators drive the same joint")
         # selection matrix S: tau_generalized = S^T tau_actuators (joint units)

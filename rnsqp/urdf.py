@@ -17,7 +17,13 @@ with ``mujoco.MjSpec`` before compiling it:
 * one motor per actuated (non-fixed) joint, gear 1, its control and force ranges the URDF effort
   limit (±inf when the URDF gives none);
 * the SRDF ``<group_state>`` poses become keyframes (``home`` is the robot's chosen state); for a
-  floating robot the base height puts the ``feet`` frames on the floor.
+  floating robot the base height puts the ``feet`` frames on the floor (loaded with a fixed base,
+  the SRDF's ``root_joint`` value is ignored);
+* the ``<joint>`` elements are sorted by name before MuJoCo parses them, so that MuJoCo's joint
+  order is Pinocchio's (one coordinate layout for :mod:`rnsqp.bridge`; checked after building).
+
+Only revolute and prismatic URDF joints are supported (a continuous joint has (cos, sin)
+coordinates in Pinocchio and one angle in MuJoCo).
 
 Visual geometry is discarded (MuJoCo's URDF default): the URDF collision geometry is what MuJoCo
 simulates and renders. MuJoCo collides meshes as their convex hulls, which overlap between
@@ -226,6 +232,9 @@ def build(
     roots = package_roots() if roots is None else roots
     dropped: list[str] = []
     joints = read_urdf_joints(path)
+    odd = [f"{j.name!r} ({j.type})" for j in joints if j.type not in ("revolute", "prismatic")]
+    if odd:  # Pinocchio gives continuous joints (cos, sin) coordinates, MuJoCo one angle: no common layout
+        raise URDFError(f"{path}: joints {', '.join(odd)} are not revolute or prismatic; only those are supported")
     try:
         spec = mujoco.MjSpec.from_string(_in_pinocchio_order(path))
     except Exception as exc:
