@@ -68,8 +68,8 @@ class System:
         self.path = path
         self.name = name or path.stem
         is_urdf = path.suffix.lower() == ".urdf"
-        if not is_urdf and (floating or srdf is not None or feet):
-            raise ModelError(f"{path}: floating/srdf/feet apply to URDF files; an MJCF declares its free joint and keys")
+        if not is_urdf and (floating or srdf is not None or home is not None or feet):
+            raise ModelError(f"{path}: floating/srdf/home/feet apply to URDF files; an MJCF declares its free joint and keys")
         built = None
         if is_urdf:  # rnsqp.urdf owns the conversion (package:// meshes, free joint, motors, SRDF keys)
             try:
@@ -248,7 +248,10 @@ class System:
 
     # ---- states ------------------------------------------------------------------------------
     def keyframe(self, name: str = "home") -> State:
-        """A keyframe of the model file as a Pinocchio state (velocity from the key's qvel)."""
+        """A keyframe of the model file as a Pinocchio state (velocity from the key's qvel).
+
+        A URDF loaded with an SRDF has one keyframe per SRDF ``group_state`` (by its name) and ``home``.
+        """
         m = self.mj_model
         for k in range(m.nkey):
             if mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_KEY, k) == name:
