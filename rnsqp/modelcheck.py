@@ -1,7 +1,7 @@
 """Independent check that Pinocchio (control model) and MuJoCo (physics) describe the same robot.
 
 At random states: mass matrix, bias forces (Coriolis, centrifugal, gravity, springs, dampers) and
-every site's Jacobian, compared after the coordinate change of :mod:`rnsqp.bridge`.
+the Jacobian of every site and every body (at the body frame's origin), compared after the coordinate change of :mod:`rnsqp.bridge`.
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 
 from .system import System
 
@@ -34,12 +35,20 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-12))
 
 
+def _jac(dyn, frame: str) -> np.ndarray:
+    # Pinocchio's Python binding returns a 6 x 1 Jacobian as a flat (6,) array: restore the matrix
+    return np.reshape(dyn.frame_jacobian(frame), (6, -1))
+
+
 def check_model(system: System, states: int = 50, seed: int = 0) -> ModelCheck:
     """Compare Pinocchio and MuJoCo at ``states`` random states."""
     rng = np.random.default_rng(seed)
     m = system.mj_model
     d = mujoco.MjData(m)
     sites = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SITE, i) for i in range(m.nsite)]
+    # bodies Pinocchio also names as a body frame (a site of the same name would win in frame_id)
+    bodies = [(i, n) for i in range(1, m.nbody) if (n := mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, i))
+              and n not in sites and system.model.existFrame(n, pin.FrameType.BODY)]
     errs = np.zeros(3)
     M_mj = np.zeros((m.nv, m.nv))
     for _ in range(states):
@@ -56,5 +65,9 @@ def check_model(system: System, states: int = 50, seed: int = 0) -> ModelCheck:
         for i, s in enumerate(sites):
             jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
             mujoco.mj_jacSite(m, d, jp, jr, i)
-            errs[2] = max(errs[2], _rel(dyn.frame_jacobian(s) @ T, np.vstack([jp, jr])))
+            errs[2] = max(errs[2], _rel(_jac(dyn, s) @ T, np.vstack([jp, jr])))
+        for i, b in bodies:
+            jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+            mujoco.mj_jacBody(m, d, jp, jr, i)
+            errs[2] = max(errs[2], _rel(_jac(dyn, b) @ T, np.vstack([jp, jr])))
     return ModelCheck(system.name, *errs)
