@@ -34,7 +34,7 @@ REFERENCE_POSTURE = "half_sitting"
 CONTACT_FRAMES = ("left_sole_link", "right_sole_link")
 FOOT_HALF_LENGTH = 0.10                    # m, along the sole frame's x (foot 0.20 m long)
 FOOT_HALF_WIDTH = 0.05                     # m, along the sole frame's y (foot 0.10 m wide)
-CONTACT_NORMAL = (0.0, 0.0, 1.0)           # world +z; sole at the frame origin
+CONTACT_NORMAL = (0.0, 0.0, 1.0)           # +z of the sole frame (world up); sole at the frame origin
 FRICTION_MU = 0.3
 MIN_NORMAL_FORCE = 1.0                     # N
 MAX_NORMAL_FORCE = 1500.0                  # N
@@ -63,7 +63,8 @@ VENV = HERE / ".tsid-venv"
 PINS = {"libpinocchio": "4.0.0", "pin": "4.0.0"}                  # the build must link the venv's Pinocchio
 PACKAGES = ("pin==4.0.0", "tsid==1.10.0", "example-robot-data==6.0.0")
 STAMP = VENV / "rnsqp-tsid-stamp.json"
-DEFAULT_JSON = Path("bench.json")
+STEP_TSID = "pip install pin + tsid (builds libtsid from source, ~4 min)"
+DEFAULT_JSON = Path("out/bench.json")     # pass `rnsqp bench`'s file with --json to add to it
 
 
 # ======================================================================================== outer half
@@ -111,11 +112,15 @@ def _mark_done(step: str) -> None:
 def ensure_venv(rebuild: bool = False) -> Path:
     """Create (once) the TSID venv and return its python.
 
-    The stamp records the pinned spec and each finished step: a venv with the same spec is reused (and
-    an interrupted build resumes at its first unfinished step); any other venv is rebuilt from empty.
+    The stamp records the pinned spec and each finished step: a venv with the same spec is reused (a
+    build interrupted after libtsid resumes at its first unfinished step); any other venv is rebuilt
+    from empty.
     """
     stamp = _read_stamp()
-    if rebuild or stamp.get("spec") != _wanted_stamp() or not _venv_python().exists():
+    # Resume only past the libtsid build: a half-done `pip install` may have left libpinocchio behind,
+    # and libtsid cannot be built beside it.
+    resumable = stamp.get("spec") == _wanted_stamp() and STEP_TSID in stamp.get("done", [])
+    if rebuild or not resumable or not _venv_python().exists():
         if VENV.exists():
             # A differently pinned or unknown venv: libtsid must be built into an empty one
             # (building beside an installed libpinocchio fails on Eigen3).
@@ -134,8 +139,7 @@ def ensure_venv(rebuild: bool = False) -> Path:
     env["PIP_CONSTRAINT"] = str(constraint)
     steps = [
         ("create venv", [base, "-m", "venv", str(VENV)]),
-        ("pip install pin + tsid (builds libtsid from source, ~4 min)",
-         [py, "-m", "pip", "install", "--no-cache-dir", *PACKAGES[:2]]),
+        (STEP_TSID, [py, "-m", "pip", "install", "--no-cache-dir", *PACKAGES[:2]]),
         ("pip install example-robot-data", [py, "-m", "pip", "install", "--no-cache-dir", PACKAGES[2]]),
         ("import check", [py, str(Path(__file__).resolve()), "--inner-check"]),
     ]
@@ -336,8 +340,7 @@ def time_ticks(prob: dict, ticks: int) -> dict:
           for f in CONTACT_FRAMES}
     return {"contact_fz": fz, "tick_us_median": _percentile(s_tick, 50), "tick_us_p99": _percentile(s_tick, 99),
             "solve_us_median": _percentile(s_solve, 50), "block_medians_us": block_medians,
-            "ticks": len(tick_us), "ddq": np.asarray(ddq, dtype=float), "tau": np.asarray(tau, dtype=float),
-            "iterations": int(sol.iterations) if hasattr(sol, "iterations") else None}
+            "ticks": len(tick_us), "ddq": np.asarray(ddq, dtype=float), "tau": np.asarray(tau, dtype=float)}
 
 
 def _load_bench(path: Path) -> dict:
