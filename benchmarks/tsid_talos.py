@@ -395,7 +395,9 @@ def _inner(args: argparse.Namespace) -> int:
 
     notes = (f"TSID {version('tsid')} / Pinocchio {pin.__version__}, SolverHQuadProgFast; "
              f"InverseDynamicsFormulationAccForce with contacts hard (level 0, Kp = Kd = 0, "
-             f"force regularisation weight {FORCE_REG_WEIGHT:g}), torque bounds hard (level 0), "
+             f"force regularisation weight {FORCE_REG_WEIGHT:g}; friction as TSID's 4-facet pyramid "
+             f"|f_x|, |f_y| <= mu f_z at each of the 4 sole corners, min/max on the foot's total f_z), "
+             f"torque bounds hard (level 0), "
              f"CoM / hand '{prob['hand']}' / posture weighted in level 1; tick = computeProblemData + solve "
              f"+ getAccelerations + getActuatorForces at a fixed state; {res['ticks']} ticks after "
              f"{WARMUP_TICKS} warm-up, blocks of {BLOCK}; OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', '')}; "
