@@ -409,6 +409,7 @@ def _inner(args: argparse.Namespace) -> int:
             "solve_us_median": round(res["solve_us_median"], 2), "ticks": res["ticks"], "nv": int(robot.nv),
             "hand_frame": prob["hand"], "contact_fz_N": {k: round(x, 3) for k, x in res["contact_fz"].items()},
             "block_medians_us": [round(b, 2) for b in res["block_medians_us"]],
+            "load_avg_1min": round(os.getloadavg()[0], 2),  # p99 is preemption-bound on a busy host
             "ddq": [float(x) for x in ddq], "tau": [float(x) for x in tau], "notes": notes}
     out = Path(args.json)
     write_case(out, case)
