@@ -1,4 +1,4 @@
-"""Command line: ``rnsqp list``, ``rnsqp models --check [--json FILE]``, ``rnsqp report``."""
+"""Command line: ``rnsqp list``, ``rnsqp models --check [--json FILE]``, ``rnsqp report``, ``rnsqp bench``."""
 
 from __future__ import annotations
 
@@ -86,6 +86,32 @@ def cmd_report(args: argparse.Namespace) -> int:
     return max(code, report.run_all(out, quick=args.quick))
 
 
+def _csv(text: str | None) -> list[str] | None:
+    return None if text is None else [x.strip() for x in text.split(",") if x.strip()]
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    try:
+        from sims import bench  # the CLI is the one engine module allowed to reach sims/
+    except ImportError as exc:
+        print(f"rnsqp bench needs the sims package next to rnsqp ({exc})", file=sys.stderr)
+        return 2
+    try:
+        doc = bench.run_bench(_csv(args.cases), _csv(args.variants), quick=args.quick, json_path=args.json,
+                              plot_path=args.plot)
+    except ValueError as exc:
+        print(f"rnsqp bench: {exc}", file=sys.stderr)
+        return 2
+    bench.print_table(doc["cases"], doc["ratios"], doc["scaling"])
+    for name, why in doc["skipped"].items():
+        print(f"skipped {name}: {why}")
+    if doc.get("scaling_plot"):
+        print(f"scaling plot: {doc['scaling_plot']}")
+    if args.json:
+        print(f"results: {args.json}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="rnsqp", description="Reaction Null Space control as a prioritised QP")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -100,6 +126,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--states", type=int, default=50)
     p.add_argument("--quick", action="store_true", help="short scenario runs")
     p.set_defaults(func=cmd_report)
+    p = sub.add_parser("bench", help="per-tick cost: variants interleaved in one process, ratios, scaling")
+    p.add_argument("--quick", action="store_true", help="fewer ticks (whole run under ~2 minutes)")
+    p.add_argument("--json", metavar="FILE", help="write the results as JSON (a talos/tsid row already there is kept)")
+    p.add_argument("--cases", metavar="A,B", help="comma-separated: space-arm7, cleaning, talos, chain-7, chain-14, "
+                   "chain-28, chain-56 (default: all)")
+    p.add_argument("--variants", metavar="X,Y", help="comma-separated: qp, qp-strict, closed-form, proxsuite, daqp, "
+                   "osqp, placo, tsid (default: each case's own set)")
+    p.add_argument("--plot", metavar="FILE", help="scaling plot (default: bench_scaling.png next to the JSON)")
+    p.set_defaults(func=cmd_bench)
     _register_sim_commands(sub)
     args = parser.parse_args(argv)
     return int(args.func(args) or 0)
