@@ -507,18 +507,21 @@ def _fmt(x, spec=".0f") -> str:
     return "-" if x is None else format(x, spec)
 
 
-def print_table(rows: list[dict], ratios: dict, fit: dict, out=sys.stdout) -> None:
+def print_table(rows: list[dict], ratios: dict, fit: dict, out=None) -> None:
+    """The results as a text table (stdout by default)."""
+    out = out or sys.stdout
     print(f"{'case':<11} {'variant':<11} {'nv':>3} {'median_us':>10} {'p99_us':>9} {'dyn_us':>7} {'rows_us':>8} "
           f"{'solve_us':>9} {'rest_us':>8} {'vs_qp':>6} {'rss_MB':>7}", file=out)
     for r in rows:
         if "tick_us_median" not in r:
             print(f"{r['name']:<11} {r['variant']:<11} error: {r.get('error')}", file=out)
             continue
-        p = r["parts_us"]
+        p = r.get("parts_us") or {}
         rat = 1.0 if r["variant"] == "qp" else ratios.get(r["name"], {}).get(f"{r['variant']}/qp")
-        print(f"{r['name']:<11} {r['variant']:<11} {r['nv']:>3} {r['tick_us_median']:10.1f} {r['tick_us_p99']:9.1f} "
+        print(f"{r['name']:<11} {r['variant']:<11} {r.get('nv', '-'):>3} {r['tick_us_median']:10.1f} {r['tick_us_p99']:9.1f} "
               f"{_fmt(p.get('dynamics'), '7.1f')} {_fmt(p.get('task_rows'), '8.1f')} {_fmt(p.get('solve'), '9.1f')} "
-              f"{_fmt(r.get('rest_us'), '8.1f')} {_fmt(rat, '6.2f')} {r['peak_rss_mb']:7.0f}", file=out)
+              f"{_fmt(r.get('rest_us'), '8.1f')} {_fmt(rat, '6.2f')} {_fmt(r.get('peak_rss_mb'), '7.0f')}"
+              + ("  (stored row, other process)" if r.get("variant") == "tsid" else ""), file=out)
     print("\nratios (median against median, same process):", file=out)
     for name, rat in ratios.items():
         print(f"  {name:<11} " + "  ".join(f"{k} {v:.2f}" for k, v in rat.items()), file=out)
@@ -545,9 +548,10 @@ def build_case(name: str, settings: Settings, folder: Path) -> Case:
 
 def run_bench(cases: Sequence[str] | None = None, variants: Sequence[str] | None = None, quick: bool = False,
               json_path: str | Path | None = None, plot_path: str | Path | None = None,
-              settings: Settings | None = None, progress: Callable[[str], None] | None = _progress) -> dict:
+              settings: Settings | None = None, ticks: int | None = None, progress: Callable[[str], None] | None = _progress) -> dict:
     """Run the benchmark; returns (and writes to ``json_path``) ``{"cases": [...], "ratios": {...}, ...}``.
 
+    ``ticks``: timed ticks per variant instead of the settings' (the block and warm-up shrink to it).
     ``cases``/``variants``: None = every case / each case's default variants. A requested variant that a case
     does not have is left out of that case with a message on stderr. An existing ``talos``/``tsid`` row in
     ``json_path`` (benchmarks/tsid_talos.py) is kept.
@@ -561,6 +565,11 @@ def run_bench(cases: Sequence[str] | None = None, variants: Sequence[str] | None
         if badv:
             raise ValueError(f"unknown variant(s) {', '.join(badv)}; variants: {', '.join(VARIANTS)}")
     settings = settings or (QUICK if quick else FULL)
+    if ticks is not None:
+        if ticks < 1:
+            raise ValueError(f"--ticks must be >= 1, got {ticks}")
+        settings = Settings(ticks=ticks, block=min(settings.block, ticks), warmup=min(settings.warmup, ticks),
+                            states=settings.states)
     kept = _kept_rows(json_path)
     rows: list[dict] = []
     skipped: dict[str, str] = {}
