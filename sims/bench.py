@@ -504,7 +504,9 @@ def plot_scaling(fit: dict, path: Path) -> Path:
 
 
 def _fmt(x, spec=".0f") -> str:
-    return "-" if x is None else format(x, spec)
+    """``format(x, spec)``, or a dash of the same width for None."""
+    width = int("".join(c for c in spec.split(".")[0] if c.isdigit()) or 0)
+    return f"{'-':>{width}}" if x is None else format(x, spec)
 
 
 def print_table(rows: list[dict], ratios: dict, fit: dict, out=None) -> None:
