@@ -133,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
                    "chain-28, chain-56 (default: all)")
     p.add_argument("--variants", metavar="X,Y", help="comma-separated: qp, qp-strict, closed-form, proxsuite, daqp, "
                    "osqp, placo, tsid (default: each case's own set)")
-    p.add_argument("--ticks", type=int, metavar="N", help="timed ticks per variant (default 2000, --quick 500)")
+    p.add_argument("--ticks", type=int, metavar="N", help="timed ticks per variant (default 2000, --quick 300)")
     p.add_argument("--plot", metavar="FILE", help="scaling plot (default: bench_scaling.png next to the JSON)")
     p.set_defaults(func=cmd_bench)
     _register_sim_commands(sub)

@@ -54,7 +54,7 @@ class Settings:
 
 
 FULL = Settings(ticks=2000, block=100, warmup=200, states=300)
-QUICK = Settings(ticks=500, block=50, warmup=50, states=100)
+QUICK = Settings(ticks=300, block=50, warmup=50, states=100)
 
 
 def default_solver() -> Any:
