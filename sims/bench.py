@@ -422,6 +422,7 @@ def measure_case(case: Case, variants: Sequence[str], settings: Settings,
         if r.error is not None or not r.times:
             rows_out.append({"name": case.name, "variant": r.name, "error": r.error or "no ticks"})
             continue
+        # parts: the outside probes first, then what the tick itself reports (Command.timing) on top
         parts = {"dynamics": None, "task_rows": None, "solve": None}
         if r.meta.get("rnsqp", True):
             parts.update(outside)
@@ -433,7 +434,8 @@ def measure_case(case: Case, variants: Sequence[str], settings: Settings,
         row = {"name": case.name, "variant": r.name, "tick_us_median": med, "tick_us_p99": _us(r.times, 99.0),
                "parts_us": parts, "rest_us": med - sum(known) if len(known) == 3 else None,
                "ticks": len(r.times), "nv": case.system.nv, "peak_rss_mb": rss,
-               "baseline_us_median": base_us, "block_medians_us": [round(b, 2) for b in block_meds],
+               "baseline_us_median": base_us, "probes_us": dict(outside) if r.meta.get("rnsqp", True) else {},
+               "block_medians_us": [round(b, 2) for b in block_meds],
                "states": len(case.states), **{k: v for k, v in r.meta.items() if k != "rnsqp"},
                **case.meta, **extra.get(r.name, {})}
         rows_out.append(row)

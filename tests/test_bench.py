@@ -63,3 +63,14 @@ def test_bench_rejects_unknown_names():
         bench.run_bench(["nosuch"], progress=None)
     with pytest.raises(ValueError, match="fastest"):
         bench.run_bench(["chain-7"], ["fastest"], progress=None)
+
+
+def test_command_timing_parts_override_and_extend():
+    # a Command's own timing (seconds per part) is taken as is; solve_time_s gives `solve` when timing lacks it
+    class Cmd:
+        solve_time_s = 2e-3
+        timing = {"dynamics": 1e-4, "hard_rows": 5e-5}
+
+    assert bench.command_parts(Cmd()) == {"solve": 2e-3, "dynamics": 1e-4, "hard_rows": 5e-5}
+    Cmd.timing = {"solve": 1e-3}
+    assert bench.command_parts(Cmd()) == {"solve": 1e-3}
