@@ -459,6 +459,8 @@ def compute_ratios(rows: list[dict]) -> dict:
                     rat[f"{v}/qp"] = r["tick_us_median"] / qp["tick_us_median"]
             if qp.get("baseline_us_median"):
                 rat["qp/baseline"] = qp["tick_us_median"] / qp["baseline_us_median"]
+        if "tsid" in vs and "placo" in vs:  # the two peer libraries (tsid measured in its own process)
+            rat["tsid/placo"] = vs["tsid"]["tick_us_median"] / vs["placo"]["tick_us_median"]
         if rat:
             out[name] = rat
     return out
@@ -526,7 +528,7 @@ def print_table(rows: list[dict], ratios: dict, fit: dict, out=None) -> None:
               f"{_fmt(p.get('dynamics'), '7.1f')} {_fmt(p.get('task_rows'), '8.1f')} {_fmt(p.get('solve'), '9.1f')} "
               f"{_fmt(r.get('rest_us'), '8.1f')} {_fmt(rat, '6.2f')} {_fmt(r.get('peak_rss_mb'), '7.0f')}"
               + ("  (stored row, other process)" if r.get("variant") == "tsid" else ""), file=out)
-    print("\nratios (median against median, same process):", file=out)
+    print("\nratios (median against median, same process; a stored tsid row comes from its own process):", file=out)
     for name, rat in ratios.items():
         print(f"  {name:<11} " + "  ".join(f"{k} {v:.2f}" for k, v in rat.items()), file=out)
     if fit:
