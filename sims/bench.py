@@ -614,6 +614,7 @@ def run_bench(cases: Sequence[str] | None = None, variants: Sequence[str] | None
            "settings": {"ticks": settings.ticks, "block": settings.block, "warmup": settings.warmup,
                         "states": settings.states, "quick": quick},
            "default_solver": str(default_solver()), "peak_rss_mb": peak_rss_mb(),
+           "threads_env": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")},
            "wall_time_s": time.perf_counter() - t_start}
     if fit:
         target = Path(plot_path) if plot_path else (Path(json_path).parent if json_path else Path(".")) / "bench_scaling.png"
