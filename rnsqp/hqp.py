@@ -23,7 +23,8 @@ the task, physics and limit rows into it.
 
 DAQP's hierarchy is strict only up to its soft-constraint weight ``rho_soft``: a higher level gives
 way by ~rho times the pull of the levels below (measured: 1e-9 to 1e-7 relative in q-dot-dot against
-the paper's laws with rho = 1e-9; below 1e-10 DAQP stops converging on some stacks). So DAQP is used
+the paper's laws with rho = 1e-9, more with DAQP's default 1e-6; below 1e-10 DAQP stops converging on
+some stacks, and 1e-9 broke Talos's physics rows on some ticks). So DAQP is used
 for what an active-set method is for — which limits bind — and the answer is then made exact on that
 active set: the limits at their bound become equalities, and the equality hierarchy is solved by
 successive null spaces (an SVD per level, minimum norm last), as the paper's pseudoinverse laws are.
@@ -46,6 +47,7 @@ import numpy as np
 from .qp import HardConstraints, Level, Solution, report_solution
 
 _BIG = 1e30  # DAQP's infinity
+_EPS_REL = 1e-9  # minimum-norm regularisation of the objective, relative to its largest diagonal entry
 
 
 @dataclass
@@ -59,7 +61,13 @@ class _Slot:
 
 
 class _Template:
-    """The DAQP problem for one shape of stack: constant blocks written once, slots for the rest."""
+    """The DAQP problem for one shape of stack: constant blocks written once, slots for the rest.
+
+    The last stack level, when it has equality rows only, is DAQP's objective ``1/2 y^T H y + f^T y``
+    (``H = sum_i w_i A_i^T A_i + eps I``: its plain weighted least squares, and the minimum-norm choice
+    through eps) rather than soft rows: measured on Talos (50 variables, one weighted level), DAQP's
+    dense QP took 58 µs where the same level as soft rows plus a minimum-norm level took 3 ms.
+    """
 
     def __init__(self, nx: int, n_f: int, n_c: int, levels: list[Level], relax: int):
         self.nx = nx
@@ -67,14 +75,18 @@ class _Template:
         lv_E = 0 if relax < 2 else 1
         lv_C = 0 if relax == 0 else lv_E + 1
         first = max(lv_E, lv_C) + 1
+        live = [k for k, lvl in enumerate(levels) if any(r.A.shape[0] for _, r, _ in lvl)]
+        last = live[-1] if live else None
+        self.objective = last is not None and all(r.kind == "eq" for _, r, _ in levels[last])
+        soft_levels = [k for k in range(len(levels)) if not (self.objective and k == last)]
         plan: list[tuple[int, str, object]] = []  # (DAQP level, role, payload)
         if n_f:
             plan.append((lv_E, "E", n_f))
         if n_c:
             plan.append((lv_C, "C", n_c))
         e_off = 0
-        self.task_slots: list[list[tuple[_Slot, _Slot | None]]] = []  # per level, per task: (rows slot, e slot)
-        for k, level in enumerate(levels):
+        for k in soft_levels:
+            level = levels[k]
             resid = not _plain(level)
             for name, rows, w in level:
                 r = rows.A.shape[0]
@@ -86,13 +98,18 @@ class _Template:
                     e_off += r
                 else:
                     plan.append((first + k, "rows", (name, r, rows.kind)))
-        plan.append((first + len(levels), "x", nx))
+        n_levels = first + len(levels)
+        if not self.objective:  # minimum norm as the last soft level
+            plan.append((n_levels, "x", nx))
+            n_levels += 1
         ny = nx + e_off
+        self.objective_tasks = [(name, w) for name, r, w in levels[last] if r.A.shape[0]] if self.objective else []
         order = sorted(range(len(plan)), key=lambda i: plan[i][0])  # stable: order inside a level kept
         m = sum(_nrows(plan[i]) for i in order)
         self.A = np.zeros((m, ny))
         self.bl, self.bu = np.zeros(m), np.zeros(m)
-        counts = np.zeros(first + len(levels) + 1, dtype=np.int32)
+        self.H, self.f = np.zeros((ny, ny)), np.zeros(ny)
+        counts = np.zeros(n_levels, dtype=np.int32)
         self.E_rows = self.C_rows = None
         rows_slot: dict[str, _Slot] = {}
         i = 0
@@ -125,8 +142,12 @@ class _Template:
             counts[lv] += r
             i += r
         self.rows_slot = rows_slot
+        # trailing empty levels would make DAQP expect rows that are not there
+        while counts.size > 1 and counts[-1] == 0:
+            counts = counts[:-1]
         self.break_points = np.cumsum(counts).astype(np.int32)
         self.sense = np.zeros(m, dtype=np.int32)
+        self.diag = np.arange(ny)
 
     def fill(self, hard: HardConstraints, levels: list[Level]) -> None:
         A, bl, bu, nx = self.A, self.bl, self.bu, self.nx
@@ -138,10 +159,13 @@ class _Template:
             A[self.C_rows, :nx] = hard.C
             np.clip(hard.l, -_BIG, _BIG, out=bl[self.C_rows])
             np.clip(hard.u, -_BIG, _BIG, out=bu[self.C_rows])
+        objective = []
         for level in levels:
-            for name, rows, _ in level:
+            for name, rows, w in level:
                 s = self.rows_slot.get(name)
                 if s is None:
+                    if rows.A.shape[0]:
+                        objective.append((rows, w))
                     continue
                 if s.scale == 1.0:
                     A[s.start : s.stop, :nx] = rows.A
@@ -151,6 +175,15 @@ class _Template:
                     np.multiply(rows.b, s.scale, out=bu[s.start : s.stop])
                 if s.kind == "eq":
                     bl[s.start : s.stop] = bu[s.start : s.stop]
+        H, f = self.H, self.f
+        H[:nx, :nx] = 0.0
+        f[:nx] = 0.0
+        for rows, w in objective:
+            H[:nx, :nx] += w * (rows.A.T @ rows.A)
+            f[:nx] -= w * (rows.A.T @ rows.b)
+        # eps: the minimum-norm choice (made exact afterwards) without spoiling H's conditioning
+        eps = _EPS_REL * max(1.0, float(H.diagonal()[:nx].max()) if objective else 1.0)
+        H[self.diag, self.diag] += eps
 
 
 def _nrows(entry) -> int:
@@ -169,12 +202,13 @@ class OneCallHierarchy:
 
     name = "hqp"
 
-    def __init__(self, primal_tol: float = 1e-9, rho_soft: float = 1e-9, exact: bool = True):
+    def __init__(self, primal_tol: float = 1e-9, rho_soft: float = 1e-6, exact: bool = True):
         import daqp
 
         self._daqp = daqp
-        # DAQP keeps a higher level's rows up to a relative give of ~rho_soft (measured on S1's attitude
-        # stack: 1e-6, DAQP's default, left 5e-8 relative in q-dot-dot; 1e-9 leaves <= 2e-9; 1e-12 no longer converges)
+        # DAQP keeps a higher level's rows only up to a give of ~rho_soft; the exact step removes it. A
+        # smaller rho is not better: with 1e-9, DAQP's point broke Talos's physics rows by 2e-6 relative
+        # on 5 of 100 ticks (measured); its default, 1e-6, kept them to 1e-15.
         self.primal_tol, self.rho_soft, self.exact = primal_tol, rho_soft, exact
         self._templates: dict[tuple, _Template] = {}
 
@@ -201,7 +235,7 @@ class OneCallHierarchy:
         if tpl is None:
             tpl = self._templates[key] = _Template(nx, hard.E.shape[0], hard.C.shape[0], levels, relax)
         tpl.fill(hard, levels)
-        y, _, flag, info = self._daqp.solve(None, None, tpl.A, tpl.bu, tpl.bl, tpl.sense,
+        y, _, flag, info = self._daqp.solve(tpl.H, tpl.f, tpl.A, tpl.bu, tpl.bl, tpl.sense,
                                             break_points=tpl.break_points, primal_tol=self.primal_tol,
                                             rho_soft=self.rho_soft)
         return np.asarray(y), int(flag), int(info.get("iterations", 0))
@@ -220,26 +254,43 @@ def _lstsq_null(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return z, Vt[r:].T
 
 
-def exact_on_active_set(x: np.ndarray, hard: HardConstraints, levels: list[Level]) -> np.ndarray:
+def exact_on_active_set(x: np.ndarray, hard: HardConstraints, levels: list[Level], repairs: int = 4) -> np.ndarray:
     """The lexicographic minimum-norm solution with the limits active at ``x`` held at their bounds.
 
     Inequality task rows that ``x`` leaves tight or violated are least-squares rows of their level;
-    the others are dropped. Returns ``x`` itself if the exact point would break a limit that ``x`` keeps.
+    the others are dropped. If the exact point breaks a limit that ``x`` did not hold (DAQP's active
+    set was off, e.g. on a badly conditioned tick), that limit joins the active set and the point is
+    recomputed, up to ``repairs`` times; if it still breaks a limit, ``x`` itself is returned.
     """
-    rows0, rhs0 = [hard.E], [hard.f]
-    C_act = np.zeros(0, dtype=bool)
-    if hard.C.shape[0]:
-        cx = hard.C @ x
+    nC = hard.C.shape[0]
+    at_hi = at_lo = np.zeros(nC, dtype=bool)
+    if nC:
         fl, fu = np.isfinite(hard.l), np.isfinite(hard.u)
         lo = np.where(fl, hard.l, -np.inf)
         hi = np.where(fu, hard.u, np.inf)
         scale = 1.0 + np.abs(np.where(fl, hard.l, 0.0)) + np.abs(np.where(fu, hard.u, 0.0))
+        cx = hard.C @ x
         at_hi = fu & (hi - cx <= _ACTIVE_RTOL * scale)
         at_lo = fl & (cx - lo <= _ACTIVE_RTOL * scale) & ~at_hi
-        C_act = at_hi | at_lo
-        if C_act.any():
-            rows0.append(hard.C[C_act])
-            rhs0.append(np.where(at_hi, hard.u, hard.l)[C_act])
+    for _ in range(repairs + 1):
+        xe = _exact(x, hard, levels, at_hi, at_lo)
+        if not nC:
+            return xe
+        cx = hard.C @ xe
+        over, under = cx > hi + _KEEP_RTOL * scale, cx < lo - _KEEP_RTOL * scale
+        if not (over.any() or under.any()):
+            return xe
+        at_hi, at_lo = at_hi | over, (at_lo | under) & ~(at_hi | over)
+    return x
+
+
+def _exact(x: np.ndarray, hard: HardConstraints, levels: list[Level], at_hi: np.ndarray, at_lo: np.ndarray) -> np.ndarray:
+    """Successive null spaces over the physics rows and the limits held at their bounds (see above)."""
+    rows0, rhs0 = [hard.E], [hard.f]
+    act = at_hi | at_lo
+    if act.any():
+        rows0.append(hard.C[act])
+        rhs0.append(np.where(at_hi, hard.u, hard.l)[act])
     A0 = np.vstack(rows0) if len(rows0) > 1 else rows0[0]
     b0 = np.concatenate(rhs0) if len(rhs0) > 1 else rhs0[0]
     nx = x.size
@@ -270,8 +321,4 @@ def exact_on_active_set(x: np.ndarray, hard: HardConstraints, levels: list[Level
         z, K = _lstsq_null(A @ N, b - A @ xe)
         xe = xe + N @ z
         N = N @ K
-    if hard.C.shape[0] and not C_act.all():
-        cx = hard.C @ xe
-        if np.any((cx > hi + _KEEP_RTOL * scale) | (cx < lo - _KEEP_RTOL * scale)):
-            return x
     return xe

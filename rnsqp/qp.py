@@ -50,7 +50,7 @@ class Solution:
     levels: list[LevelReport]
     residuals: dict[str, float]
     binding: list[str]
-    hard_residual: float
+    hard_residual: float  # |E x - f| / (1 + |f|): the physics and contact rows, relative
     solve_time_s: float
 
     @property
@@ -122,10 +122,16 @@ def binding_rows(x: np.ndarray, hard: HardConstraints, task_ineqs: list[tuple[np
     return binding
 
 
+def _hard_residual(x: np.ndarray, hard: HardConstraints) -> float:
+    if not hard.E.shape[0]:
+        return 0.0
+    return float(np.linalg.norm(hard.E @ x - hard.f)) / (1.0 + float(np.linalg.norm(hard.f)))
+
+
 def report_solution(x: np.ndarray, hard: HardConstraints, levels: list[Level], solve_time_s: float,
                     iterations: int | None, status: str = "ok") -> Solution:
     """The Solution of a one-call solve: per-level status from the residuals (``status`` overrides "ok")."""
-    hard_res = float(np.linalg.norm(hard.E @ x - hard.f)) if hard.E.shape[0] else 0.0
+    hard_res = _hard_residual(x, hard)
     residuals: dict[str, float] = {}
     reports = []
     for k, level in enumerate(levels):
@@ -199,7 +205,7 @@ class CascadeQP:
         if nx is None:
             nx = next(rows.A.shape[1] for lvl in levels for _, rows, _ in lvl)
         x = np.linalg.lstsq(E, f, rcond=None)[0] if E.shape[0] else np.zeros(nx)
-        hard_res = float(np.linalg.norm(E @ x - f)) if E.shape[0] else 0.0
+        hard_res = _hard_residual(x, hard)
         Z, _ = null_basis(E)
         C, l, u, labels = hard.C, hard.l, hard.u, list(hard.labels)
         reports: list[LevelReport] = []
