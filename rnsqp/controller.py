@@ -12,6 +12,7 @@ beside it only with ``compare=True``.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -110,7 +111,9 @@ class Controller:
         nx = self.layout.nx
         if rows.A.ndim != 2 or rows.A.shape[1] != nx or rows.b.shape != (rows.A.shape[0],):
             raise TaskError(f"task {task.name!r}: rows have shapes A{rows.A.shape}, b{rows.b.shape}; expected A (r, {nx}), b (r,)")
-        if not (np.all(np.isfinite(rows.A)) and np.all(np.isfinite(rows.b))):
+        # one sum is cheaper than two isfinite scans; a non-finite sum (or an overflow) gets the exact test
+        if not math.isfinite(float(rows.A.sum()) + float(rows.b.sum())) and not (
+                np.isfinite(rows.A).all() and np.isfinite(rows.b).all()):
             raise TaskError(f"task {task.name!r}: its rows are not finite at t={ctx.t:.4f} s (check its reference and gains)")
 
     def _task_rows(self, ctx: TickContext):

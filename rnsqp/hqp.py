@@ -29,6 +29,9 @@ for what an active-set method is for — which limits bind — and the answer is
 active set: the limits at their bound become equalities, and the equality hierarchy is solved by
 successive null spaces (an SVD per level, minimum norm last), as the paper's pseudoinverse laws are.
 The exact point is kept if it keeps every limit (within 1e-9 relative); otherwise DAQP's point is.
+And since most ticks bind nothing, each tick first tries the exact hierarchy with no limit active: if
+it keeps every limit it is the answer (an unconstrained lexicographic optimum that is feasible is the
+constrained one) and DAQP is not called.
 
 If the hard level is infeasible (limits that cannot be kept together with the physics), the tick is
 solved again with the limits moved to a least-squares level just below the physics rows, and
@@ -211,11 +214,20 @@ class OneCallHierarchy:
         # on 5 of 100 ticks (measured); its default, 1e-6, kept them to 1e-15.
         self.primal_tol, self.rho_soft, self.exact = primal_tol, rho_soft, exact
         self._templates: dict[tuple, _Template] = {}
+        self.last_path = ""  # "exact" (no limit binds: no DAQP call) or "daqp", for profiling
 
     def solve(self, hard: HardConstraints, levels: list[Level]) -> Solution:
         t_start = time.perf_counter()
         nx = hard.nx if hard.nx is not None else next(r.A.shape[1] for lvl in levels for _, r, _ in lvl)
         status = "ok"
+        if self.exact and self.last_path != "daqp":
+            # with no limit binding, the exact hierarchy is the answer and DAQP has nothing to find
+            # (tried while the last tick bound nothing: a tick that binds limits usually follows one that did)
+            x = _exact(np.zeros(nx), hard, levels, *_no_active(hard), inequality_tasks=False)
+            if _keeps_limits(x, hard, levels):
+                self.last_path = "exact"
+                return report_solution(x, hard, levels, time.perf_counter() - t_start, 0, status)
+        self.last_path = "daqp"
         y, flag, iters = self._call(hard, levels, nx, relax=0)
         if flag < 0:  # the hard rows cannot all be kept: limits first, then the physics, as least squares
             status = "relaxed"
@@ -226,7 +238,10 @@ class OneCallHierarchy:
         x = np.zeros(nx) if failed else y[:nx]
         if not failed and status == "ok" and self.exact:
             x = exact_on_active_set(x, hard, levels)
-        return report_solution(x, hard, levels, time.perf_counter() - t_start, iters, "failed" if failed else status)
+        sol = report_solution(x, hard, levels, time.perf_counter() - t_start, iters, "failed" if failed else status)
+        if not sol.binding:
+            self.last_path = "daqp, nothing bound"
+        return sol
 
     def _call(self, hard: HardConstraints, levels: list[Level], nx: int, relax: int):
         key = (relax, nx, hard.E.shape[0], hard.C.shape[0],
@@ -242,16 +257,31 @@ class OneCallHierarchy:
 
 
 _RANK_RTOL = 1e-10  # relative singular-value threshold (as the cascade's null spaces)
+_QR_RTOL = 1e-8  # QR's diagonal is no rank test: below this ratio the SVD decides
 _ACTIVE_RTOL = 1e-7  # a limit within this (relative to 1 + |bound|) of its bound counts as active
 _KEEP_RTOL = 1e-9  # the exact point must keep every limit to this (relative to 1 + |bound|)
 
 
 def _lstsq_null(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Minimum-norm least-squares solution of ``A z = b`` and an orthonormal basis of ker A (one SVD)."""
+    """Minimum-norm least-squares solution of ``A z = b`` and an orthonormal basis of ker A.
+
+    A QR factorisation when A has full rank (3x cheaper than an SVD at Talos's sizes: measured), an SVD
+    with a relative rank threshold otherwise."""
+    r, n = A.shape
+    if 0 < r <= n:  # wide: A^T = Q R, A z = b solved exactly, ker A = the last n - r columns of Q
+        Q, R = np.linalg.qr(A.T, mode="complete")
+        d = np.abs(R.diagonal())
+        if d.min() > _QR_RTOL * d.max():
+            return Q[:, :r] @ np.linalg.solve(R[:r].T, b), Q[:, r:]
+    elif r > n > 0:  # tall: A = Q R, least squares, ker A = {0}
+        Q, R = np.linalg.qr(A)
+        d = np.abs(R.diagonal())
+        if d.min() > _QR_RTOL * d.max():
+            return np.linalg.solve(R, Q.T @ b), np.zeros((n, 0))
     U, s, Vt = np.linalg.svd(A, full_matrices=True)
-    r = int(np.count_nonzero(s > _RANK_RTOL * s[0])) if s.size and s[0] > 0 else 0
-    z = Vt[:r].T @ ((U[:, :r].T @ b) / s[:r])
-    return z, Vt[r:].T
+    rank = int(np.count_nonzero(s > _RANK_RTOL * s[0])) if s.size and s[0] > 0 else 0
+    z = Vt[:rank].T @ ((U[:, :rank].T @ b) / s[:rank])
+    return z, Vt[rank:].T
 
 
 def exact_on_active_set(x: np.ndarray, hard: HardConstraints, levels: list[Level], repairs: int = 4) -> np.ndarray:
@@ -284,8 +314,31 @@ def exact_on_active_set(x: np.ndarray, hard: HardConstraints, levels: list[Level
     return x
 
 
-def _exact(x: np.ndarray, hard: HardConstraints, levels: list[Level], at_hi: np.ndarray, at_lo: np.ndarray) -> np.ndarray:
-    """Successive null spaces over the physics rows and the limits held at their bounds (see above)."""
+def _no_active(hard: HardConstraints) -> tuple[np.ndarray, np.ndarray]:
+    none = np.zeros(hard.C.shape[0], dtype=bool)
+    return none, none
+
+
+def _keeps_limits(x: np.ndarray, hard: HardConstraints, levels: list[Level]) -> bool:
+    """x keeps every limit and every inequality task (to _KEEP_RTOL relative)."""
+    if hard.C.shape[0]:
+        cx = hard.C @ x
+        with np.errstate(invalid="ignore"):  # inf - inf never happens: a bound is finite or the row is free
+            tol = _KEEP_RTOL * (1.0 + np.abs(np.where(np.isfinite(hard.u), hard.u, 0.0)) + np.abs(np.where(np.isfinite(hard.l), hard.l, 0.0)))
+        if np.any(cx > hard.u + tol) or np.any(cx < hard.l - tol):
+            return False
+    for level in levels:
+        for _, rows, _ in level:
+            if rows.kind == "ineq" and rows.A.shape[0] and np.any(rows.A @ x > rows.b + _KEEP_RTOL * (1.0 + np.abs(rows.b))):
+                return False
+    return True
+
+
+def _exact(x: np.ndarray, hard: HardConstraints, levels: list[Level], at_hi: np.ndarray, at_lo: np.ndarray,
+           inequality_tasks: bool = True) -> np.ndarray:
+    """Successive null spaces over the physics rows and the limits held at their bounds (see above).
+
+    ``inequality_tasks=False`` leaves the inequality tasks out (the caller checks them afterwards)."""
     rows0, rhs0 = [hard.E], [hard.f]
     act = at_hi | at_lo
     if act.any():
@@ -307,6 +360,8 @@ def _exact(x: np.ndarray, hard: HardConstraints, levels: list[Level], at_hi: np.
                 continue
             A, b = rows.A, rows.b
             if rows.kind == "ineq":
+                if not inequality_tasks:
+                    continue
                 tight = A @ x >= b - _ACTIVE_RTOL * (1.0 + np.abs(b))
                 A, b = A[tight], b[tight]
             sw = np.sqrt(w)

@@ -346,7 +346,7 @@ class System:
             x = np.asarray(x)
             if x.shape != (n,):
                 raise ValueError(f"robot {self.name!r}: {label} has shape {x.shape}, expected ({n},)")
-            if not np.all(np.isfinite(x)):
+            if not math.isfinite(float(x.sum())) and not np.isfinite(x).all():
                 bad = np.flatnonzero(~np.isfinite(x)).tolist()
                 raise ValueError(f"robot {self.name!r}: {label} is not finite at indices {bad}")
         return Dynamics(self, np.asarray(q, dtype=float), np.asarray(v, dtype=float), workspace)

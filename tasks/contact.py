@@ -37,18 +37,27 @@ class _FrameContact(Contact):
         J = system.dynamics(st.q, st.v).frame_jacobian(self.frame)[list(self.rows_used)]
         # rows with no dof at all (planar models): keep the force variable, it is regularised to 0
         self._live = np.abs(J).max(axis=1) > 1e-12
+        self._all_live = bool(self._live.all())
 
     def _J(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray]:
-        sel = list(self.rows_used)
-        return ctx.dyn.frame_jacobian(self.frame)[sel], ctx.dyn.frame_drift(self.frame)[sel]
+        key = (id(self), "jacobian")  # used by the constraint, the force map and the torques: once a tick
+        got = ctx.cache.get(key)
+        if got is None:
+            J, drift = ctx.dyn.frame_jacobian(self.frame), ctx.dyn.frame_drift(self.frame)
+            if len(self.rows_used) != 6:
+                J, drift = J[list(self.rows_used)], drift[list(self.rows_used)]
+            got = ctx.cache[key] = (J, drift)
+        return got
 
     def jacobian_transpose(self, ctx: TickContext) -> np.ndarray:
         return self._J(ctx)[0].T
 
     def constraint(self, ctx: TickContext) -> TaskRows:
         J, drift = self._J(ctx)
-        J, drift = J[self._live], drift[self._live]
-        return TaskRows(ctx.acc_rows(J), -drift - self.kd * (J @ ctx.state.v))
+        if not self._all_live:
+            J, drift = J[self._live], drift[self._live]
+        b = -drift - self.kd * (J @ ctx.state.v) if self.kd else -drift
+        return TaskRows(ctx.acc_rows(J), b)
 
 
 class FixedContact(_FrameContact):
@@ -87,21 +96,28 @@ class PlanarContact(_FrameContact):
         super().__init__(frame, name, kd)
         self.length, self.width, self.mu, self.min_normal = length, width, mu, min_normal
 
+    def bind(self, system) -> None:
+        super().bind(system)
+        # each row is c_x tx + c_y ty + c_n n over (force, moment), with the sole axes tx, ty, n the columns
+        # of the sole's rotation R: so the rows are K @ R^T, K holding the (c_x, c_y, c_n) of each row
+        mu, hw, hl = self.mu / np.sqrt(2.0), 0.5 * self.width, 0.5 * self.length  # inner pyramid
+        rows = [  # (force coefficients, moment coefficients, bound, label)
+            ((0, 0, -1), (0, 0, 0), -self.min_normal, "unilateral"),
+            ((1, 0, -mu), (0, 0, 0), 0.0, "friction+x"), ((-1, 0, -mu), (0, 0, 0), 0.0, "friction-x"),
+            ((0, 1, -mu), (0, 0, 0), 0.0, "friction+y"), ((0, -1, -mu), (0, 0, 0), 0.0, "friction-y"),
+            # centre of pressure: moment about the sole's x axis vs width, about y vs length
+            ((0, 0, -hw), (1, 0, 0), 0.0, "cop+y"), ((0, 0, -hw), (-1, 0, 0), 0.0, "cop-y"),
+            ((0, 0, -hl), (0, 1, 0), 0.0, "cop-x"), ((0, 0, -hl), (0, -1, 0), 0.0, "cop+x"),
+        ]
+        self._K_force = np.array([r[0] for r in rows], dtype=float)
+        self._K_moment = np.array([r[1] for r in rows], dtype=float)
+        self._bounds = np.array([r[2] for r in rows])
+        self._labels = [f"{self.name}:{r[3]}" for r in rows]
+
     def force_limits(self, ctx: TickContext) -> TaskRows:
         s = ctx.layout.force(self.name)
         R = ctx.dyn.frame_placement(self.frame).rotation  # sole axes: x along the length, z the normal
-        n, tx, ty = R[:, 2], R[:, 0], R[:, 1]
-        mu = self.mu / np.sqrt(2.0)
-        Z = np.zeros(3)
-        rows = [
-            (np.r_[-n, Z], -self.min_normal, "unilateral"),
-            (np.r_[tx - mu * n, Z], 0.0, "friction+x"), (np.r_[-tx - mu * n, Z], 0.0, "friction-x"),
-            (np.r_[ty - mu * n, Z], 0.0, "friction+y"), (np.r_[-ty - mu * n, Z], 0.0, "friction-y"),
-            # centre of pressure: moment about the sole's x axis vs width, about y vs length
-            (np.r_[-0.5 * self.width * n, tx], 0.0, "cop+y"), (np.r_[-0.5 * self.width * n, -tx], 0.0, "cop-y"),
-            (np.r_[-0.5 * self.length * n, ty], 0.0, "cop-x"), (np.r_[-0.5 * self.length * n, -ty], 0.0, "cop+x"),
-        ]
-        A = np.zeros((len(rows), ctx.layout.nx))
-        for i, (r, _, _) in enumerate(rows):
-            A[i, s] = r
-        return TaskRows(A, np.array([b for _, b, _ in rows]), "ineq", [f"{self.name}:{lab}" for *_, lab in rows])
+        A = np.zeros((self._bounds.size, ctx.layout.nx))
+        A[:, s.start : s.start + 3] = self._K_force @ R.T
+        A[:, s.start + 3 : s.stop] = self._K_moment @ R.T
+        return TaskRows(A, self._bounds.copy(), "ineq", list(self._labels))
