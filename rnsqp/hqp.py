@@ -46,6 +46,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack as _lapack
 
 from .qp import HardConstraints, Level, Solution, report_solution
 
@@ -265,19 +266,23 @@ _KEEP_RTOL = 1e-9  # the exact point must keep every limit to this (relative to 
 def _lstsq_null(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Minimum-norm least-squares solution of ``A z = b`` and an orthonormal basis of ker A.
 
-    A QR factorisation when A has full rank (3x cheaper than an SVD at Talos's sizes: measured), an SVD
-    with a relative rank threshold otherwise."""
+    A QR factorisation (LAPACK directly: numpy's wrapper costs twice the factorisation at these sizes,
+    measured) when A has full rank, an SVD with a relative rank threshold otherwise."""
     r, n = A.shape
     if 0 < r <= n:  # wide: A^T = Q R, A z = b solved exactly, ker A = the last n - r columns of Q
-        Q, R = np.linalg.qr(A.T, mode="complete")
-        d = np.abs(R.diagonal())
-        if d.min() > _QR_RTOL * d.max():
-            return Q[:, :r] @ np.linalg.solve(R[:r].T, b), Q[:, r:]
+        qr, tau, _, info = _lapack.dgeqrf(A.T)
+        d = np.abs(qr.diagonal())
+        if info == 0 and d.min() > _QR_RTOL * d.max():
+            Q, _, _ = _lapack.dorgqr(np.hstack([qr, np.zeros((n, n - r))]) if n > r else qr, tau)
+            y, _ = _lapack.dtrtrs(qr[:r], b, lower=0, trans=1)
+            return Q[:, :r] @ y, Q[:, r:]
     elif r > n > 0:  # tall: A = Q R, least squares, ker A = {0}
-        Q, R = np.linalg.qr(A)
-        d = np.abs(R.diagonal())
-        if d.min() > _QR_RTOL * d.max():
-            return np.linalg.solve(R, Q.T @ b), np.zeros((n, 0))
+        qr, tau, _, info = _lapack.dgeqrf(A)
+        d = np.abs(qr.diagonal())
+        if info == 0 and d.min() > _QR_RTOL * d.max():
+            Q, _, _ = _lapack.dorgqr(qr[:, :n], tau)
+            z, _ = _lapack.dtrtrs(qr[:n], Q.T @ b, lower=0)
+            return z, np.zeros((n, 0))
     U, s, Vt = np.linalg.svd(A, full_matrices=True)
     rank = int(np.count_nonzero(s > _RANK_RTOL * s[0])) if s.size and s[0] > 0 else 0
     z = Vt[:rank].T @ ((U[:, :rank].T @ b) / s[:rank])

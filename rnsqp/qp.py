@@ -19,6 +19,7 @@ be met ends with a least-squares residual and is named; lower levels still solve
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -95,9 +96,11 @@ def task_residuals(x: np.ndarray, level: Level, residuals: dict[str, float]) -> 
             residuals[n] = 0.0
             continue
         d = rows.A @ x - rows.b
-        rv = float(np.linalg.norm(d if rows.kind == "eq" else np.maximum(d, 0.0)))
+        if rows.kind != "eq":
+            d = np.maximum(d, 0.0)
+        rv = math.sqrt(float(d @ d))
         residuals[n] = rv
-        worst = max(worst, rv / (1.0 + float(np.linalg.norm(rows.b))))
+        worst = max(worst, rv / (1.0 + math.sqrt(float(rows.b @ rows.b))))
     return worst
 
 
@@ -125,7 +128,8 @@ def binding_rows(x: np.ndarray, hard: HardConstraints, task_ineqs: list[tuple[np
 def _hard_residual(x: np.ndarray, hard: HardConstraints) -> float:
     if not hard.E.shape[0]:
         return 0.0
-    return float(np.linalg.norm(hard.E @ x - hard.f)) / (1.0 + float(np.linalg.norm(hard.f)))
+    d = hard.E @ x - hard.f
+    return math.sqrt(float(d @ d)) / (1.0 + math.sqrt(float(hard.f @ hard.f)))
 
 
 def report_solution(x: np.ndarray, hard: HardConstraints, levels: list[Level], solve_time_s: float,
