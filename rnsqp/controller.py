@@ -1,6 +1,6 @@
 """The controller: each tick, stack + physics + limits -> prioritised QP -> torques.
 
-    ctrl = rnsqp.Controller(robot, stack, contacts=[...])   # solver="hqp": one DAQP call per tick
+    ctrl = rnsqp.Controller(robot, stack, contacts=[...])   # solver="hqp": DAQP, exact on its active set
     cmd = ctrl.step(state)          # cmd.tau for MuJoCo's actuators, plus diagnostics
 
 With ``closed_form=law`` the paper's law for the same scenario runs on the same tick (``law(ctx)``
@@ -66,7 +66,7 @@ class Controller:
             system: the robot (Pinocchio + MuJoCo).
             stack: tasks in strict priority (``a / b``), weighted inside a level (``a + w * b``).
             contacts: contacts whose forces are QP variables.
-            solver: ``"hqp"`` (default: the whole hierarchy in one DAQP call), ``"proxsuite"`` or any
+            solver: ``"hqp"`` (default: DAQP finds the binding limits, the answer is exact on them), ``"proxsuite"`` or any
                 qpsolvers name (level-by-level cascade).
             mode: ``"qp"`` sends the QP's torques, ``"closed-form"`` the law's.
             closed_form: the paper's law for this stack, computed on the same tick.

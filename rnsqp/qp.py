@@ -1,6 +1,6 @@
 """Strict-priority QP: the shared problem and report types, and the level-by-level cascade.
 
-The default solver is one hierarchical call per tick (:mod:`rnsqp.hqp`); the cascade below, one QP per
+The default solver is :mod:`rnsqp.hqp` (DAQP, exact on its active set); the cascade below, one QP per
 level over successive null spaces, stays as the ``solver=`` option for proxsuite or any qpsolvers
 backend, and as an independent second implementation of the same strict priority.
 
@@ -280,13 +280,13 @@ DEFAULT_SOLVER = "hqp"
 
 
 def make_solver(name: str = DEFAULT_SOLVER, **options):
-    """A strict-priority solver by name: ``"hqp"`` (one DAQP call per tick, the default) or the cascade
+    """A strict-priority solver by name: ``"hqp"`` (the default, :mod:`rnsqp.hqp`) or the cascade
     with a backend: ``"proxsuite"`` or any qpsolvers name (``"daqp"``, ``"osqp"``, ...)."""
     if not isinstance(name, str):
         raise TypeError(f"solver must be a name (str), got {type(name).__name__}")
     if name == "hqp":
-        from .hqp import OneCallHierarchy
+        from .hqp import SequentialDAQP
 
-        return OneCallHierarchy(**options)
+        return SequentialDAQP(**options)
     make_backend(name)  # fails now, naming the solver and the available ones, if it is not installed
     return CascadeQP(name, **options)

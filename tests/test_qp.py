@@ -273,3 +273,34 @@ def test_s6_foot_moment_rns_eq41_with_a_planar_sole_contact(rng):
     acc_z = (dyn.com_jacobian @ cmd.ddq + dyn.com_drift)[2]
     assert f[2] == pytest.approx(mass * (9.81 + acc_z), rel=1e-6)
     assert abs(f[4]) <= 0.5 * 0.095 * f[2] + 1e-9  # centre of pressure inside the sole
+
+
+def test_hqp_is_lexicographic_on_talos_with_binding_contacts():
+    # Talos on two flat feet, CoM / hand / posture as three strict levels, the CoM asked to accelerate
+    # more than the soles' friction and CoP rows allow: the contact limits bind. Strict priority means no
+    # level may be given up for a lower one. Reference: the proxsuite cascade (one QP per level, an
+    # independent implementation). Level by level, hqp must do at least as well (1e-6 relative: both
+    # solve the same problem; the cascade's own tolerance is looser) and keep the physics and contacts.
+    # (DAQP's one-call hierarchical mode failed exactly this: it gave up 1.9 m/s^2 of CoM for posture.)
+    import warnings
+
+    from sims import bench_talos as bt
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = rnsqp.load("talos")
+    st = s.keyframe()
+    rng = np.random.default_rng(0)
+    hqp = bt.rnsqp_controller(s, st, strict=True)
+    cascade = bt.rnsqp_controller(s, st, strict=True, solver="proxsuite")
+    bound = 0
+    for i in range(6):
+        x = rnsqp.State(st.q, 0.05 * rng.normal(size=s.nv), 0.001 * i)
+        a, b = hqp.step(x), cascade.step(x)
+        assert not a.infeasible and not [r for r in a.binding if "violated" in r], a.binding
+        bound += bool(a.binding)
+        if b.infeasible:  # the cascade did not converge on this tick: nothing to compare against
+            continue
+        for name in ("com", "hand"):
+            assert a.residuals[name] <= b.residuals[name] * (1 + 1e-6) + 1e-6, (i, name, a.residuals, b.residuals)
+    assert bound >= 3  # the limits really bind on these ticks (else this test would prove nothing)
