@@ -83,7 +83,7 @@ class QpsolversBackend(Backend):
         import qpsolvers
 
         if solver not in qpsolvers.available_solvers:
-            raise ValueError(f"QP solver {solver!r} is not available (available: {', '.join(qpsolvers.available_solvers)})")
+            raise ValueError(_unavailable_message(solver, qpsolvers))
         self._qps = qpsolvers
         self.name = solver
         self._last: np.ndarray | None = None
@@ -108,6 +108,18 @@ class QpsolversBackend(Backend):
                 iters = getattr(val, "iter", val) if not isinstance(val, (int, np.integer)) else int(val)
                 break
         return QPResult(sol.x if ok else None, ok, "solved" if ok else "failed", iters if isinstance(iters, int) else None)
+
+
+def _unavailable_message(solver: str, qpsolvers) -> str:
+    """Why a solver name cannot be used: unknown to rnsqp and qpsolvers, or known but not installed."""
+    from qpsolvers import solvers as known_mod
+
+    known = sorted(n[: -len("_solve_problem")] for n in dir(known_mod) if n.endswith("_solve_problem"))
+    usable = ", ".join(["hqp", "proxsuite", *qpsolvers.available_solvers])
+    if solver in known:
+        return (f"QP solver {solver!r} is known to qpsolvers but not installed in this environment "
+                f"(usable here: {usable})")
+    return f"unknown QP solver {solver!r} (usable here: {usable}; qpsolvers also knows: {', '.join(known)})"
 
 
 def make_backend(name: str) -> Backend:

@@ -9,6 +9,7 @@ A task returns equality rows ``A x = b`` (met in least squares at its level) or 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -159,8 +160,11 @@ class Task:
     def __rmul__(self, w: float) -> "Task":
         import copy
 
+        w = float(w)
+        if not (math.isfinite(w) and w >= 0):  # a negative weight would reward the task's residual
+            raise TaskError(f"task {self.name!r}: weight must be finite and >= 0, got {w!r}")
         t = copy.copy(self)
-        t.weight = self.weight * float(w)
+        t.weight = self.weight * w
         return t
 
     def __repr__(self) -> str:

@@ -48,3 +48,29 @@ def check_frame(owner: str, system: System, frame: str) -> None:
         system.frame_id(frame)
     except KeyError as exc:
         raise TaskError(f"{owner}: {exc.args[0]}") from None
+
+
+def check_gains(task_name: str, **gains) -> None:
+    """Refuse a non-finite or negative gain or weight, naming the task, the gain and the value.
+
+    Each keyword is one gain (``kp``, ``kd``, ``weight``, ``gain``...): a scalar or a vector must be
+    finite and >= 0 elementwise; a square matrix must be finite with a positive semi-definite symmetric
+    part (a negative gain would be positive feedback; a negative weight would reward the residual).
+    ``None`` is skipped (the task's default applies). Called by every task constructor.
+    """
+    for label, value in gains.items():
+        if value is None or callable(value):
+            continue
+        try:
+            g = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise TaskError(f"task {task_name!r}: {label} must be a number or an array of numbers, got {value!r}") from None
+        if not np.all(np.isfinite(g)):
+            raise TaskError(f"task {task_name!r}: {label} is not finite: {value!r}")
+        if g.ndim == 2 and g.shape[0] == g.shape[1]:
+            lam = np.linalg.eigvalsh(0.5 * (g + g.T)).min() if g.size else 0.0
+            if lam < -1e-12 * max(1.0, float(np.abs(g).max())):
+                raise TaskError(f"task {task_name!r}: {label} matrix is not positive semi-definite "
+                                f"(smallest eigenvalue of its symmetric part {lam:.3g})")
+        elif np.any(g < 0):
+            raise TaskError(f"task {task_name!r}: {label} must be >= 0, got {value!r}")

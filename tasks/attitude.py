@@ -11,12 +11,15 @@ import pinocchio as pin
 
 from rnsqp.task import Task, TaskError, TaskRows, TickContext
 
+from ._common import check_gains
+
 
 class BaseAttitude(Task):
     def __init__(self, target=None, kp: float = 1.0, kd: float = 2.0, joint: str | None = None,
                  name: str = "base_attitude", weight: float = 1.0):
         self.target, self.kp, self.kd, self.joint = target, kp, kd, joint
         self.name, self.weight = name, weight
+        check_gains(self.name, kp=kp, kd=kd, weight=weight)
 
     def bind(self, system) -> None:
         free = system.bridge.free

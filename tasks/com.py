@@ -6,12 +6,15 @@ import numpy as np
 
 from rnsqp.task import MotionTask, TickContext, as_trajectory, sample_reference
 
+from ._common import check_gains
+
 
 class CenterOfMass(MotionTask):
     def __init__(self, target=None, kp: float = 50.0, kd: float = 2 * np.sqrt(50.0), rows=(0, 1, 2),
                  name: str = "com", weight: float = 1.0):
         self.target, self.kp, self.kd, self.sel = target, kp, kd, np.asarray(rows, dtype=int)
         self.name, self.weight = name, weight
+        check_gains(self.name, kp=kp, kd=kd, weight=weight)
 
     def bind(self, system) -> None:
         if self.target is None:

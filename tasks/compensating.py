@@ -17,7 +17,7 @@ import numpy as np
 from rnsqp.rns import coupling_inertia_of
 from rnsqp.task import Task, TaskError, TaskRows, TickContext
 
-from ._common import gain_matrix, joint_indices, resolve_partition
+from ._common import gain_matrix, joint_indices, resolve_partition, check_gains
 
 
 class CompensatingSubsystem(Task):
@@ -27,6 +27,7 @@ class CompensatingSubsystem(Task):
             raise TaskError(f"task {name!r}: nonlinear must be 'coriolis', 'all' or 'none', got {nonlinear!r}")
         self.partition_spec, self.task_joints, self.gain, self.nonlinear = partition, task_joints, gain, nonlinear
         self.name, self.weight = name, weight
+        check_gains(self.name, gain=gain, weight=weight)
 
     def bind(self, system) -> None:
         self.partition = resolve_partition(self.name, system, self.partition_spec)

@@ -15,7 +15,7 @@ import numpy as np
 
 from rnsqp.task import Contact, TaskRows, TickContext
 
-from ._common import check_frame
+from ._common import check_frame, check_gains
 
 
 def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -30,6 +30,7 @@ class _FrameContact(Contact):
 
     def __init__(self, frame: str, name: str | None = None, kd: float = 0.0):
         self.frame, self.name, self.kd = frame, name or f"contact:{frame}", kd
+        check_gains(self.name, kd=kd)
 
     def bind(self, system) -> None:
         check_frame(f"contact {self.name!r}", system, self.frame)

@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from rnsqp.task import MotionTask, TaskError, TickContext
 
-from ._common import check_frame
+from ._common import check_frame, check_gains
 
 
 class CopCentering(MotionTask):
@@ -35,6 +35,7 @@ class CopCentering(MotionTask):
         if self.sel.size == 0 or self.sel.min() < 0 or self.sel.max() > 1:
             raise TaskError(f"task {name!r}: rows must be among 0 (x) and 1 (y), got {rows!r}")
         self.kp, self.kd, self.name, self.weight = kp, kd, name, weight
+        check_gains(self.name, kp=kp, kd=kd, weight=weight)
 
     def bind(self, system) -> None:
         check_frame(f"task {self.name!r}", system, self.foot_frame)

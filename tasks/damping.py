@@ -10,7 +10,7 @@ import numpy as np
 
 from rnsqp.task import TickContext
 
-from ._common import gain_matrix
+from ._common import gain_matrix, check_gains
 from .rns import ImposedForce
 
 
@@ -20,6 +20,7 @@ class InertialDamping(ImposedForce):
     def __init__(self, partition=None, gain=1.0, name: str = "inertial_damping", weight: float = 1.0):
         super().__init__(partition, None, name, weight)
         self.gain = gain
+        check_gains(self.name, gain=gain)
 
     def bind(self, system) -> None:
         super().bind(system)

@@ -14,7 +14,7 @@ import pinocchio as pin
 
 from rnsqp.task import MotionTask, TaskError, TickContext, as_trajectory, sample_reference
 
-from ._common import check_frame
+from ._common import check_frame, check_gains
 
 _ROWS = {"position": (0, 1, 2), "orientation": (3, 4, 5), "pose": (0, 1, 2, 3, 4, 5)}
 
@@ -28,6 +28,7 @@ class EndLinkMotion(MotionTask):
             raise TaskError(f"task {name or frame!r}: rows must be in 0..5, got {rows!r}")
         self.reference = reference
         self.name, self.weight = name or f"endlink:{frame}", weight
+        check_gains(self.name, kp=kp, kd=kd, weight=weight)
 
     def bind(self, system) -> None:
         check_frame(f"task {self.name!r}", system, self.frame)

@@ -19,7 +19,7 @@ from rnsqp.endlink import EndLinkDynamics, EndLinkModel
 from rnsqp.rns import reactionless_projector
 from rnsqp.task import Task, TaskError, TaskRows, TickContext, as_trajectory, sample_reference
 
-from ._common import resolve_partition
+from ._common import resolve_partition, check_gains
 
 
 def endlink_dynamics(ctx: TickContext, model: EndLinkModel) -> EndLinkDynamics:
@@ -35,6 +35,7 @@ class EndLinkReactionless(Task):
     def __init__(self, partition="endlink", acceleration=None, name: str = "endlink_reactionless", weight: float = 1.0):
         self.partition_spec, self.acceleration = partition, acceleration
         self.name, self.weight = name, weight
+        check_gains(self.name, weight=weight)
 
     def bind(self, system) -> None:
         p = resolve_partition(self.name, system, self.partition_spec)

@@ -23,7 +23,7 @@ import numpy as np
 from rnsqp.endlink import EndLinkModel
 from rnsqp.task import Task, TaskError, TaskRows, TickContext, as_trajectory, sample_reference
 
-from ._common import check_frame, resolve_partition
+from ._common import check_frame, resolve_partition, check_gains
 from ._endlink_terms import endlink_terms
 
 
@@ -33,6 +33,7 @@ class EndLinkRNS(Task):
         self.frame, self.target, self.directions = frame, as_trajectory(target), directions
         self.partition_spec, self.contacts, self.kp, self.kd = partition, list(contacts), kp, kd
         self.name, self.weight = name or f"endlink_rns:{frame}", weight
+        check_gains(self.name, kp=kp, kd=kd, weight=weight)
 
     def bind(self, system) -> None:
         check_frame(f"task {self.name!r}", system, self.frame)

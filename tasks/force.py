@@ -10,12 +10,15 @@ import numpy as np
 
 from rnsqp.task import Task, TaskError, TaskRows, TickContext, as_trajectory, sample_reference
 
+from ._common import check_gains
+
 
 class ContactForce(Task):
     def __init__(self, contact: str, target, rows=(0,), name: str | None = None, weight: float = 1.0):
         self.contact, self.sel = contact, np.asarray(rows, dtype=int)
         self.target = as_trajectory(target)
         self.name, self.weight = name or f"force:{contact}", weight
+        check_gains(self.name, weight=weight)
 
     def rows(self, ctx: TickContext) -> TaskRows:
         s = ctx.layout.force(self.contact)

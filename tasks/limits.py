@@ -8,12 +8,15 @@ from __future__ import annotations
 from rnsqp.formulation import joint_limit_rows, torque_limit_rows
 from rnsqp.task import Task, TaskRows, TickContext
 
+from ._common import check_gains
+
 
 class JointLimits(Task):
     """Joint position limits as acceleration bounds over a horizon [s] (inequality rows)."""
 
     def __init__(self, horizon: float = 0.02, name: str = "joint_limits", weight: float = 1.0):
         self.horizon, self.name, self.weight = horizon, name, weight
+        check_gains(self.name, horizon=horizon, weight=weight)
 
     def rows(self, ctx: TickContext) -> TaskRows:
         return joint_limit_rows(ctx, self.horizon)
@@ -24,6 +27,7 @@ class TorqueLimits(Task):
 
     def __init__(self, contacts=(), name: str = "torque_limits", weight: float = 1.0):
         self.contacts, self.name, self.weight = list(contacts), name, weight
+        check_gains(self.name, weight=weight)
 
     def rows(self, ctx: TickContext) -> TaskRows:
         return torque_limit_rows(ctx, self.contacts)

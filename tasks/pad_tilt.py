@@ -23,7 +23,7 @@ import numpy as np
 
 from rnsqp.task import Contact, TaskError, TaskRows, TickContext
 
-from ._common import check_frame
+from ._common import check_frame, check_gains
 
 
 class PadTilt(Contact):
@@ -38,6 +38,7 @@ class PadTilt(Contact):
             raise TaskError(f"pad contact {name or frame!r}: half_size must be two positive lengths [m]")
         self.frame, self.n, self.normal_contact, self.half_size = frame, n / np.linalg.norm(n), normal_contact, a
         self.kd, self.name = kd, name or f"pad_tilt:{frame}"
+        check_gains(self.name, kd=kd)
 
     def bind(self, system) -> None:
         check_frame(f"contact {self.name!r}", system, self.frame)

@@ -6,7 +6,7 @@ import numpy as np
 
 from rnsqp.task import Task, TaskError, TaskRows, TickContext, as_trajectory, sample_reference
 
-from ._common import joint_indices
+from ._common import joint_indices, check_gains
 
 
 class Posture(Task):
@@ -16,6 +16,7 @@ class Posture(Task):
                  name: str = "posture", weight: float = 1.0):
         self.target, self.kp, self.kd, self.joints = target, kp, kd, joints
         self.name, self.weight = name, weight
+        check_gains(self.name, kp=kp, kd=kd, weight=weight)
 
     def bind(self, system) -> None:
         self.idx = joint_indices(self.name, system, self.joints)
@@ -36,6 +37,7 @@ class JointAcceleration(Task):
 
     def __init__(self, acceleration, joints=None, name: str = "joint_acceleration", weight: float = 1.0):
         self.acc, self.joints, self.name, self.weight = acceleration, joints, name, weight
+        check_gains(self.name, weight=weight)
 
     def bind(self, system) -> None:
         self.idx = joint_indices(self.name, system, self.joints)

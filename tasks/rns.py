@@ -10,7 +10,7 @@ import numpy as np
 
 from rnsqp.task import Task, TaskRows, TickContext, as_trajectory, sample_reference
 
-from ._common import resolve_partition
+from ._common import resolve_partition, check_gains
 
 
 class ImposedForce(Task):
@@ -19,6 +19,7 @@ class ImposedForce(Task):
     def __init__(self, partition=None, reference=None, name: str = "imposed_force", weight: float = 1.0):
         self.partition_spec, self.reference = partition, reference
         self.name, self.weight = name, weight
+        check_gains(self.name, weight=weight)
 
     def bind(self, system) -> None:
         self.partition = resolve_partition(self.name, system, self.partition_spec)

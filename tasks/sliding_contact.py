@@ -25,7 +25,7 @@ import numpy as np
 
 from rnsqp.task import Contact, TaskError, TaskRows, TickContext
 
-from ._common import check_frame
+from ._common import check_frame, check_gains
 
 
 class Plane:
@@ -93,6 +93,7 @@ class SlidingContact(Contact):
             raise TaskError(f"sliding contact {name or frame!r}: need mu >= 0 and slip_speed > 0")
         self.frame, self.surface, self.mu, self.slip_speed = frame, surface, float(mu), float(slip_speed)
         self.min_normal, self.kd = min_normal, kd
+        check_gains(self.name, kd=kd)
         self.name = name or f"sliding:{frame}"
 
     def bind(self, system) -> None:

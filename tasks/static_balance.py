@@ -21,12 +21,15 @@ import pinocchio as pin
 
 from rnsqp.task import Task, TaskError, TaskRows, TickContext
 
+from ._common import check_gains
+
 
 class StaticBalance(Task):
     def __init__(self, base_joints, reference_q=None, kp: float = 100.0, kd: float = 20.0,
                  name: str = "static_balance", weight: float = 1.0):
         self.base_joints, self.reference_q = tuple(base_joints), reference_q
         self.kp, self.kd, self.name, self.weight = kp, kd, name, weight
+        check_gains(self.name, kp=kp, kd=kd, weight=weight)
 
     def bind(self, system) -> None:
         model = system.model
