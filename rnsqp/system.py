@@ -9,6 +9,7 @@ Units: SI (m, rad, kg, N, N·m, s).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -81,10 +82,10 @@ class System:
             try:
                 self.mj_model = mujoco.MjModel.from_xml_path(str(path))
             except Exception as exc:  # MuJoCo's error names the element; keep it
-                raise ModelError(f"{path}: MuJoCo cannot load it: {exc}") from exc
+                raise ModelError(f"{path}: MuJoCo cannot load it: {str(exc).strip()}".replace("\n", "; ")) from exc
         self.nq, self.nv, self.nu = self.mj_model.nq, self.mj_model.nv, self.mj_model.nu
         self._read_joints()  # before Pinocchio: it crashes on some joints we reject with a clear error
-        self.model = built.pin_model if built is not None else pin.buildModelFromMJCF(str(path))
+        self.model = built.pin_model if built is not None else self._build_pinocchio()
         self.velocity_limit = np.full(self.nv, np.inf)
         if built is not None:
             for jname, vmax in built.velocity_limit.items():
@@ -95,6 +96,7 @@ class System:
         # velocity index of each single-dof joint and its index in q (free joints shift q by one)
         self._scalar_dofs = np.array([sl.start for sl in self.dof_slices.values() if sl.stop - sl.start == 1], dtype=int)
         self._scalar_q = self._scalar_dofs + np.array([self._q_offset(i) for i in self._scalar_dofs], dtype=int)
+        self._check_keyframes()
         self._read_actuators()
         self.partitions: dict[str, Partition] = {}
         self._read_partitions()
@@ -155,6 +157,36 @@ class System:
                 self.q_lower[vadr] = m.jnt_range[j, 0] - m.qpos0[qadr]
                 self.q_upper[vadr] = m.jnt_range[j, 1] - m.qpos0[qadr]
         self._spring_rest = np.nan_to_num(self.spring_q)
+
+    def _build_pinocchio(self) -> pin.Model:
+        """Pinocchio's model of the MJCF; its C++ errors name neither the file nor the body, so add both."""
+        try:
+            return pin.buildModelFromMJCF(str(self.path))
+        except Exception as exc:  # Pinocchio raises a bare ValueError/RuntimeError with its source path
+            lines = [ln for ln in str(exc).splitlines() if ln.startswith("message:")]
+            why = lines[-1][len("message:"):].strip() if lines else str(exc).strip()
+            m = self.mj_model
+            massless = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}"
+                        for b in range(1, m.nbody) if m.body_mass[b] <= 0.0]
+            hint = (f"; bodies with no mass of their own: {', '.join(repr(b) for b in massless)} (give each an "
+                    "<inertial> or a geom with mass: Pinocchio reads every body's inertia on its own)") if massless else ""
+            raise ModelError(f"{self.path}: Pinocchio cannot build the model: {why}{hint}") from exc
+
+    def _check_keyframes(self) -> None:
+        """Refuse a keyframe that puts a limited joint outside its range (MuJoCo would push it back at t = 0)."""
+        m = self.mj_model
+        for k in range(m.nkey):
+            kname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_KEY, k) or f"key{k}"
+            for j in range(m.njnt):
+                if not m.jnt_limited[j] or m.jnt_type[j] not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+                    continue
+                lo, hi = m.jnt_range[j]
+                val = m.key_qpos[k, m.jnt_qposadr[j]]
+                tol = 1e-9 * max(1.0, abs(lo), abs(hi))  # round-off of a value written at the limit itself
+                if not (lo - tol <= val <= hi + tol):
+                    jname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint{j}"
+                    raise ModelError(f"{self.path}: keyframe {kname!r} puts joint {jname!r} at {val:.6g}, outside its "
+                                     f"range [{lo:.6g}, {hi:.6g}] (MuJoCo qpos units: rad or m)")
 
     def _read_actuators(self) -> None:
         m = self.mj_model
@@ -224,7 +256,17 @@ class System:
                 raise PartitionError(f"robot {self.name!r} declares no partition; build one with System.make_partition")
             return next(iter(self.partitions.values()))
         if which not in self.partitions:
-            raise PartitionError(f"robot {self.name!r} has no partition {which!r} (has: {', '.join(self.partitions) or 'none'})")
+            what = " (it is a joint: a partition argument names a partition; System.make_partition builds one from " \
+                   "joint names)" if which in self.dof_slices else ""
+            raise PartitionError(f"robot {self.name!r} has no partition {which!r}{what} "
+                                 f"(has: {', '.join(self.partitions) or 'none'})")
+        if which in self.dof_slices:  # the rule: a name given as a partition is always the partition
+            warned = self.__dict__.setdefault("_ambiguous_warned", set())
+            if which not in warned:
+                warned.add(which)
+                warnings.warn(f"robot {self.name!r}: {which!r} names both a partition and a joint; the partition "
+                              f"({self.partitions[which].spec}) is used, as it always is for a partition argument",
+                              stacklevel=3)
         return self.partitions[which]
 
     def make_partition(
