@@ -29,7 +29,9 @@ from __future__ import annotations
 import json
 import math
 import sys
+import tempfile
 import time
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
@@ -354,6 +356,65 @@ class _Log:
         return out
 
 
+class _DiskLog:
+    """The tick log streamed to disk: rows are gathered in a :class:`_Log` of ``chunk`` rows, then each
+    column is appended to its own raw file, so the process holds at most one chunk whatever the run's
+    length. :meth:`arrays` returns copy-on-write memory maps of the files (read lazily by the OS, never
+    written back); the files are unlinked as soon as they are mapped, so nothing is left on disk.
+    Same semantics as :class:`_Log`: a key that appears late is back-filled with NaN (False for flags),
+    a key missing on a row gets NaN, a key whose shape changes raises naming it.
+    """
+
+    def __init__(self, chunk: int = 256, directory: str | Path | None = None):
+        self.chunk = chunk
+        self.dir = Path(tempfile.mkdtemp(prefix="rnsqp-log-", dir=directory))
+        self.buf = _Log()
+        self.n = 0  # rows on disk
+        self.cols: dict[str, tuple[Any, tuple[int, ...], np.dtype]] = {}  # key -> (file, row shape, dtype)
+
+    def add(self, row: dict[str, Any]) -> None:
+        self.buf.add(row)
+        if self.buf.n >= self.chunk:
+            self._flush()
+
+    def _flush(self) -> None:
+        rows = self.buf.n
+        if not rows:
+            return
+        block = self.buf.arrays()
+        for k, a in block.items():
+            entry = self.cols.get(k)
+            if entry is None:
+                f = open(self.dir / f"{len(self.cols)}.bin", "wb")
+                entry = self.cols[k] = (f, a.shape[1:], a.dtype)
+                if self.n:  # a key first seen after earlier chunks: back-fill them on disk
+                    fill = np.zeros((self.n, *a.shape[1:]), dtype=bool) if a.dtype == bool else np.full((self.n, *a.shape[1:]), np.nan)
+                    f.write(fill.tobytes())
+            f, shape, dtype = entry
+            if a.shape[1:] != shape:
+                raise ValueError(f"logged signal {k!r} changes shape between ticks")
+            f.write(np.ascontiguousarray(a, dtype=dtype).tobytes())
+        for k, (f, shape, dtype) in self.cols.items():
+            if k not in block:  # a key absent for a whole chunk
+                fill = np.zeros((rows, *shape), dtype=bool) if dtype == bool else np.full((rows, *shape), np.nan)
+                f.write(fill.tobytes())
+        self.n += rows
+        self.buf = _Log()
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        self._flush()
+        out: dict[str, np.ndarray] = {}
+        for k, (f, shape, dtype) in self.cols.items():
+            f.close()
+            if self.n and int(np.prod(shape, dtype=int)) > 0:
+                out[k] = np.memmap(f.name, dtype=dtype, mode="c", shape=(self.n, *shape))
+            else:  # mmap cannot map an empty file
+                out[k] = np.zeros((self.n, *shape), dtype=dtype)
+            Path(f.name).unlink()  # the mapping keeps the data; the disk space goes when it is released
+        self.dir.rmdir()
+        return out
+
+
 class _Progress:
     def __init__(self, total: float, enabled: bool, width: int = 30):
         self.total, self.enabled, self.width = total, enabled, width
@@ -410,6 +471,7 @@ def simulate(
     controller_name: str = "qp",
     log_every: int = 1,
     stop_on_nan: bool = True,
+    log_store: str = "disk",
 ) -> Run:
     """Run ``controller`` in closed loop against MuJoCo for ``duration`` seconds of simulated time.
 
@@ -426,6 +488,9 @@ def simulate(
         controller_name: recorded in ``metrics["controller"]``.
         log_every: log one tick in ``log_every`` (nan ticks are always logged); metrics use every tick.
         stop_on_nan: stop at the first nan tick (it is logged and counted); never raises for NaN.
+        log_store: ``"disk"`` (default) streams the log to a temporary file per signal in chunks of 256
+            rows and hands back memory maps, so a run's memory does not grow with its length (~6 KB a
+            tick otherwise); ``"memory"`` keeps every row in memory (the same arrays).
 
     Returns:
         :class:`Run` with the log and the core metrics (:data:`CORE_METRICS`) plus ``rate_hz``,
@@ -446,6 +511,8 @@ def simulate(
                          f"(ratio {ratio:.12g}); choose a rate 1/(k*dt)")
     if log_every < 1:
         raise ValueError(f"log_every must be >= 1, got {log_every}")
+    if log_store not in ("disk", "memory"):
+        raise ValueError(f"log_store must be 'disk' or 'memory', got {log_store!r}")
     csys = getattr(controller, "system", None)
     if csys is not None and (csys.nq, csys.nv, csys.nu) != (system.nq, system.nv, system.nu):
         raise ValueError(f"controller's system {getattr(csys, 'name', '?')!r} (nq={csys.nq}, nv={csys.nv}, nu={csys.nu}) "
@@ -459,9 +526,9 @@ def simulate(
         controller.reset()
 
     bar = _Progress(duration, progress)
-    log = _Log()
-    tick_times: list[float] = []
-    cf_diffs: list[float] = []
+    log = _DiskLog() if log_store == "disk" else _Log()
+    tick_times = array("d")  # 8 bytes a tick: the median and p99 need them all
+    cf_max: float | None = None  # only the maximum is reported
     binding_ticks: dict[str, int] = {}
     nan_ticks = infeasible_ticks = 0
     first_nan_t = None
@@ -504,7 +571,9 @@ def simulate(
         infeasible = bool(getattr(command, "infeasible", False))
         cfd = getattr(command, "closed_form_diff", None)
         if cfd is not None:
-            cf_diffs.append(float(cfd))
+            v_cf = float(cfd)  # NaN propagates, as np.max over all ticks would
+            if cf_max is None or math.isnan(v_cf) or (not math.isnan(cf_max) and v_cf > cf_max):
+                cf_max = v_cf
         binding = list(getattr(command, "binding", None) or [])
         for b in binding:
             binding_ticks[b] = binding_ticks.get(b, 0) + 1
@@ -559,7 +628,7 @@ def simulate(
 
     bar.close(float(data.time) - t_start, float(np.median(tick_times)) if tick_times else math.nan)
     arrays = log.arrays()
-    tt = np.asarray(tick_times) * 1e6
+    tt = np.frombuffer(tick_times, dtype=float) * 1e6 if tick_times else np.zeros(0)
     metrics = {
         "scenario": None,
         "robot": system.name,
@@ -568,7 +637,7 @@ def simulate(
         "ticks": ticks_done,
         "tick_us_median": float(np.median(tt)) if tt.size else None,
         "tick_us_p99": float(np.percentile(tt, 99)) if tt.size else None,
-        "qp_vs_closed_form_max": float(np.max(cf_diffs)) if cf_diffs else None,
+        "qp_vs_closed_form_max": cf_max,
         "nan_ticks": int(nan_ticks),
         "infeasible_ticks": int(infeasible_ticks),
         "rate_hz": float(rate_hz),
