@@ -178,7 +178,7 @@ class System:
         for k in range(m.nkey):
             kname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_KEY, k) or f"key{k}"
             for j in range(m.njnt):
-                if not m.jnt_limited[j] or m.jnt_type[j] not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+                if not m.jnt_limited[j] or int(m.jnt_type[j]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
                     continue
                 lo, hi = m.jnt_range[j]
                 val = m.key_qpos[k, m.jnt_qposadr[j]]

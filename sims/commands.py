@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -13,11 +14,14 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     scen = SCENARIOS.get(args.name)
     if scen is None:
-        print(f"no scenario {args.name!r} (scenarios: {', '.join(SCENARIOS)})", file=sys.stderr)
+        print(f"no scenario {args.name!r}; valid scenarios: {', '.join(SCENARIOS)}", file=sys.stderr)
         return 2
     if args.controller not in scen.controllers:
         print(f"scenario {args.name!r} has no controller {args.controller!r} (controllers: {', '.join(scen.controllers)})",
               file=sys.stderr)
+        return 2
+    if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
+        print(f"--duration must be a positive number of simulated seconds, got {args.duration}", file=sys.stderr)
         return 2
     out = Path(args.out) if args.out else Path("out") / f"{args.name}-{args.controller}"
     run = scen.run(controller=args.controller, duration=args.duration, out=out, progress=not args.no_progress)
