@@ -113,3 +113,33 @@ def test_resident_memory_of_a_20k_tick_run_stays_flat():
           f"(row {row_bytes} B)")
     assert growth["disk"] < 4e6
     assert growth["memory"] > 18000 * row_bytes  # the probe sees a growing log
+
+
+def _scenario_names() -> list[str]:
+    from sims.registry import SCENARIOS
+
+    return list(SCENARIOS)
+
+
+@pytest.mark.slow
+@pytest.mark.soak
+@pytest.mark.parametrize("name", _scenario_names())
+def test_soak_every_scenario_for_1e5_ticks(name, tmp_path):
+    """10^5 controller ticks of the scenario's QP controller (100 s at 1 kHz): no nan tick, the run not
+    stopped, and resident memory flat. Bound on RSS growth: the streamed log holds one 256-row chunk
+    (< 2 MB for the largest robot, Talos-size rows excepted) and the tick times 8 B x 10^5 = 0.8 MB;
+    the scenario's own plots and metrics add a few tens of MB of matplotlib state once. 100 MB is far
+    below the 600 MB an in-memory log of 10^5 rows reached (space-arm7, measured before streaming)."""
+    from sims.registry import SCENARIOS
+
+    scen = SCENARIOS[name]
+    controller = "qp" if "qp" in scen.controllers else scen.controllers[0]
+    before = rss_bytes()
+    run = scen.run(controller=controller, duration=100.0, out=tmp_path, progress=False)
+    after = rss_bytes()
+    m = run.metrics
+    print(f"\nsoak {name}/{controller}: ticks {m['ticks']}, nan {m['nan_ticks']}, infeasible {m['infeasible_ticks']}, "
+          f"RSS start {before / 1e6:.0f} MB, end {after / 1e6:.0f} MB")
+    assert m["ticks"] >= 100_000 * min(1.0, m.get("rate_hz", 1000.0) / 1000.0) - 1
+    assert m["nan_ticks"] == 0 and not m["stopped_on_nan"]
+    assert after - before < 100e6
