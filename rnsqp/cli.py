@@ -91,10 +91,6 @@ def _csv(text: str | None) -> list[str] | None:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    if args.quick and args.ticks is not None:  # --quick is a tick count too: two answers to one question
-        print("rnsqp bench: --quick and --ticks contradict each other (--quick means 300 ticks per variant); "
-              "give one of them", file=sys.stderr)
-        return 2
     try:
         from sims import bench  # the CLI is the one engine module allowed to reach sims/
     except ImportError as exc:

@@ -169,8 +169,9 @@ def test_cli_unknown_scenario_lists_the_valid_ones(capsys):
 
 
 def test_cli_contradictory_or_impossible_flags(capsys):
-    assert main(["bench", "--quick", "--ticks", "10"]) == 2
-    assert "--quick and --ticks contradict" in capsys.readouterr().err
+    # (bench's --quick with --ticks is not a contradiction: --ticks overrides the quick tick count, see test_bench)
+    assert main(["bench", "--ticks", "0", "--cases", "chain-7"]) == 2
+    assert "--ticks must be >= 1" in capsys.readouterr().err
     assert main(["run", "space-arm7", "--duration", "-1", "--no-progress"]) == 2
     assert "--duration must be a positive" in capsys.readouterr().err
     assert main(["run", "space-arm7", "--controller", "pid", "--no-progress"]) == 2
