@@ -25,9 +25,26 @@ with 32 joints for 3 rows level 1 never has to trade against them (relaxed/unmet
   centre at the start, on the floor), ``mu_hat = K_O (L_O - L_O(0) - integral of (tau_pred + mu_hat) dt)``,
   ``L_O = L_G + (c - O) x m dc`` from MuJoCo's state, ``tau_pred`` the moment about O of gravity and of the
   previous command's contact wrenches (the CRB model's prediction; the difference is the push). K_O = 100/s.
-* the lean: the CoM's horizontal target is the rest place plus ``(-mu_y, mu_x) / (m g)``: gravity then balances
-  the push's moment and the CoP returns towards the soles' centre (static balance), clipped ``LEAN_MARGIN``
-  inside the rectangle that bounds the two soles.
+* the lean: the CoM's horizontal target is the rest place plus ``LEAN_GAIN (-mu_y, mu_x) / (m g)``: gravity then
+  balances (that share of) the push's moment and the CoP returns towards the soles' centre, clipped
+  ``LEAN_MARGIN`` inside the rectangle that bounds the two soles. LEAN_GAIN = 0.5: the observer reads about twice
+  the push's moment (measured: mu_y 82 N m for 40 N at ~1.1 m, and a spurious mu_x of 58 N m), because its
+  prediction uses the commanded contact wrenches, which the joint damping below and the rocking mesh feet make
+  differ from MuJoCo's; with the full lean (1.0) qp fell at 40 N, with none (0) too, with 0.5 it stands (measured).
+
+Why a joint impedance beside the QP (measured, the main finding). The model's soles are rigid flat rectangles;
+MuJoCo's feet are convex hulls of the URDF meshes whose bottoms are flat only to +-0.5 mm, touching the floor on
+3 vertices per foot that change as the foot rocks. With the computed torques alone (S6's ``none``,
+``Posture(400, 40)``, or the qp stack, PlanarContact kd 0 or 20) Talos collapses within 0.3 s from the home key:
+at tick 0 the planned ddq is 0 but MuJoCo's ankle accelerations are ~500 rad/s^2 (the light feet rock on the
+heel vertices), the next tick's posture/contact rows turn those ankle speeds into whole-body accelerations and the
+hip/knee torques saturate (reproducer: tests/test_sims_talos.py::test_computed_torque_alone_collapses). With
+posture 100/20 and contact kd 20 the computed torques alone stood 0.3 s unpushed (measured late; the push runs
+and the bisection were measured with the impedance only). The same torques of tick 0 held by a joint PD alone stand. So both controllers add a joint damping
+``-JOINT_D dq`` (20 N m s/rad, the motor servo's; ~ the ankle's rocking mode critically damped) and ``none`` also a
+stiffness ``JOINT_K (q_home - q)`` (200 N m/rad, S6's ``_JointStiffness``) to the QP's torques, and the soles'
+PlanarContact kd is 20/s; then both stand (tilt 0.2 deg, no relaxed tick). qp gets no joint stiffness: it would
+oppose the lean. ``none``'s posture is ``Posture(100, 20)``: with S6's 400/40 it is unstable even with the impedance.
 
 The stack (``qp``, strict priority ``/``; contacts, torque limits and joint limits hard)::
 
@@ -38,8 +55,7 @@ The stack (``qp``, strict priority ``/``; contacts, torque limits and joint limi
     3. EndLinkMotion(right hand holds its pose, kp 100, kd 20)   6 rows: 10 rad/s, critical
     4. Posture(half_sitting, kp 25, kd 10)               5 rad/s, critical: the kernel's soft posture
 
-``none``: ``Posture(kp=400, kd=40)`` (20 rad/s, critical; S6's stiff controller) with the same contacts and
-limits. Both soles are :class:`~tasks.PlanarContact` s of the rectangle centred on the sole frame inside the
+``none``: ``Posture(kp=100, kd=20)`` (10 rad/s, critical) plus the joint impedance, same contacts and limits. Both soles are :class:`~tasks.PlanarContact` s of the rectangle centred on the sole frame inside the
 collision mesh's flat bottom (:func:`sole_rectangle`), mu = the floor's friction.
 
 The push (:class:`~sims.balance.Push`): horizontal, towards +x (on the back), at the CoM of ``torso_2_link``
@@ -72,8 +88,7 @@ from rnsqp.system import State, System
 from tasks import CenterOfMass, EndLinkMotion, PlanarContact, Posture
 from tasks.imposed_force_feedback import ImposedForceFeedback
 
-from .balance import (G, GIVE_UP_DEG, PUSH_DURATION, PUSH_RAMP, PUSH_T0, RECOVERY, SETTLE_S, STIFF_KD, STIFF_KP,
-                      TILT_LIMIT_DEG, Push, total_mass)
+from .balance import G, GIVE_UP_DEG, PUSH_DURATION, PUSH_RAMP, PUSH_T0, RECOVERY, SETTLE_S, TILT_LIMIT_DEG, Push, total_mass
 from .scenario import Scenario
 
 CONTROLLERS = ("qp", "none")
@@ -85,20 +100,22 @@ PUSH_BODY = "torso_2_link"
 PUSH_DIR = (1.0, 0.0, 0.0)  # on the back, forwards
 DT = 1e-3  # s, physics timestep (the URDF import's default is 2 ms)
 
-STILL_FEET = True
+STIFF_KP, STIFF_KD = 100.0, 20.0  # none: 10 rad/s, critical (S6's 400/40 is unstable here, see module doc)
+JOINT_K, JOINT_D = 200.0, 20.0  # none: joint impedance added to the torques; qp: the damping only
 CONTACT_KD = 20.0  # 1/s, damping of the soles' drift in the model (PlanarContact kd)
 KD_L = 10.0  # 1/s, centroidal angular momentum damping (level 1)
 COM_KP, COM_KD = 25.0, 10.0  # level 2
 HAND_KP, HAND_KD = 100.0, 20.0  # level 3
 POSTURE_KP, POSTURE_KD = 25.0, 10.0  # level 4
 K_O = 100.0  # 1/s, push observer bandwidth
+LEAN_GAIN = 0.5  # fraction of the observed push moment the lean balances (1.0 fell at 40 N: measured, see doc)
 LEAN_MARGIN = 0.02  # m, the lean keeps the CoM this far inside the soles' bounding rectangle
 FLAT_TOL = 1e-3  # m, a mesh vertex this close to the lowest one is on the sole's flat bottom
 CONTACT_MIN_N = 1.0  # N: a sole carrying less is not in the support polygon (and the stance is lost)
 COP_FILTER_S = 0.01  # s
 RECOVERED_COM_M = 0.01  # m
 RECOVERED_DEG = 1.0  # deg
-NOMINAL_PUSH_N = 80.0  # N, the logged run's push (between none's and qp's limits, measured)
+NOMINAL_PUSH_N = 40.0  # N, the logged run's push: none falls (0.57 deg), qp survives (0.23 deg), measured
 STANDING_S = 2.0  # s
 BISECT_HI_N = 320.0
 BISECT_ITERS = 5  # resolution 10 N
@@ -211,7 +228,7 @@ class SupportBalance:
             self.integral += (ctx.t - self.t_prev) * (self.pred + self.mu)
             self.t_prev = ctx.t
         self.mu = K_O * (L_O - self.L0 - self.integral)
-        lean = np.array([-self.mu[1], self.mu[0]]) / (self.mass * G)  # gravity balances the push moment
+        lean = LEAN_GAIN * np.array([-self.mu[1], self.mu[0]]) / (self.mass * G)  # gravity balances the push moment
         lim = self.half - LEAN_MARGIN
         xy = np.clip(self.rest[:2] + lean, self.O[:2] - lim, self.O[:2] + lim)
         self.lean = xy - self.rest[:2]
@@ -257,19 +274,13 @@ class _Idle:
 class TalosBalance:
     """What the runner drives: a Controller, the balance's observer update, and the fall rule's give-up."""
 
-    def __init__(self, system: System, ctrl: Controller, balance: SupportBalance | None):
+    def __init__(self, system: System, ctrl: Controller, balance: SupportBalance | None, stiffness: float,
+                 damping: float):
         self.system, self.ctrl, self.balance = system, ctrl, balance
+        self.K, self.D = stiffness, damping  # joint impedance added to the torques [N m/rad, N m s/rad]
+        self.home = system.joint_positions(system.keyframe().q)[system.actuated]
         self.fallen = False  # set by the Monitor (MuJoCo's sole tilt beyond GIVE_UP_DEG)
         self.relaxed_ticks = 0
-        self.still_feet = STILL_FEET
-
-    def feet_still(self, state: State) -> State:
-        """The velocity with the soles' motion removed (least change): v - J^+ J v, J the soles' stacked Jacobians."""
-        dyn = self.system.dynamics(state.q, state.v)
-        J = np.vstack([dyn.frame_jacobian(s) for s in SOLES])
-        v = state.v - np.linalg.lstsq(J, J @ state.v, rcond=None)[0]
-        return State(q=state.q, v=v, t=state.t)
-
     def reset(self) -> None:
         self.fallen, self.relaxed_ticks = False, 0
         if self.balance is not None:
@@ -278,13 +289,13 @@ class TalosBalance:
     def step(self, state: State):
         if self.fallen:
             return _Idle(self.system.nu)
-        if self.still_feet:
-            state = self.feet_still(state)
         cmd = self.ctrl.step(state)
         if any(lv.status == "relaxed" for lv in cmd.levels):
             self.relaxed_ticks += 1
-        if cmd.infeasible:  # a relaxed tick's least-squares torques can be huge: the motors saturate
-            cmd.tau = np.clip(cmd.tau, self.system.torque_lower, self.system.torque_upper)
+        s = self.system
+        tau = cmd.tau + self.K * (self.home - s.joint_positions(state.q)[s.actuated]) - self.D * state.v[s.actuated]
+        # the motors saturate (a relaxed tick's least-squares torques can be huge; the impedance adds to the QP's)
+        cmd.tau = np.clip(tau, s.torque_lower, s.torque_upper)
         if self.balance is not None:
             self.balance.note(cmd)
         return cmd
@@ -298,7 +309,7 @@ def make_controller(controller: str, system: System | None = None) -> TalosBalan
     cs = contacts(system)
     if controller == "none":
         ctrl = Controller(system, Posture(kp=STIFF_KP, kd=STIFF_KD, name="posture"), contacts=cs)
-        return TalosBalance(system, ctrl, None)
+        return TalosBalance(system, ctrl, None, JOINT_K, JOINT_D)
     st = system.keyframe()
     dyn = system.dynamics(st.q, st.v)
     p = system.make_partition("support", base="root_joint[3:6]", eliminate="root_joint[0:3]", active="*")
@@ -313,7 +324,7 @@ def make_controller(controller: str, system: System | None = None) -> TalosBalan
              / CenterOfMass(target, kp=COM_KP, kd=COM_KD, name="com")
              / hand
              / Posture(kp=POSTURE_KP, kd=POSTURE_KD, name="posture"))
-    return TalosBalance(system, Controller(system, stack, contacts=cs), balance)
+    return TalosBalance(system, Controller(system, stack, contacts=cs), balance, 0.0, JOINT_D)
 
 
 # ---- measuring in MuJoCo ----------------------------------------------------------------------------
