@@ -1,6 +1,6 @@
 """Strict-priority QP: the shared problem and report types, and the level-by-level cascade.
 
-The default solver is one hierarchical call per tick (:mod:`rnsqp.hqp`); the cascade below, one QP per
+The default solver is :mod:`rnsqp.hqp` (DAQP, exact on its active set); the cascade below, one QP per
 level over successive null spaces, stays as the ``solver=`` option for proxsuite or any qpsolvers
 backend, and as an independent second implementation of the same strict priority.
 
@@ -19,6 +19,7 @@ be met ends with a least-squares residual and is named; lower levels still solve
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -50,7 +51,7 @@ class Solution:
     levels: list[LevelReport]
     residuals: dict[str, float]
     binding: list[str]
-    hard_residual: float
+    hard_residual: float  # |E x - f| / (1 + |f|): the physics and contact rows, relative
     solve_time_s: float
 
     @property
@@ -95,9 +96,11 @@ def task_residuals(x: np.ndarray, level: Level, residuals: dict[str, float]) -> 
             residuals[n] = 0.0
             continue
         d = rows.A @ x - rows.b
-        rv = float(np.linalg.norm(d if rows.kind == "eq" else np.maximum(d, 0.0)))
+        if rows.kind != "eq":
+            d = np.maximum(d, 0.0)
+        rv = math.sqrt(float(d @ d))
         residuals[n] = rv
-        worst = max(worst, rv / (1.0 + float(np.linalg.norm(rows.b))))
+        worst = max(worst, rv / (1.0 + math.sqrt(float(rows.b @ rows.b))))
     return worst
 
 
@@ -122,10 +125,17 @@ def binding_rows(x: np.ndarray, hard: HardConstraints, task_ineqs: list[tuple[np
     return binding
 
 
+def _hard_residual(x: np.ndarray, hard: HardConstraints) -> float:
+    if not hard.E.shape[0]:
+        return 0.0
+    d = hard.E @ x - hard.f
+    return math.sqrt(float(d @ d)) / (1.0 + math.sqrt(float(hard.f @ hard.f)))
+
+
 def report_solution(x: np.ndarray, hard: HardConstraints, levels: list[Level], solve_time_s: float,
                     iterations: int | None, status: str = "ok") -> Solution:
     """The Solution of a one-call solve: per-level status from the residuals (``status`` overrides "ok")."""
-    hard_res = float(np.linalg.norm(hard.E @ x - hard.f)) if hard.E.shape[0] else 0.0
+    hard_res = _hard_residual(x, hard)
     residuals: dict[str, float] = {}
     reports = []
     for k, level in enumerate(levels):
@@ -199,7 +209,7 @@ class CascadeQP:
         if nx is None:
             nx = next(rows.A.shape[1] for lvl in levels for _, rows, _ in lvl)
         x = np.linalg.lstsq(E, f, rcond=None)[0] if E.shape[0] else np.zeros(nx)
-        hard_res = float(np.linalg.norm(E @ x - f)) if E.shape[0] else 0.0
+        hard_res = _hard_residual(x, hard)
         Z, _ = null_basis(E)
         C, l, u, labels = hard.C, hard.l, hard.u, list(hard.labels)
         reports: list[LevelReport] = []
@@ -270,13 +280,13 @@ DEFAULT_SOLVER = "hqp"
 
 
 def make_solver(name: str = DEFAULT_SOLVER, **options):
-    """A strict-priority solver by name: ``"hqp"`` (one DAQP call per tick, the default) or the cascade
+    """A strict-priority solver by name: ``"hqp"`` (the default, :mod:`rnsqp.hqp`) or the cascade
     with a backend: ``"proxsuite"`` or any qpsolvers name (``"daqp"``, ``"osqp"``, ...)."""
     if not isinstance(name, str):
         raise TypeError(f"solver must be a name (str), got {type(name).__name__}")
     if name == "hqp":
-        from .hqp import OneCallHierarchy
+        from .hqp import SequentialDAQP
 
-        return OneCallHierarchy(**options)
+        return SequentialDAQP(**options)
     make_backend(name)  # fails now, naming the solver and the available ones, if it is not installed
     return CascadeQP(name, **options)
