@@ -59,7 +59,7 @@ class Controller:
 
     def __init__(self, system: System, stack, contacts: list[Contact] | tuple = (), solver: str = DEFAULT_SOLVER,
                  mode: str = "qp", closed_form: ClosedFormLaw | None = None, torque_limits: bool = True,
-                 joint_limits: bool = True, dt: float = 1e-3, limit_horizon: float = 0.02, compare: bool | None = None):
+                 joint_limits: bool = True, dt: float = 1e-3, limit_horizon: float | None = None, compare: bool | None = None):
         """
         Args:
             system: the robot (Pinocchio + MuJoCo).
@@ -70,7 +70,8 @@ class Controller:
             mode: ``"qp"`` sends the QP's torques, ``"closed-form"`` the law's.
             closed_form: the paper's law for this stack, computed on the same tick.
             torque_limits, joint_limits: keep the System's limits (read now, when the Controller is made).
-            dt: control period [s]; limit_horizon: look-ahead of the joint-limit rows [s].
+            dt: control period [s]; limit_horizon: the period [s] the joint-limit rows assume the acceleration
+                is held for (None: dt; see :func:`rnsqp.formulation.joint_limit_bounds`).
             compare: also solve the QP in closed-form mode (default False there; QP mode always
                 computes a given closed form beside it).
         """

@@ -4,8 +4,8 @@ With ``x = [dv; lambda]`` and the equation of motion ``M dv + h = S^T tau + J_c^
   * unactuated rows (base, passive, elastic — springs and dampers are in h): ``M_u dv - J_c,u^T lambda = -h_u``;
   * each contact's acceleration constraint and force limits (friction pyramid, unilateral, CoP);
   * torque limits on the actuated rows: ``tau_lo <= M_a dv + h_a - J_c,a^T lambda <= tau_hi``;
-  * joint position limits as acceleration bounds over a short horizon T:
-    ``q + v T + 1/2 dv T^2`` stays inside the range.
+  * joint position, velocity and acceleration limits as bounds on dv that are viable in discrete time
+    (a joint inside them can always be stopped before its range ends; :func:`joint_limit_bounds`).
 Torques are recovered from the actuated rows (Eqs. 19 and 39 in the general, contact-aware form).
 """
 
@@ -28,7 +28,7 @@ def contact_jacobian_transpose(ctx: TickContext, contacts: list[Contact]) -> np.
 
 
 def hard_constraints(ctx: TickContext, contacts: list[Contact], torque_limits: bool = True,
-                     joint_limits: bool = True, limit_horizon: float = 0.02) -> HardConstraints:
+                     joint_limits: bool = True, limit_horizon: float | None = None) -> HardConstraints:
     """Equalities and inequalities over x for this tick (see module doc)."""
     sys_, dyn, lay = ctx.system, ctx.dyn, ctx.layout
     nx, nv = lay.nx, lay.nv
@@ -108,31 +108,128 @@ def torque_limit_bounds(ctx: TickContext, contacts: list[Contact]) -> Bounds:
     return C, lim.torque_lower - h, lim.torque_upper - h, lim.torque_labels
 
 
-def joint_limit_bounds(ctx: TickContext, horizon: float) -> Bounds:
-    """``q + v T + 1/2 dv T^2`` inside the joint range, i.e. bounds on dv over the horizon T [s]."""
-    sys_ = ctx.system
+def joint_limit_bounds(ctx: TickContext, horizon: float | None = None) -> Bounds:
+    """Bounds on each limited joint's acceleration dv that keep it viable in discrete time [rad/s² or m/s²].
+
+    The acceleration a is held for one period T (``horizon``; None: the control period ``ctx.dt``), so
+    ``v1 = v + a T`` and ``q1 = q + v T + a T²/2``. Rows (see :func:`viable_acceleration_bounds`):
+
+    * velocity: ``|v1| <= v_max`` (``System.velocity_limit``);
+    * position, viable: ``max(v1, 0)² <= 2 a_brake (q_max - m - q1)`` (and the mirror for q_min): from
+      the next tick on, braking at ``a_brake`` stops the joint before ``q_max - m``. The condition is
+      invariant under the held-acceleration update (braking at ``a_brake`` keeps it exactly), so a joint
+      that starts inside it never leaves its range. Exact in a (one joint, one variable: the
+      quadratic's root), no linearisation;
+    * acceleration: ``|a| <= acc_limit`` where the model sets one (``System.acc_limit``).
+
+    ``a_brake`` is the model's acceleration limit or the default of :class:`LimitTables`; ``m`` is
+    :data:`LIMIT_MARGIN`, so that MuJoCo's own limit constraint (active from the range on) never acts.
+    """
     lim = _limit_tables(ctx)
     idx = lim.joint_dofs
-    qd = sys_.joint_positions(ctx.state.q)[idx]
+    T = float(ctx.dt if horizon is None else horizon)
+    if not T > 0:
+        raise ValueError(f"joint-limit period must be positive, got {T} s")
+    qd = ctx.system.joint_positions(ctx.state.q)[idx]
     C = np.zeros((idx.size, ctx.layout.nx))
     C[np.arange(idx.size), idx] = 1.0
-    v, T = ctx.state.v[idx], horizon
-    return (C, 2.0 * (lim.q_lower - qd - v * T) / T**2, 2.0 * (lim.q_upper - qd - v * T) / T**2, lim.joint_labels)
+    lo, hi = viable_acceleration_bounds(qd, ctx.state.v[idx], lim.q_lower, lim.q_upper, lim.v_max, lim.a_brake,
+                                        lim.a_box, T)
+    return C, lo, hi, lim.joint_labels
+
+
+LIMIT_MARGIN = 1e-4  # rad or m kept from each range end: MuJoCo's limit force acts from the end on, not before
+
+
+def _upper_bound(D: np.ndarray, v: np.ndarray, a_b: np.ndarray, v_max: np.ndarray, T: float) -> np.ndarray:
+    """Largest a with ``max(v + aT, 0)² <= 2 a_b (D - vT - aT²/2)``, D the distance to the (upper) end.
+
+    Viable state (disc >= 0): the quadratic's upper root. A state past the end (D < 0) is pulled back at
+    the speed from which a_b stops over |D| (capped at v_max). A state inside the range but too fast to
+    be stopped (only after a disturbance or a start outside the viable set) stops at the end within
+    one tick (``q1 = q_max``), the least that keeps it inside.
+    """
+    disc = a_b * (a_b * T * T + 8.0 * D - 4.0 * v * T)
+    with np.errstate(invalid="ignore"):
+        root = (-2.0 * v - a_b * T + np.sqrt(np.maximum(disc, 0.0))) / (2.0 * T)
+    back = (-np.minimum(np.sqrt(2.0 * a_b * np.maximum(-D, 0.0)), v_max) - v) / T
+    stop = 2.0 * (D - v * T) / (T * T)
+    return np.where(D < 0.0, back, np.where(disc >= 0.0, root, stop))
+
+
+def viable_acceleration_bounds(q: np.ndarray, v: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray,
+                               v_max: np.ndarray, a_brake: np.ndarray, a_box: np.ndarray, T: float,
+                               margin: float = LIMIT_MARGIN) -> tuple[np.ndarray, np.ndarray]:
+    """Per-joint (lo, hi) acceleration bounds (see :func:`joint_limit_bounds`); ±inf where no limit applies.
+
+    Where the bounds cross (a state no acceleration within ``a_box`` can rescue) they are returned as
+    computed: the tick's hard level is then infeasible and the Controller's fallback reports it.
+    """
+    hi = np.minimum((v_max - v) / T, a_box)
+    lo = np.maximum((-v_max - v) / T, -a_box)
+    up, dn = np.isfinite(q_upper), np.isfinite(q_lower)
+    if up.any():
+        D = q_upper[up] - margin - q[up]
+        hi[up] = np.minimum(hi[up], _upper_bound(D, v[up], a_brake[up], v_max[up], T))
+    if dn.any():  # the mirror image: q -> -q
+        D = q[dn] - q_lower[dn] - margin
+        lo[dn] = np.maximum(lo[dn], -_upper_bound(D, -v[dn], a_brake[dn], v_max[dn], T))
+    return lo, hi
+
+
+DEFAULT_ACC_LIMIT = 10.0  # rad/s² (m/s²): braking deceleration where the model gives none (a Panda-class arm's)
+TORQUE_SHARE = 0.5  # share of a joint's torque limit the default braking may use (the rest: gravity, coupling)
 
 
 class LimitTables:
-    """Which dofs and actuators have limits, and their bounds: read once when a Controller is made."""
+    """Which dofs and actuators have limits, and their bounds: read once when a Controller is made.
+
+    Joint rows exist for every dof with a finite position, velocity or acceleration limit. The braking
+    deceleration ``a_brake`` of the viable position bounds is the model's ``acc_limit`` where it sets
+    one; elsewhere :data:`DEFAULT_ACC_LIMIT`, lowered for a torque-limited joint to what
+    :data:`TORQUE_SHARE` of its torque gives against its own inertia at the home state
+    (``share * tau_max / M_jj``), so that a motor can deliver the braking the bound counts on. Only a
+    model's explicit ``acc_limit`` also bounds |dv| (``a_box``); the default is a braking assumption.
+    """
 
     def __init__(self, sys_) -> None:
         limited = np.isfinite(sys_.torque_lower) | np.isfinite(sys_.torque_upper)
         self.torque_dofs = sys_.actuated[limited]
         self.torque_lower, self.torque_upper = sys_.torque_lower[limited], sys_.torque_upper[limited]
         self.torque_labels = [f"torque:{sys_.actuator_names[i]}" for i in np.flatnonzero(limited)]
-        self.joint_dofs = np.array([i for i in range(sys_.nv) if np.isfinite(sys_.q_lower[i]) or np.isfinite(sys_.q_upper[i])],
-                                   dtype=int)
-        self.q_lower, self.q_upper = sys_.q_lower[self.joint_dofs], sys_.q_upper[self.joint_dofs]
+        nv = sys_.nv
+        v_lim = getattr(sys_, "velocity_limit", np.full(nv, np.inf))
+        a_lim = getattr(sys_, "acc_limit", np.full(nv, np.inf))
+        with np.errstate(invalid="ignore"):  # free-joint rows hold NaN: never limited
+            has = (np.isfinite(sys_.q_lower) | np.isfinite(sys_.q_upper) | np.isfinite(v_lim) | np.isfinite(a_lim))
+        self.joint_dofs = np.flatnonzero(has).astype(int)
+        idx = self.joint_dofs
+        self.q_lower = np.where(np.isfinite(sys_.q_lower[idx]), sys_.q_lower[idx], -np.inf)
+        self.q_upper = np.where(np.isfinite(sys_.q_upper[idx]), sys_.q_upper[idx], np.inf)
+        self.v_max = np.asarray(v_lim, dtype=float)[idx].copy()
+        self.a_box = np.asarray(a_lim, dtype=float)[idx].copy()
+        self.a_brake = np.where(np.isfinite(self.a_box), self.a_box, _default_braking(sys_, idx))
         names = {sl.start: n for n, sl in sys_.dof_slices.items() if sl.stop - sl.start == 1}
         self.joint_labels = [f"joint_limit:{names.get(i, i)}" for i in self.joint_dofs]
+
+
+def _default_braking(sys_, idx: np.ndarray) -> np.ndarray:
+    """DEFAULT_ACC_LIMIT per dof, lowered to TORQUE_SHARE * tau_max / M_jj(home) for torque-limited joints."""
+    a = np.full(idx.size, DEFAULT_ACC_LIMIT)
+    tau = np.full(sys_.nv, np.inf)
+    tau[sys_.actuated] = np.minimum(np.abs(sys_.torque_lower), np.abs(sys_.torque_upper))
+    sel = np.isfinite(tau[idx])
+    if not sel.any():
+        return a
+    import pinocchio as pin  # only here: the home inertia, once per Controller
+
+    try:
+        q = sys_.keyframe().q
+    except KeyError:  # a model without a home keyframe: Pinocchio's neutral configuration
+        q = pin.neutral(sys_.model)
+    M = pin.crba(sys_.model, sys_.model.createData(), q)
+    a[sel] = np.minimum(a[sel], TORQUE_SHARE * tau[idx][sel] / np.diag(M)[idx][sel])
+    return a
 
 
 def _limit_tables(ctx: TickContext) -> LimitTables:
@@ -152,5 +249,5 @@ def torque_limit_rows(ctx: TickContext, contacts: list[Contact]) -> TaskRows:
     return as_inequality_rows(torque_limit_bounds(ctx, contacts))
 
 
-def joint_limit_rows(ctx: TickContext, horizon: float) -> TaskRows:
+def joint_limit_rows(ctx: TickContext, horizon: float | None = None) -> TaskRows:
     return as_inequality_rows(joint_limit_bounds(ctx, horizon))

@@ -22,6 +22,8 @@ from .dynamics import Dynamics, Workspace
 from .partition import Partition, PartitionError, parse_partition
 
 _PARTITION_PREFIX = "rnsqp:partition:"
+_VELOCITY_PREFIX = "rnsqp:velocity_limit:"  # MJCF <custom><numeric name="rnsqp:velocity_limit:JOINT" data="V"/>
+_ACC_PREFIX = "rnsqp:acc_limit:"  # MJCF <custom><numeric name="rnsqp:acc_limit:JOINT" data="A"/>
 ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
 
 
@@ -55,8 +57,12 @@ class System:
         q_lower, q_upper: joint position limits per dof in Pinocchio coordinates (±inf if none,
             NaN rows for free joints).
         partitions: name -> Partition, in file order; the first is the default.
-        velocity_limit: joint speed limit |v| per dof [rad/s or m/s] from a URDF's ``<limit velocity>``
-            (inf where none, and for every dof of an MJCF, which has no such field). Not enforced here.
+        velocity_limit: joint speed limit |v| per dof [rad/s or m/s] from a URDF's ``<limit velocity>`` or an
+            MJCF's ``<custom><numeric name="rnsqp:velocity_limit:JOINT" data="V"/>`` (inf where none).
+        acc_limit: joint acceleration limit |dv| per dof [rad/s² or m/s²] from an MJCF's
+            ``<numeric name="rnsqp:acc_limit:JOINT" data="A"/>`` (inf where none: the controller then
+            brakes at a default, see :class:`rnsqp.formulation.LimitTables`). Both are read by a
+            Controller when it is made; :meth:`set_joint_limits` changes them by joint name.
     """
 
     def __init__(self, path: str | Path, partition: str | Partition | None = None, name: str | None = None,
@@ -86,9 +92,11 @@ class System:
         self._read_joints()  # before Pinocchio: it crashes on some joints we reject with a clear error
         self.model = built.pin_model if built is not None else pin.buildModelFromMJCF(str(path))
         self.velocity_limit = np.full(self.nv, np.inf)
+        self.acc_limit = np.full(self.nv, np.inf)
         if built is not None:
             for jname, vmax in built.velocity_limit.items():
                 self.velocity_limit[self.dof_slices[jname]] = vmax
+        self._read_joint_numerics()
         # Pinocchio's MJCF parser keeps its own default gravity; the file's <option gravity> rules
         self.model.gravity = pin.Motion(np.concatenate([self.mj_model.opt.gravity, np.zeros(3)]))
         self.bridge = StateBridge(self.model, self.mj_model)
@@ -155,6 +163,40 @@ class System:
                 self.q_lower[vadr] = m.jnt_range[j, 0] - m.qpos0[qadr]
                 self.q_upper[vadr] = m.jnt_range[j, 1] - m.qpos0[qadr]
         self._spring_rest = np.nan_to_num(self.spring_q)
+
+    def _read_joint_numerics(self) -> None:
+        """MJCF custom numerics ``rnsqp:velocity_limit:JOINT`` and ``rnsqp:acc_limit:JOINT`` (one positive value)."""
+        m = self.mj_model
+        for i in range(m.nnumeric):
+            nname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_NUMERIC, i) or ""
+            for prefix, kind in ((_VELOCITY_PREFIX, "velocity"), (_ACC_PREFIX, "acceleration")):
+                if not nname.startswith(prefix):
+                    continue
+                jname = nname[len(prefix):]
+                adr, size = m.numeric_adr[i], m.numeric_size[i]
+                if size != 1:
+                    raise ModelError(f"{self.path}: numeric {nname!r} must hold one value, has {size}")
+                try:
+                    self.set_joint_limits(jname, **{kind: float(m.numeric_data[adr])})
+                except (KeyError, ValueError) as exc:
+                    raise ModelError(f"{self.path}: numeric {nname!r}: {exc}") from exc
+
+    def set_joint_limits(self, joint: str, velocity: float | None = None, acceleration: float | None = None) -> None:
+        """Set a single-dof joint's speed limit [rad/s or m/s] and/or acceleration limit [rad/s² or m/s²].
+
+        A Controller reads them when it is made (later changes need a new Controller). inf removes a limit."""
+        sl = self.dof_slices.get(joint)
+        if sl is None:
+            raise KeyError(f"robot {self.name!r} has no joint {joint!r} (joints: {', '.join(self.joint_names)})")
+        if sl.stop - sl.start != 1:
+            raise ValueError(f"joint {joint!r} of robot {self.name!r} has {sl.stop - sl.start} dofs; "
+                             "velocity and acceleration limits apply to single-dof joints")
+        for label, val, arr in (("velocity", velocity, self.velocity_limit), ("acceleration", acceleration, self.acc_limit)):
+            if val is None:
+                continue
+            if not (val > 0):  # also refuses NaN
+                raise ValueError(f"joint {joint!r}: {label} limit must be positive, got {val}")
+            arr[sl] = val
 
     def _read_actuators(self) -> None:
         m = self.mj_model

@@ -10,9 +10,11 @@ from rnsqp.task import Task, TaskRows, TickContext
 
 
 class JointLimits(Task):
-    """Joint position limits as acceleration bounds over a horizon [s] (inequality rows)."""
+    """Joint position, velocity and acceleration limits as viable acceleration bounds (inequality rows).
 
-    def __init__(self, horizon: float = 0.02, name: str = "joint_limits", weight: float = 1.0):
+    ``horizon``: the period [s] the acceleration is held for (None: the control period)."""
+
+    def __init__(self, horizon: float | None = None, name: str = "joint_limits", weight: float = 1.0):
         self.horizon, self.name, self.weight = horizon, name, weight
 
     def rows(self, ctx: TickContext) -> TaskRows:
