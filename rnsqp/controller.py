@@ -19,8 +19,8 @@ from typing import Callable
 import numpy as np
 
 from .dynamics import Workspace
-from .formulation import LimitTables, complete_acceleration, hard_constraints, torques
-from .qp import DEFAULT_SOLVER, LevelReport, make_solver, report_solution
+from .formulation import LimitTables, as_inequality_rows, complete_acceleration, hard_constraints, torques
+from .qp import DEFAULT_SOLVER, UNMET_TOL, HardConstraints, LevelReport, Solution, make_solver, report_solution
 from .stack import Stack, as_stack
 from .system import State, System
 from .task import Contact, Layout, TaskError, TaskRows, TickContext
@@ -47,6 +47,8 @@ class Command:
     rows: dict[str, int] = field(default_factory=dict)
     unmet: list[int] = field(default_factory=list)  # levels met only in least squares
     timing: dict[str, float] = field(default_factory=dict)  # seconds per part: dynamics, hard_rows, task_rows, solve, closed_form
+    saturated: list[str] = field(default_factory=list)  # actuators whose torque was clipped to its motor limit
+    fallback: str | None = None  # what the tick did instead of the plain solve (see Controller._fallback)
 
     @property
     def status(self) -> list[tuple[int, str, float]]:
@@ -139,8 +141,9 @@ class Controller:
         if self.closed_form is not None:
             x_cf = self.closed_form_solution(ctx, hard)
             timing["closed_form"] = time.perf_counter() - t3
+        fallback: list[str] = []
         if self.mode == "qp" or self.compare:
-            sol = self.qp.solve(hard, levels)
+            sol = self._solve(hard, levels, fallback)
             timing["solve"] = sol.solve_time_s
         else:  # closed-form mode, no comparison: the law's x, reported against the same rows
             sol = report_solution(x_cf, hard, levels, 0.0, None)
@@ -162,7 +165,101 @@ class Controller:
                 cmd.tau, cmd.ddq = cmd.closed_form_tau, cmd.closed_form_ddq
                 cmd.forces = {n: x_cf[s].copy() for n, s in self.layout.contacts.items()}
                 cmd.solve_time_s = timing["closed_form"]
+        self._fallback(cmd, fallback)
         return cmd
+
+    # ---- fallbacks: the loop never dies, the torques stay within the motors' limits -------------
+    def _solve(self, hard: HardConstraints, levels, notes: list[str]) -> Solution:
+        """The tick's solve with its fallbacks, each noted in ``notes`` (Command.fallback):
+
+        1. a solver failure (failed status, non-finite x, or a backend exception): the warm start is
+           reset (a fresh solver) and the tick is solved by the second backend (hqp <-> proxsuite cascade);
+        2. hard rows the solution does not keep (an infeasible hard level): solved again with the joint
+           limits as the top least-squares level and the torque limits still hard (:meth:`_soft_joint_limits`);
+           if even that breaks the torque limits, the first solution is kept and :meth:`_fallback` clips.
+        """
+        sol, why = self._try(self.qp, hard, levels)
+        if why is not None:
+            self.qp = make_solver(self.solver_name)  # warm start reset: the next tick starts clean
+            backup = self._backup_solver()
+            sol2, why2 = self._try(backup, hard, levels)
+            notes.append(f"{self.solver_name} failed ({why}); warm start reset; solved by {backup_name(self.solver_name)}"
+                         + ("" if why2 is None else f", which failed too ({why2}): zero acceleration"))
+            sol = sol2 if why2 is None else report_solution(np.zeros(self.layout.nx), hard, levels, 0.0, None, "failed")
+        broken = hard_violations(sol.x, hard)
+        if broken:
+            soft = self._soft_joint_limits(hard, levels)
+            if soft is not None and not hard_violations(soft[0].x, soft[1]):
+                sol, res = soft[0], soft[2]
+                notes.append(f"hard rows infeasible ({', '.join(broken[:4])}{', ...' if len(broken) > 4 else ''}): "
+                             f"joint limits met in least squares (residual {res:.3g} rad/s²), torque limits kept")
+            else:
+                notes.append(f"hard rows infeasible ({', '.join(broken[:4])}{', ...' if len(broken) > 4 else ''}): "
+                             "limits dropped (least squares)")
+            sol.levels = [lv if lv.status in ("relaxed", "failed") else _relabel(lv, "relaxed") for lv in sol.levels]
+        return sol
+
+    @staticmethod
+    def _try(solver, hard: HardConstraints, levels) -> tuple[Solution | None, str | None]:
+        """Solve; (solution, None) or (None/solution, why it failed)."""
+        try:
+            sol = solver.solve(hard, levels)
+        except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:  # backend trouble, not bad input
+            return None, f"{type(exc).__name__}: {exc}"
+        if not np.all(np.isfinite(sol.x)):
+            return sol, "non-finite solution"
+        if any(lv.status == "failed" for lv in sol.levels):
+            return sol, "solver status failed"
+        return sol, None
+
+    def _backup_solver(self):
+        if getattr(self, "_backup", None) is None:
+            self._backup = make_solver(backup_name(self.solver_name))
+        return self._backup
+
+    def _soft_joint_limits(self, hard: HardConstraints, levels):
+        """(solution, its hard rows, joint-limit residual): joint-limit rows moved into a top least-squares
+        level, every other hard row kept. None if there are no joint-limit rows."""
+        is_joint = np.array([lab.startswith("joint_limit:") for lab in hard.labels], dtype=bool)
+        if not is_joint.any():
+            return None
+        keep = ~is_joint
+        kept = HardConstraints(hard.E, hard.f, hard.C[keep], hard.l[keep], hard.u[keep],
+                               [lab for lab, k in zip(hard.labels, keep) if k])
+        rows = as_inequality_rows((hard.C[is_joint], hard.l[is_joint], hard.u[is_joint],
+                                   [lab for lab, j in zip(hard.labels, is_joint) if j]))
+        if getattr(self, "_soft_qp", None) is None:
+            self._soft_qp = make_solver(self.solver_name)
+        sol, why = self._try(self._soft_qp, kept, [[("joint_limits", rows, 1.0)]] + list(levels))
+        if why is not None:
+            return None
+        gap = rows.A @ sol.x - rows.b
+        res = float(np.linalg.norm(np.maximum(gap, 0.0)))
+        sol.levels = [_relabel(lv, lv.status, lv.index - 1) for lv in sol.levels[1:]]
+        sol.residuals.pop("joint_limits", None)
+        sol.binding = sol.binding + [f"{lab}(least squares)" for lab, g, b in zip(rows.labels, gap, rows.b)
+                                     if g > 1e-9 * (1 + abs(b))]
+        return sol, kept, res
+
+    def _fallback(self, cmd: Command, notes: list[str]) -> None:
+        """Torques within the motor limits, always: clip, name the clipped actuators, say what happened."""
+        lo, hi = self.system.torque_lower, self.system.torque_upper
+        over = (cmd.tau > hi) | (cmd.tau < lo)
+        if over.any():
+            cmd.saturated = [self.system.actuator_names[i] for i in np.flatnonzero(over)]
+            worst = float(np.max(np.maximum(cmd.tau - hi, lo - cmd.tau)))
+            cmd.tau = np.clip(cmd.tau, lo, hi)
+            notes.append(f"torques clipped to the motor limits ({', '.join(cmd.saturated)}; by up to {worst:.3g} N·m); "
+                         "ddq is the plan before clipping")
+        if notes:
+            cmd.fallback = "; ".join(notes)
+            if any(lv.status in ("relaxed", "failed") for lv in cmd.levels):
+                cmd.infeasible = True
+
+    def reset(self) -> None:
+        """Fresh solvers (no warm start), e.g. before a new run."""
+        self.qp = make_solver(self.solver_name)
+        self._backup = self._soft_qp = None
 
     def closed_form_solution(self, ctx: TickContext, hard=None) -> np.ndarray:
         """x = [dv; lambda] of the closed-form law, completed by the physics (base rows, contacts)."""
@@ -184,3 +281,29 @@ class Controller:
         ctx = self.context(self.system.keyframe())
         rows = {t.name: t.rows(ctx).A.shape[0] for t in self.stack.tasks}
         return f"solver: {self.solver_name}\n" + self.stack.table(rows)
+
+
+def backup_name(solver: str) -> str:
+    """The second backend a failed tick is solved by: the proxsuite cascade for "hqp", "hqp" otherwise."""
+    return "proxsuite" if solver == "hqp" else "hqp"
+
+
+_KEEP_TOL = 1e-6  # a hard row counts as broken beyond this, relative to 1 + |bound| (UNMET_TOL's scale)
+
+
+def hard_violations(x: np.ndarray, hard: HardConstraints) -> list[str]:
+    """Labels of the hard rows x breaks: ``physics`` for the equalities, the limit's label for a bound."""
+    out = []
+    if hard.E.shape[0] and np.linalg.norm(hard.E @ x - hard.f) > UNMET_TOL * (1.0 + np.linalg.norm(hard.f)):
+        out.append("physics")
+    if hard.C.shape[0]:
+        cx = hard.C @ x
+        with np.errstate(invalid="ignore"):
+            bad = (cx > hard.u + _KEEP_TOL * (1 + np.abs(hard.u))) | (cx < hard.l - _KEEP_TOL * (1 + np.abs(hard.l)))
+        out += [f"{hard.labels[i]}" for i in np.flatnonzero(bad)]
+    return out
+
+
+def _relabel(lv: LevelReport, status: str, index: int | None = None) -> LevelReport:
+    return LevelReport(lv.index if index is None else index, lv.tasks, status, lv.residual, lv.solve_time_s,
+                       lv.iterations, lv.dof_left)
