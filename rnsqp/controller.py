@@ -256,6 +256,11 @@ class Controller:
             if any(lv.status in ("relaxed", "failed") for lv in cmd.levels):
                 cmd.infeasible = True
 
+    @property
+    def contact_frames(self) -> list[str]:
+        """Frames of the contacts this controller plans (the runner's probe counts other contacts as unplanned)."""
+        return [f for f in (getattr(c, "frame", None) for c in self.contacts) if f]
+
     def reset(self) -> None:
         """Fresh solvers (no warm start), e.g. before a new run."""
         self.qp = make_solver(self.solver_name)

@@ -145,14 +145,16 @@ def _upper_bound(D: np.ndarray, v: np.ndarray, a_b: np.ndarray, v_max: np.ndarra
     """Largest a with ``max(v + aT, 0)² <= 2 a_b (D - vT - aT²/2)``, D the distance to the (upper) end.
 
     Viable state (disc >= 0): the quadratic's upper root. A state past the end (D < 0) is pulled back at
-    the speed from which a_b stops over |D| (capped at v_max). A state inside the range but too fast to
+    the speed from which a_b stops over |D| (capped at v_max), with a deceleration of at most a_b. A state inside the range but too fast to
     be stopped (only after a disturbance or a start outside the viable set) stops at the end within
     one tick (``q1 = q_max``), the least that keeps it inside.
     """
     disc = a_b * (a_b * T * T + 8.0 * D - 4.0 * v * T)
     with np.errstate(invalid="ignore"):
         root = (-2.0 * v - a_b * T + np.sqrt(np.maximum(disc, 0.0))) / (2.0 * T)
-    back = (-np.minimum(np.sqrt(2.0 * a_b * np.maximum(-D, 0.0)), v_max) - v) / T
+    # past the end (by the margin, normally: MuJoCo's integrator is not the held-acceleration model):
+    # back at the speed from which a_b stops over |D|, but decelerating at most a_b, the braking counted on
+    back = np.maximum((-np.minimum(np.sqrt(2.0 * a_b * np.maximum(-D, 0.0)), v_max) - v) / T, -a_b)
     stop = 2.0 * (D - v * T) / (T * T)
     return np.where(D < 0.0, back, np.where(disc >= 0.0, root, stop))
 

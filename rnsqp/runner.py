@@ -37,6 +37,7 @@ from typing import Any, Callable, Iterable
 import mujoco
 import numpy as np
 
+from .probe import ConstraintProbe
 from .system import State, System
 
 __all__ = [
@@ -60,6 +61,10 @@ CORE_METRICS = (
     "qp_vs_closed_form_max",
     "nan_ticks",
     "infeasible_ticks",
+    "unplanned_limit_ticks",
+    "unplanned_contact_ticks",
+    "saturated_ticks",
+    "fallback_ticks",
 )
 
 _MAX_DT = 1e-3  # s: "torque actuators, 1 kHz or faster"
@@ -162,6 +167,10 @@ _UNITS = {
     "residual": "residual norm [task units]",
     "n_binding": "binding constraints [count]",
     "infeasible": "infeasible [0/1]",
+    "unplanned_limit": "unplanned joint-limit force [0/1]",
+    "unplanned_contact": "unplanned contact [0/1]",
+    "n_saturated": "saturated actuators [count]",
+    "fallback": "fallback [0/1]",
     "disturbance": "wrench [N | N·m]",
 }
 
@@ -192,7 +201,10 @@ class Run:
     ``log`` keys: ``t`` (s), ``qpos``, ``qvel``, ``qacc`` (MuJoCo; qacc is MuJoCo's acceleration under the
     tick's command), ``q``, ``v`` (Pinocchio), ``ctrl``, ``tau``, ``ddq`` (planned),
     ``solve_time_s``, ``tick_time_s``, ``infeasible``, ``nan``, ``closed_form_diff`` (NaN when None),
-    ``closed_form_ddq`` (if ever given), ``residual/<task>``, ``n_binding``, ``disturbance/<body>``
+    ``closed_form_ddq`` (if ever given), ``residual/<task>``, ``n_binding``, ``unplanned_limit`` and
+    ``unplanned_contact`` (a MuJoCo joint-limit force, or a contact the controller did not plan, acted
+    during the tick's physics steps; :mod:`rnsqp.probe`), ``n_saturated`` (actuators clipped to their
+    motor limits), ``fallback`` (the tick used a fallback: ``Command.fallback``), ``disturbance/<body>``
     ([f; m] at the CoM, world axes), and the ``on_tick`` extras. Values missing on a tick are NaN.
     """
 
@@ -344,6 +356,14 @@ class _Log:
                 ref = col[-1]
                 col.append(np.zeros(ref.shape, dtype=bool) if ref.dtype == bool else np.full(ref.shape, np.nan))
 
+    def set_last(self, row: dict[str, bool]) -> None:
+        """Set boolean values on the last row (known only after the tick's physics steps)."""
+        for k, v in row.items():
+            col = self.cols.get(k)
+            if col is None:
+                col = self.cols[k] = [np.zeros((), dtype=bool)] * self.n
+            col[-1] = np.array(bool(v))
+
     def arrays(self) -> dict[str, np.ndarray]:
         out = {}
         for k, col in self.cols.items():
@@ -376,6 +396,17 @@ class _Progress:
             self.update(t, tick_s, force=True)
             sys.stderr.write("\n")
             sys.stderr.flush()
+
+
+def _fallback_kind(text: str) -> str:
+    """A fallback text without its numbers and names in parentheses: one key per kind of fallback."""
+    out, depth = [], 0
+    for ch in text:
+        depth += ch == "("
+        if not depth and not ch.isdigit():
+            out.append(ch)
+        depth -= ch == ")" and depth > 0
+    return "".join(out)
 
 
 def _finite(x) -> bool:
@@ -430,7 +461,9 @@ def simulate(
     Returns:
         :class:`Run` with the log and the core metrics (:data:`CORE_METRICS`) plus ``rate_hz``,
         ``physics_dt_s``, ``steps_per_tick``, ``stopped_on_nan``, ``first_nan_t``, ``binding_ticks``
-        (constraint name -> ticks it bound) and ``wall_time_s``.
+        (constraint name -> ticks it bound), ``unplanned_limit_joints`` and ``unplanned_contact_pairs``
+        (name -> ticks), ``fallbacks`` (the first distinct ``Command.fallback`` texts with their first
+        time and count) and ``wall_time_s``.
     """
     model = system.mj_model
     dt = float(model.opt.timestep)
@@ -464,6 +497,12 @@ def simulate(
     cf_diffs: list[float] = []
     binding_ticks: dict[str, int] = {}
     nan_ticks = infeasible_ticks = 0
+    probe = ConstraintProbe(model)
+    planned_frames: tuple = ()
+    limit_joints: dict[str, int] = {}
+    contact_pairs: dict[str, int] = {}
+    fallbacks: dict[str, dict] = {}
+    limit_ticks = contact_ticks = saturated_ticks = fallback_ticks = 0
     first_nan_t = None
     stopped = False
     bad_count = _BadStateCounter(data)
@@ -510,6 +549,20 @@ def simulate(
             binding_ticks[b] = binding_ticks.get(b, 0) + 1
         nan_ticks += is_nan
         infeasible_ticks += infeasible
+        saturated = list(getattr(command, "saturated", None) or [])
+        fb = getattr(command, "fallback", None)
+        saturated_ticks += bool(saturated)
+        if fb:
+            fallback_ticks += 1
+            key = _fallback_kind(fb)
+            if key in fallbacks:
+                fallbacks[key]["ticks"] += 1
+            elif len(fallbacks) < 20:
+                fallbacks[key] = {"first_t": t, "ticks": 1, "text": fb}
+        frames = tuple(getattr(controller, "contact_frames", ()) or ())
+        if frames != planned_frames:
+            probe.set_planned(frames)
+            planned_frames = frames
         if is_nan and first_nan_t is None:
             first_nan_t = t if t > t_reached - 0.5 * dt * steps else t_reached
 
@@ -532,6 +585,7 @@ def simulate(
                 "tick_time_s": tick_s, "infeasible": infeasible, "nan": is_nan,
                 "closed_form_diff": math.nan if cfd is None else float(cfd),
                 "n_binding": float(len(binding)) if command is not None else math.nan,
+                "n_saturated": float(len(saturated)), "fallback": bool(fb),
             }
             cf_ddq = getattr(command, "closed_form_ddq", None)
             if cf_ddq is not None:
@@ -550,10 +604,24 @@ def simulate(
             stopped = True
             break
 
+        lim_now: set[str] = set()
+        con_now: set[str] = set()
         for s in range(steps):
             if s:
                 disturber.apply(model, data, float(data.time))
             mujoco.mj_step(model, data)
+            if data.nefc:
+                lj, cp = probe(data)
+                lim_now.update(lj)
+                con_now.update(cp)
+        limit_ticks += bool(lim_now)
+        contact_ticks += bool(con_now)
+        for j in lim_now:
+            limit_joints[j] = limit_joints.get(j, 0) + 1
+        for c in con_now:
+            contact_pairs[c] = contact_pairs.get(c, 0) + 1
+        if logged:
+            log.set_last({"unplanned_limit": bool(lim_now), "unplanned_contact": bool(con_now)})
         t_reached = max(t_reached, float(data.time))
         bar.update(float(data.time) - t_start, tick_times[-1] if tick_times else math.nan)
 
@@ -577,6 +645,13 @@ def simulate(
         "stopped_on_nan": stopped,
         "first_nan_t": first_nan_t,
         "binding_ticks": binding_ticks,
+        "unplanned_limit_ticks": int(limit_ticks),
+        "unplanned_contact_ticks": int(contact_ticks),
+        "unplanned_limit_joints": limit_joints,
+        "unplanned_contact_pairs": contact_pairs,
+        "saturated_ticks": int(saturated_ticks),
+        "fallback_ticks": int(fallback_ticks),
+        "fallbacks": fallbacks,
         "wall_time_s": time.perf_counter() - wall0,
     }
     return Run(system=system, controller_name=controller_name, t=arrays.get("t", np.zeros(0)), log=arrays, metrics=metrics)

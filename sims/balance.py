@@ -89,7 +89,7 @@ it cannot return to the home stance after a lift (``recovered`` is false by cons
 "Fell": the stance foot tilts more than ``TILT_LIMIT_DEG`` = 0.5 deg at any tick (MuJoCo's foot joint), or the
 stance sole loses all contact, or a NaN tick. Beyond ``GIVE_UP_DEG`` = 2 deg the controller stops (zero
 torque): the run is a fall, and the QP of a tipping robot can take a minute per tick (engine note in the
-report). A relaxed (infeasible) tick's torques are clipped to the motor limits. ``recovered``: survived, and at
+report). The Controller keeps every tick's torques within the motor limits (Command.saturated names the clipped ones). ``recovered``: survived, and at
 the end of the run every actuated joint within 0.5 deg of home and the foot within 0.5 deg of flat.
 ``cop_margin_min_m``: the smallest distance of MuJoCo's centre of pressure (``mj_contactForce`` over the soles'
 contacts, forces and moments summed over ``COP_FILTER_S`` = 10 ms: the box's corner contacts come and go tick
@@ -395,6 +395,10 @@ class _JointStiffness:
 
     K, D = 200.0, 20.0
 
+    @property
+    def contact_frames(self) -> list[str]:
+        return self.ctrl.contact_frames
+
     def __init__(self, ctrl: Controller):
         self.ctrl, self.system = ctrl, ctrl.system
         self.home = self.system.joint_positions(self.system.keyframe().q)[self.system.actuated]
@@ -466,6 +470,11 @@ class _Lift:
 class BalanceController:
     """The controller the runner sees: phases (double/single support) over rnsqp Controllers, fall detection."""
 
+    @property
+    def contact_frames(self) -> list[str]:
+        """The active phase's planned contact frames (for the runner's unplanned-contact probe)."""
+        return self.controllers[self.phase].contact_frames if hasattr(self, "phase") else []
+
     def __init__(self, system: System, plant: Plant, controllers: dict[str, Controller], balance: FootBalance | None,
                  phase: str = "stance", lift: _Lift | None = None, abort_deg: float | None = None):
         self.system, self.plant, self.controllers, self.balance = system, plant, controllers, balance
@@ -526,9 +535,7 @@ class BalanceController:
             elif self.balance is not None:
                 self.balance.shift = (state.t, self.balance.u_rest, self.balance.u_home)
                 self.balance.lean = 1.0
-        cmd = self.controllers[self.phase].step(state)
-        if cmd.infeasible:  # a relaxed tick's least-squares torques can be huge: the motors saturate
-            cmd.tau = np.clip(cmd.tau, self.system.torque_lower, self.system.torque_upper)
+        cmd = self.controllers[self.phase].step(state)  # torques within the motor limits (Controller._fallback)
         if self.balance is not None:
             self.balance.note(cmd.ddq, state.v)
             self._lower_when_push_gone(state.t)

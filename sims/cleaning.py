@@ -388,6 +388,11 @@ class CleaningController:
     x = [dv; lambda] to avoid that; this class keeps the law's own Lagrange multipliers and Eq. 38 directly.
     """
 
+    @property
+    def contact_frames(self) -> list[str]:
+        """The inner controller's planned contact frames (for the runner's unplanned-contact probe)."""
+        return self.ctrl.contact_frames
+
     def __init__(self, ctrl: Controller, law: Eq37Law, mode: str):
         self.ctrl, self.law, self.mode, self.system = ctrl, law, mode, ctrl.system
         self.eq38_diffs: list[float] = []

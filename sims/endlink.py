@@ -340,6 +340,11 @@ class Eq37Law:
 class ClosedFormController:
     """The closed-form law drives MuJoCo: ddθ of Eq. 37, torques of Eq. 38 (the QP runs beside it)."""
 
+    @property
+    def contact_frames(self) -> list[str]:
+        """The inner controller's planned contact frames (for the runner's unplanned-contact probe)."""
+        return self.ctrl.contact_frames
+
     def __init__(self, setup: RNSSetup):
         self.law = Eq37Law(setup)
         self.ctrl = Controller(setup.system, setup.stack, contacts=[setup.contact], closed_form=self.law,
