@@ -358,14 +358,6 @@ class _Log:
                 ref = col[-1]
                 col.append(np.zeros(ref.shape, dtype=bool) if ref.dtype == bool else np.full(ref.shape, np.nan))
 
-    def set_last(self, row: dict[str, bool]) -> None:
-        """Set boolean values on the last row (known only after the tick's physics steps)."""
-        for k, v in row.items():
-            col = self.cols.get(k)
-            if col is None:
-                col = self.cols[k] = [np.zeros((), dtype=bool)] * self.n
-            col[-1] = np.array(bool(v))
-
     def arrays(self) -> dict[str, np.ndarray]:
         out = {}
         for k, col in self.cols.items():
@@ -667,9 +659,11 @@ def simulate(
                 if name in row:
                     raise ValueError(f"on_tick extra {name!r} collides with a core log key")
                 row[name] = val
-            log.add(row)
+            pending = row  # added after the physics steps, with what the probe saw during them
         ticks_done += 1
         if is_nan and stop_on_nan:
+            if logged:
+                log.add(pending)
             stopped = True
             break
 
@@ -690,7 +684,8 @@ def simulate(
         for c in con_now:
             contact_pairs[c] = contact_pairs.get(c, 0) + 1
         if logged:
-            log.set_last({"unplanned_limit": bool(lim_now), "unplanned_contact": bool(con_now)})
+            pending["unplanned_limit"], pending["unplanned_contact"] = bool(lim_now), bool(con_now)
+            log.add(pending)
         t_reached = max(t_reached, float(data.time))
         bar.update(float(data.time) - t_start, tick_times[-1] if tick_times else math.nan)
 
