@@ -12,9 +12,11 @@ from ._common import check_gains
 
 
 class JointLimits(Task):
-    """Joint position limits as acceleration bounds over a horizon [s] (inequality rows)."""
+    """Joint position, velocity and acceleration limits as viable acceleration bounds (inequality rows).
 
-    def __init__(self, horizon: float = 0.02, name: str = "joint_limits", weight: float = 1.0):
+    ``horizon``: the period [s] the acceleration is held for (None: the control period)."""
+
+    def __init__(self, horizon: float | None = None, name: str = "joint_limits", weight: float = 1.0):
         self.horizon, self.name, self.weight = horizon, name, weight
         check_gains(self.name, horizon=horizon, weight=weight)
 
