@@ -1,10 +1,10 @@
-"""A 7-DOF arm on a free-floating satellite (S1): move the tool without turning the base.
+"""A 7-DOF arm on a free-floating satellite (S1, Sect. 3): joint motion that does not turn the base.
 
-Level 1 keeps the reaction on the base's attitude at zero (the Reaction Null Space of the attitude-only
-partition, rank n-3: the satellite may drift, not turn; Sect. 3), level 2 moves the tool 2 cm along x in
-1 s, level 3 holds the rest near home. (With the full 6-row partition "base" the RNS of this 7-DOF arm is
-1-D, mostly wrist roll: the tool could hardly move.) MuJoCo judges: the base attitude is read from its
-state, not from the controller's model.
+Level 1 keeps the reaction on the satellite at zero (Reactionless: M_bm ddtheta + dM_bm/dt dtheta = 0,
+Eq. 17 with F = 0); level 2 asks the joints to move at 0.5 rad/s along the reactionless vector field
+n_bm (the unit kernel vector of M_bm, Eq. 13). The baseline: the same speed on the shoulder joint alone,
+no level 1 (a joint motion outside the RNS).
+MuJoCo judges: the base attitude is read from its state, not from the controller's model.
 
     .venv/bin/python examples/free_floating_arm.py [duration_s]
 """
@@ -14,40 +14,44 @@ import sys
 import numpy as np
 
 import rnsqp
-from tasks import EndLinkMotion, Posture, Reactionless
+from rnsqp.rns import reactionless_vector_field
+from tasks import JointAcceleration, Reactionless
+
+SPEED, KV = 0.5, 40.0  # rad/s joint-speed norm; 1/s joint-velocity loop gain
 
 
-class Ramp:
-    """Tool position reference [m, world]: from p0 to p0 + d along a smoothstep over T seconds."""
+def joint_velocity_loop(partition, direction=None):
+    """Joint acceleration [rad/s²] servoing the joint velocity to SPEED along ``direction`` (default: n_bm,
+    its sign kept continuous), ramped up over 0.2 s."""
+    previous = {"n": None}
 
-    def __init__(self, p0, d, T):
-        self.p0, self.d, self.T = np.asarray(p0, float), np.asarray(d, float), T
+    def acceleration(ctx):
+        n = direction
+        if n is None:
+            n = previous["n"] = reactionless_vector_field(ctx.coupling(partition).M_bm, previous=previous["n"])
+        return KV * (SPEED * min(ctx.t / 0.2, 1.0) * n - ctx.state.v[list(partition.active)])
 
-    def sample(self, t):
-        s = min(max(t / self.T, 0.0), 1.0)
-        ds = 0.0 if t >= self.T else 6 * s * (1 - s) / self.T
-        dds = 0.0 if t >= self.T else (6 - 12 * s) / self.T**2
-        return self.p0 + self.d * s * s * (3 - 2 * s), self.d * ds, self.d * dds
+    return acceleration
 
 
-def main(duration: float = 1.5) -> dict:
-    robot = rnsqp.load("space-arm7")  # partition "attitude": the satellite's 3 angular rows, linear ones eliminated
-    home = robot.keyframe()
-    tool0 = robot.dynamics(home.q, home.v).frame_placement("tool").translation
-    stack = (Reactionless("attitude")
-             / EndLinkMotion("tool", target=Ramp(tool0, [0.02, 0.0, 0.0], 1.0), kp=100.0, kd=20.0)
-             / Posture(kp=5.0, kd=4.0))
-    ctrl = rnsqp.Controller(robot, stack)
-    print(ctrl.describe())
-    run = rnsqp.simulate(robot, ctrl, duration=duration, progress=False)
-    attitude = rnsqp.runner.base_attitude_deg(robot, run.log["qpos"])  # MuJoCo's base attitude [deg]
-    tool = [robot.dynamics(q, np.zeros(robot.nv)).frame_placement("tool").translation for q in run.log["q"][::50]]
-    out = {"base_attitude_max_deg": float(np.nanmax(attitude)),
-           "tool_moved_m": float(np.linalg.norm(tool[-1] - tool0)),
-           "tick_us_median": run.metrics["tick_us_median"]}
-    print(out)
+def base_turn_deg(reactionless: bool, duration: float) -> float:
+    robot = rnsqp.load("space-arm7")  # partition "base": the satellite's 6 rows, the arm's 7 joints
+    p = robot.partition("base")
+    if reactionless:
+        stack = Reactionless(p) / JointAcceleration(joint_velocity_loop(p), name="along_n_bm")
+    else:
+        shoulder = np.eye(p.n_active)[0]
+        stack = JointAcceleration(joint_velocity_loop(p, shoulder), name="shoulder_only")
+    run = rnsqp.simulate(robot, rnsqp.Controller(robot, stack), duration=duration, progress=False)
+    return float(np.nanmax(rnsqp.runner.base_attitude_deg(robot, run.log["qpos"])))
+
+
+def main(duration: float = 1.0) -> dict:
+    out = {"reactionless_deg": base_turn_deg(True, duration), "shoulder_only_deg": base_turn_deg(False, duration)}
+    print(f"base rotation after {duration} s: reactionless {out['reactionless_deg']:.2e} deg, "
+          f"same speed on the shoulder alone {out['shoulder_only_deg']:.2e} deg")
     return out
 
 
 if __name__ == "__main__":
-    main(float(sys.argv[1]) if len(sys.argv) > 1 else 1.5)
+    main(float(sys.argv[1]) if len(sys.argv) > 1 else 1.0)

@@ -1,0 +1,37 @@
+"""The examples/ scripts run as a user would run them, and show what they claim (in MuJoCo)."""
+
+import importlib.util
+from pathlib import Path
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_examples_are_short():
+    for path in EXAMPLES.glob("*.py"):
+        assert len(path.read_text().splitlines()) <= 60, path.name
+
+
+def test_free_floating_arm_example():
+    # reactionless motion leaves the base still in MuJoCo (measured 5e-9 deg in 1 s); the same joint speed
+    # on the shoulder alone turns it by degrees (1.7 deg). 1e-6 deg is far above integration round-off and
+    # far below any motion outside the RNS at this speed.
+    out = _load("free_floating_arm").main(1.0)
+    assert out["reactionless_deg"] < 1e-6
+    assert out["shoulder_only_deg"] > 0.5
+
+
+def test_macro_mini_damping_example():
+    # inertial damping by the mini arm: after 8 s (2.4 periods of the slowest macro mode) the macro
+    # deflection must be a clear fraction of the undamped one — at most half (measured 0.39 vs 1.82 mrad);
+    # the file's own joint dampers are weak, so undamped the amplitude stays above 80 % (measured 91 %).
+    out = _load("macro_mini_damping").main(8.0)
+    (a0, a_damped), (_, a_still) = out["damped"], out["mini_held_still"]
+    assert a_still > 0.8 * a0  # the springs barely damp themselves
+    assert a_damped < 0.5 * a_still
