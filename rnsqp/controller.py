@@ -247,11 +247,16 @@ class Controller:
     def _fallback(self, cmd: Command, notes: list[str]) -> None:
         """Torques within the motor limits, always: clip, name the clipped actuators, say what happened."""
         lo, hi = self.system.torque_lower, self.system.torque_upper
-        over = (cmd.tau > hi) | (cmd.tau < lo)
+        excess = np.maximum(cmd.tau - hi, lo - cmd.tau)
+        if np.any(excess > 0.0):
+            cmd.tau = np.clip(cmd.tau, lo, hi)
+        # round-off past a bound the QP kept (~1e-15 N·m, measured) is clipped but is no saturation
+        with np.errstate(invalid="ignore"):
+            scale = 1.0 + np.maximum(np.abs(np.where(np.isfinite(lo), lo, 0.0)), np.abs(np.where(np.isfinite(hi), hi, 0.0)))
+        over = excess > 1e-9 * scale
         if over.any():
             cmd.saturated = [self.system.actuator_names[i] for i in np.flatnonzero(over)]
-            worst = float(np.max(np.maximum(cmd.tau - hi, lo - cmd.tau)))
-            cmd.tau = np.clip(cmd.tau, lo, hi)
+            worst = float(np.max(excess))
             notes.append(f"torques clipped to the motor limits ({', '.join(cmd.saturated)}; by up to {worst:.3g} N·m); "
                          "ddq is the plan before clipping")
         if notes:

@@ -114,7 +114,7 @@ def joint_limit_bounds(ctx: TickContext, horizon: float | None = None) -> Bounds
     The acceleration a is held for one period T (``horizon``; None: the control period ``ctx.dt``), so
     ``v1 = v + a T`` and ``q1 = q + v T + a T²/2``. Rows (see :func:`viable_acceleration_bounds`):
 
-    * velocity: ``|v1| <= v_max`` (``System.velocity_limit``);
+    * velocity: ``|v1| <= v_max`` (``System.velocity_limit``); a joint already faster is braked at ``a_brake``;
     * position, viable: ``max(v1, 0)² <= 2 a_brake (q_max - m - q1)`` (and the mirror for q_min): from
       the next tick on, braking at ``a_brake`` stops the joint before ``q_max - m``. The condition is
       invariant under the held-acceleration update (braking at ``a_brake`` keeps it exactly), so a joint
@@ -146,8 +146,9 @@ def _upper_bound(D: np.ndarray, v: np.ndarray, a_b: np.ndarray, v_max: np.ndarra
 
     Viable state (disc >= 0): the quadratic's upper root. A state past the end (D < 0) is pulled back at
     the speed from which a_b stops over |D| (capped at v_max), with a deceleration of at most a_b. A state inside the range but too fast to
-    be stopped (only after a disturbance or a start outside the viable set) stops at the end within
-    one tick (``q1 = q_max``), the least that keeps it inside.
+    be stopped (only after a disturbance or a start outside the viable set) could only be kept inside by
+    stopping within one tick (measured: 1e4 rad/s² asked of Talos's ankles): it brakes at a_b, the most
+    the bound counts on, and MuJoCo's limit may then act (the probe reports it).
     """
     disc = a_b * (a_b * T * T + 8.0 * D - 4.0 * v * T)
     with np.errstate(invalid="ignore"):
@@ -155,7 +156,10 @@ def _upper_bound(D: np.ndarray, v: np.ndarray, a_b: np.ndarray, v_max: np.ndarra
     # past the end (by the margin, normally: MuJoCo's integrator is not the held-acceleration model):
     # back at the speed from which a_b stops over |D|, but decelerating at most a_b, the braking counted on
     back = np.maximum((-np.minimum(np.sqrt(2.0 * a_b * np.maximum(-D, 0.0)), v_max) - v) / T, -a_b)
-    stop = 2.0 * (D - v * T) / (T * T)
+    # too fast to be stopped at a_b (a contact or a disturbance pushed it there): brake at a_b. Stopping
+    # within one tick instead asked Talos's rocking ankles for 3e3-1e4 rad/s² (measured), which made the
+    # hard rows infeasible and the fallback's least squares threw the robot over
+    stop = -a_b
     return np.where(D < 0.0, back, np.where(disc >= 0.0, root, stop))
 
 
@@ -167,8 +171,11 @@ def viable_acceleration_bounds(q: np.ndarray, v: np.ndarray, q_lower: np.ndarray
     Where the bounds cross (a state no acceleration within ``a_box`` can rescue) they are returned as
     computed: the tick's hard level is then infeasible and the Controller's fallback reports it.
     """
-    hi = np.minimum((v_max - v) / T, a_box)
-    lo = np.maximum((-v_max - v) / T, -a_box)
+    # velocity: back under v_max within one tick, but a joint already faster than v_max (a contact or a
+    # disturbance pushed it) is braked at a_brake, not within one tick: measured on Talos, whose feet rock on
+    # MuJoCo's floor, one-tick recovery asked for 3e3 rad/s² and made the hard rows infeasible
+    hi = np.minimum(np.maximum((v_max - v) / T, -a_brake), a_box)
+    lo = np.maximum(np.minimum((-v_max - v) / T, a_brake), -a_box)
     up, dn = np.isfinite(q_upper), np.isfinite(q_lower)
     if up.any():
         D = q_upper[up] - margin - q[up]

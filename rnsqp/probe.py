@@ -8,7 +8,9 @@ force (``data.efc_force != 0``):
   row is unplanned; it names the joint;
 * a contact row (frictionless, pyramidal or elliptic) is unplanned unless one of the two bodies in
   contact carries a contact the controller planned (a frame of ``controller.contact_frames``: a site's
-  or a body's frame; the body it is attached to counts). It names the two bodies.
+  or a body's frame; the body it is attached to counts, and so does every body welded to that one —
+  e.g. Talos's ``left_sole_link``, a fixed child of the ankle link whose mesh touches the floor). It names
+  the two bodies.
 
 Both feed the runner's per-tick log (``unplanned_limit``, ``unplanned_contact``) and metrics
 (``unplanned_limit_ticks``, ``unplanned_contact_ticks``, and the names with their tick counts).
@@ -33,16 +35,29 @@ def frame_body(model: mujoco.MjModel, frame: str) -> int:
     return -1
 
 
+def rigid_group(model: mujoco.MjModel, body: int) -> list[int]:
+    """The bodies welded to ``body`` (no joint between them): up to the first ancestor with a joint, and
+    that ancestor's jointless descendants."""
+    root = body
+    while model.body_jntnum[root] == 0 and model.body_parentid[root] != root and model.body_parentid[root] != 0:
+        root = int(model.body_parentid[root])
+    group, todo = [root], [root]
+    while todo:
+        b = todo.pop()
+        for c in np.flatnonzero(model.body_parentid == b):
+            if c != b and model.body_jntnum[c] == 0:
+                group.append(int(c))
+                todo.append(int(c))
+    return group
+
+
 class ConstraintProbe:
     """Per physics step: the joint-limit forces and unplanned contacts MuJoCo applied (see module doc)."""
 
     def __init__(self, model: mujoco.MjModel, planned_frames=()):
         self.model = model
         self.planned = np.zeros(model.nbody, dtype=bool)
-        for f in planned_frames:
-            b = frame_body(model, f)
-            if b >= 0:
-                self.planned[b] = True
+        self.set_planned(planned_frames)
         self._contact_types = np.array([int(t) for t in _CONTACT_TYPES])
 
     def set_planned(self, frames) -> None:
@@ -51,7 +66,7 @@ class ConstraintProbe:
         for f in frames:
             b = frame_body(self.model, f)
             if b >= 0:
-                self.planned[b] = True
+                self.planned[rigid_group(self.model, b)] = True
 
     def __call__(self, data: mujoco.MjData) -> tuple[list[str], list[str]]:
         """(joints with a limit force, 'body1|body2' of unplanned contacts with force) after a step."""

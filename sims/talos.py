@@ -96,6 +96,11 @@ ROBOT = "talos"
 SOLES = ("left_sole_link", "right_sole_link")  # sole frames (bodies in MuJoCo: fixed links are kept)
 FEET = ("leg_left_6_link", "leg_right_6_link")  # the bodies whose collision meshes touch the floor
 HAND = "gripper_right_base_link"
+# joint-limit rows (rnsqp/formulation.py) look this far ahead instead of one control period: with the
+# one-period rows Talos fell standing (measured 2026-12-15: joints resting at their range end at half_sitting
+# — grippers, wrists — are pulled back at the braking rate tick by tick, and the chatter tips the robot over)
+LIMIT_HORIZON = 0.02  # s
+
 PUSH_BODY = "torso_2_link"
 PUSH_DIR = (1.0, 0.0, 0.0)  # on the back, forwards
 DT = 1e-3  # s, physics timestep (the URDF import's default is 2 ms)
@@ -281,8 +286,15 @@ class TalosBalance:
         self.home = system.joint_positions(system.keyframe().q)[system.actuated]
         self.fallen = False  # set by the Monitor (MuJoCo's sole tilt beyond GIVE_UP_DEG)
         self.relaxed_ticks = 0
+
+    @property
+    def contact_frames(self) -> list[str]:
+        """The soles the controller plans (the runner's probe counts other contacts as unplanned)."""
+        return self.ctrl.contact_frames
+
     def reset(self) -> None:
         self.fallen, self.relaxed_ticks = False, 0
+        self.ctrl.reset()
         if self.balance is not None:
             self.balance.reset()
 
@@ -308,7 +320,8 @@ def make_controller(controller: str, system: System | None = None) -> TalosBalan
     system = system or load_talos()
     cs = contacts(system)
     if controller == "none":
-        ctrl = Controller(system, Posture(kp=STIFF_KP, kd=STIFF_KD, name="posture"), contacts=cs)
+        ctrl = Controller(system, Posture(kp=STIFF_KP, kd=STIFF_KD, name="posture"), contacts=cs,
+                          limit_horizon=LIMIT_HORIZON)
         return TalosBalance(system, ctrl, None, JOINT_K, JOINT_D)
     st = system.keyframe()
     dyn = system.dynamics(st.q, st.v)
@@ -324,7 +337,7 @@ def make_controller(controller: str, system: System | None = None) -> TalosBalan
              / CenterOfMass(target, kp=COM_KP, kd=COM_KD, name="com")
              / hand
              / Posture(kp=POSTURE_KP, kd=POSTURE_KD, name="posture"))
-    return TalosBalance(system, Controller(system, stack, contacts=cs), balance, 0.0, JOINT_D)
+    return TalosBalance(system, Controller(system, stack, contacts=cs, limit_horizon=LIMIT_HORIZON), balance, 0.0, JOINT_D)
 
 
 # ---- measuring in MuJoCo ----------------------------------------------------------------------------
