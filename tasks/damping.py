@@ -17,8 +17,9 @@ from .rns import ImposedForce
 class InertialDamping(ImposedForce):
     """Damping injection through the pseudoinverse component of the RNS decomposition."""
 
-    def __init__(self, partition=None, gain=1.0, name: str = "inertial_damping", weight: float = 1.0):
-        super().__init__(partition, None, name, weight)
+    def __init__(self, partition=None, gain=1.0, name: str = "inertial_damping", weight: float = 1.0,
+                 damping: float = 0.0):
+        super().__init__(partition, None, name, weight, damping)
         self.gain = gain
         check_gains(self.name, gain=gain)
 
