@@ -133,8 +133,7 @@ def joint_limit_bounds(ctx: TickContext, horizon: float | None = None) -> Bounds
     qd = ctx.system.joint_positions(ctx.state.q)[idx]
     C = np.zeros((idx.size, ctx.layout.nx))
     C[np.arange(idx.size), idx] = 1.0
-    lo, hi = viable_acceleration_bounds(qd, ctx.state.v[idx], lim.q_lower, lim.q_upper, lim.v_max, lim.a_brake,
-                                        lim.a_box, T)
+    lo, hi = lim.viable_bounds(qd, ctx.state.v[idx], T)
     return C, lo, hi, lim.joint_labels
 
 
@@ -174,16 +173,19 @@ def viable_acceleration_bounds(q: np.ndarray, v: np.ndarray, q_lower: np.ndarray
     # velocity: back under v_max within one tick, but a joint already faster than v_max (a contact or a
     # disturbance pushed it) is braked at a_brake, not within one tick: measured on Talos, whose feet rock on
     # MuJoCo's floor, one-tick recovery asked for 3e3 rad/s² and made the hard rows infeasible
+    ends = np.concatenate([q_upper - margin, -(q_lower + margin)])
+    return _viable(q, v, ends, np.isfinite(ends), np.tile(a_brake, 2), np.tile(v_max, 2), v_max, a_brake, a_box, T)
+
+
+def _viable(q, v, ends, finite_ends, ab2, vmax2, v_max, a_brake, a_box, T):
+    """The bounds, with the lower range end as the upper end's mirror image (q -> -q): one vectorised call."""
     hi = np.minimum(np.maximum((v_max - v) / T, -a_brake), a_box)
     lo = np.maximum(np.minimum((-v_max - v) / T, a_brake), -a_box)
-    up, dn = np.isfinite(q_upper), np.isfinite(q_lower)
-    if up.any():
-        D = q_upper[up] - margin - q[up]
-        hi[up] = np.minimum(hi[up], _upper_bound(D, v[up], a_brake[up], v_max[up], T))
-    if dn.any():  # the mirror image: q -> -q
-        D = q[dn] - q_lower[dn] - margin
-        lo[dn] = np.maximum(lo[dn], -_upper_bound(D, -v[dn], a_brake[dn], v_max[dn], T))
-    return lo, hi
+    n = q.size
+    with np.errstate(invalid="ignore"):  # an infinite range end gives an infinite bound, never NaN
+        b = _upper_bound(ends - np.concatenate([q, -q]), np.concatenate([v, -v]), ab2, vmax2, T)
+    b[~finite_ends] = np.inf
+    return np.maximum(lo, -b[n:]), np.minimum(hi, b[:n])
 
 
 DEFAULT_ACC_LIMIT = 10.0  # rad/s² (m/s²): braking deceleration where the model gives none (a Panda-class arm's)
@@ -220,6 +222,15 @@ class LimitTables:
         self.a_brake = np.where(np.isfinite(self.a_box), self.a_box, _default_braking(sys_, idx))
         names = {sl.start: n for n, sl in sys_.dof_slices.items() if sl.stop - sl.start == 1}
         self.joint_labels = [f"joint_limit:{names.get(i, i)}" for i in self.joint_dofs]
+        # both range ends as one vector (the lower end mirrored, q -> -q), for viable_bounds
+        self._ends = np.concatenate([self.q_upper - LIMIT_MARGIN, -(self.q_lower + LIMIT_MARGIN)])
+        self._finite_ends = np.isfinite(self._ends)
+        self._ab2, self._vmax2 = np.tile(self.a_brake, 2), np.tile(self.v_max, 2)
+
+    def viable_bounds(self, q: np.ndarray, v: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`viable_acceleration_bounds` for these joints, with the constant parts kept."""
+        return _viable(q, v, self._ends, self._finite_ends, self._ab2, self._vmax2, self.v_max, self.a_brake,
+                       self.a_box, T)
 
 
 def _default_braking(sys_, idx: np.ndarray) -> np.ndarray:
