@@ -1,5 +1,13 @@
 """rnsqp — Reaction Null Space whole-body control as a prioritised QP (Nenchev 2013), judged in MuJoCo."""
 
+import os as _os
+
+# Offscreen rendering (report snapshots) on a machine without a display: MuJoCo picks its OpenGL platform
+# when it is first imported, so the default has to be set before that. EGL with Mesa's llvmpipe renders on
+# the CPU; a user's own MUJOCO_GL (or a display) wins.
+if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
+    _os.environ["MUJOCO_GL"] = "egl"
+
 from .controller import Command, Controller
 from .dynamics import Dynamics
 from .partition import Partition, PartitionError

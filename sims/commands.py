@@ -1,4 +1,5 @@
-"""``rnsqp run NAME [--controller C] [--duration S] [--out DIR]`` (registered by rnsqp/cli.py)."""
+"""``rnsqp run NAME [--controller C] [--duration S] [--out DIR]`` and ``rnsqp run all [--out DIR] [--quick]``
+(registered by rnsqp/cli.py)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,19 @@ from pathlib import Path
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .registry import SCENARIOS
+
+    if args.name == "all":
+        from .runall import run_all
+
+        only = [x.strip() for x in args.only.split(",") if x.strip()] if args.only else None
+        try:
+            return run_all(args.out or "results", quick=args.quick, scenarios=only, progress=not args.no_progress)
+        except ValueError as exc:
+            print(f"rnsqp run all: {exc}", file=sys.stderr)
+            return 2
+    if args.quick or args.only:
+        print("--quick and --only belong to `rnsqp run all`", file=sys.stderr)
+        return 2
 
     scen = SCENARIOS.get(args.name)
     if scen is None:
@@ -31,10 +45,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("run", help="run one scenario in closed loop against MuJoCo")
-    p.add_argument("name", help="scenario name (see `rnsqp list`)")
+    p = subparsers.add_parser("run", help="run one scenario in closed loop against MuJoCo, or `all` of them with a report")
+    p.add_argument("name", help="scenario name (see `rnsqp list`), or `all`: every scenario with each of its "
+                   "controllers into --out (default results/), with report.html")
     p.add_argument("--controller", default="qp", help="qp (default), closed-form or none")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
-    p.add_argument("--out", default=None, help="output folder (default out/NAME-CONTROLLER)")
+    p.add_argument("--out", default=None, help="output folder (default out/NAME-CONTROLLER; `all`: results/)")
+    p.add_argument("--quick", action="store_true", help="`all` only: short runs (under 5 minutes in all)")
+    p.add_argument("--only", metavar="A,B", help="`all` only: these scenarios")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)

@@ -9,7 +9,7 @@ import pkgutil
 
 from .scenario import Scenario
 
-_SKIP = {"registry", "scenario", "commands", "report"}
+_SKIP = {"registry", "scenario", "commands", "report", "claims", "runall", "html", "snapshots", "compare", "sweep"}
 
 
 def _collect() -> dict[str, Scenario]:

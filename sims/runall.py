@@ -1,0 +1,201 @@
+"""``rnsqp run all [--out DIR] [--quick]``: every scenario with each of its controllers, then DIR/report.html.
+
+Layout: ``DIR/NAME/CONTROLLER/{metrics.json, log.npz, snapshots.png, tau.png, residual.png}``,
+``DIR/NAME/compare_*.png`` (the controllers on the same axes) and ``DIR/report.html`` (see sims/html.py).
+``log.npz`` keeps what the report needs, small: the claim's plotted signals, torques and task residuals,
+decimated to at most :data:`LOG_ROWS` rows in float32, plus the MuJoCo states of the snapshot frames
+(``snapshot_qpos``, ``snapshot_t``). The full per-tick log is ``rnsqp run NAME --out DIR``'s.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import sys
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from .claims import CLAIMS
+from .registry import SCENARIOS
+
+LOG_ROWS = 1000  # samples kept per signal (a 15 s run at 1 kHz keeps one tick in 15)
+SNAPSHOTS = 5  # frames per strip
+
+
+def scenario_duration(name: str, quick: bool) -> float | None:
+    """Simulated seconds of scenario ``name`` in ``run all`` (None: the scenario's full length)."""
+    scen = SCENARIOS[name]
+    if not quick:
+        return None
+    claim = CLAIMS.get(name)
+    return claim.quick_s if claim is not None and claim.quick_s is not None else scen.quick_duration_s
+
+
+def _json_clean(x):
+    if isinstance(x, dict):
+        return {str(k): _json_clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_clean(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return float(x) if np.isfinite(x) else None
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    if isinstance(x, np.ndarray):
+        return _json_clean(x.tolist())
+    return x
+
+
+def compact_log(run, keys: list[str]) -> dict[str, np.ndarray]:
+    """The signals ``keys`` (those present) plus t, decimated to <= LOG_ROWS rows, float32."""
+    n = len(run.t)
+    step = max(1, int(np.ceil(n / LOG_ROWS)))
+    out = {"t": np.asarray(run.t[::step], dtype=np.float32)}
+    for k in keys:
+        if k in run.log and k != "t":
+            out[k] = np.asarray(run.log[k], dtype=float)[::step].astype(np.float32)
+    return out
+
+
+def _log_keys(name: str, run) -> list[str]:
+    claim = CLAIMS.get(name)
+    keys = ["tau"] + [k for k in run.log if k.startswith("residual/")]
+    if claim is not None:
+        for p in claim.plots:
+            keys.append(p.key)
+            if p.reference:
+                keys.append(p.reference)
+    return list(dict.fromkeys(keys))
+
+
+def run_one(name: str, controller: str, out: Path, quick: bool = True, duration: float | None = None,
+            params: dict | None = None, progress: bool = False, render: bool = True) -> dict:
+    """Run scenario ``name`` with ``controller`` and write ``out/{metrics.json, log.npz, *.png}``.
+
+    ``duration`` overrides the run-all duration; ``params`` are passed on to the scenario's run function
+    (ValueError naming the parameter if it takes no such argument). Returns the metrics.
+    """
+    scen = SCENARIOS.get(name)
+    if scen is None:
+        raise ValueError(f"no scenario {name!r} (scenarios: {', '.join(SCENARIOS)})")
+    if controller not in scen.controllers:
+        raise ValueError(f"scenario {name!r} has no controller {controller!r} (controllers: {', '.join(scen.controllers)})")
+    params = dict(params or {})
+    accepted = inspect.signature(scen.run).parameters
+    for p in params:
+        if p not in accepted:
+            raise ValueError(f"scenario {name!r}: its run function takes no parameter {p!r} "
+                             f"(takes: {', '.join(accepted)})")
+    if duration is None:
+        duration = scenario_duration(name, quick)
+    t0 = time.perf_counter()
+    run = scen.run(controller=controller, duration=duration, out=None, progress=progress, **params)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = dict(run.metrics)
+    metrics.setdefault("scenario", name)
+    metrics["run_all_wall_s"] = time.perf_counter() - t0
+    if params:
+        metrics["params"] = params
+    log = compact_log(run, _log_keys(name, run))
+    idx = np.unique(np.linspace(0, len(run.t) - 1, SNAPSHOTS).round().astype(int)) if len(run.t) else np.zeros(0, int)
+    qpos = np.asarray(run.log.get("qpos", np.zeros((0, 0))))
+    if len(idx) and qpos.size:
+        log["snapshot_qpos"] = qpos[idx]
+        log["snapshot_t"] = np.asarray(run.t)[idx]
+        if render:
+            claim = CLAIMS.get(name)
+            from .snapshots import render_strip
+            try:
+                render_strip(run.system.mj_model, qpos[idx], out / "snapshots.png",
+                             camera=claim.camera if claim else (135.0, -20.0))
+            except Exception as exc:  # a machine without OpenGL still gets its numbers; the report says why
+                metrics["snapshot_error"] = f"{type(exc).__name__}: {exc}"
+                print(f"warning: {name}/{controller}: no snapshots ({exc})", file=sys.stderr)
+    np.savez_compressed(out / "log.npz", **log)
+    signals = [s for s in ("tau", "residual") if s in run.log or any(k.startswith(s + "/") for k in run.log)]
+    if signals:
+        run.plot(out, signals=signals)
+    (out / "metrics.json").write_text(json.dumps(_json_clean(metrics), indent=2, allow_nan=False) + "\n")
+    return metrics
+
+
+class Progress:
+    """One overall bar on stderr with the current run's bar (the runner's) on the line below it."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.total, self.enabled, self.done = total, enabled, 0
+        self.tty = enabled and sys.stderr.isatty()
+        self.t0 = time.perf_counter()
+
+    def start(self, label: str) -> None:
+        if not self.enabled:
+            return
+        width = 30
+        k = int(width * self.done / max(self.total, 1))
+        line = f"[{'=' * k}{' ' * (width - k)}] {self.done}/{self.total} runs {time.perf_counter() - self.t0:5.0f} s  {label}"
+        if self.tty:
+            sys.stderr.write("\r\x1b[2K" + line + "\n")
+        else:
+            sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+
+    def finish(self) -> None:
+        self.done += 1
+        if self.tty:  # back over the run's finished bar and the overall line, to redraw them in place
+            sys.stderr.write("\x1b[2F")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            self.start("done")
+            if self.tty:
+                sys.stderr.write("\x1b[2K\n")
+
+
+def run_all(out: str | Path = "results", quick: bool = False, scenarios: list[str] | None = None,
+            progress: bool = True) -> int:
+    """Run every scenario (or ``scenarios``) with each controller into ``out``, then write report.html.
+
+    Returns 1 if a run failed or produced NaN ticks, else 0. A failing run is reported (its traceback on
+    stderr, a ``failed`` entry in the report), never hidden; the others still run.
+    """
+    from .html import write_report
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    names = list(SCENARIOS) if scenarios is None else scenarios
+    for n in names:
+        if n not in SCENARIOS:
+            raise ValueError(f"no scenario {n!r} (scenarios: {', '.join(SCENARIOS)})")
+    jobs = [(n, c) for n in names for c in SCENARIOS[n].controllers]
+    bar = Progress(len(jobs), progress)
+    failures: dict[str, str] = {}
+    code = 0
+    t0 = time.perf_counter()
+    for name, c in jobs:
+        bar.start(f"{name} / {c}")
+        try:
+            m = run_one(name, c, out / name / c, quick=quick, progress=bar.tty)
+            if m.get("nan_ticks"):
+                code = 1
+        except Exception as exc:  # one failing run must not hide the others
+            if bar.tty:
+                sys.stderr.write("\n")
+            traceback.print_exc()
+            failures[f"{name}/{c}"] = f"{type(exc).__name__}: {exc}"
+            code = 1
+            if bar.tty:
+                sys.stderr.write("\n\n")
+        bar.finish()
+    bar.close()
+    wall = time.perf_counter() - t0
+    (out / "run_all.json").write_text(json.dumps({"quick": quick, "wall_s": wall, "failures": failures,
+                                                  "scenarios": names}, indent=2) + "\n")
+    path = write_report(out, quick=quick, failures=failures, wall_s=wall)
+    print(f"report written to {path} ({len(jobs)} runs, {wall:.0f} s)")
+    return code
