@@ -55,3 +55,9 @@ def register(subparsers) -> None:
     p.add_argument("--only", metavar="A,B", help="`all` only: these scenarios")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
+    from . import compare
+
+    compare.register(subparsers)
+    from . import sweep
+
+    sweep.register(subparsers)

@@ -77,7 +77,8 @@ def run_one(name: str, controller: str, out: Path, quick: bool = True, duration:
     """Run scenario ``name`` with ``controller`` and write ``out/{metrics.json, log.npz, *.png}``.
 
     ``duration`` overrides the run-all duration; ``params`` are passed on to the scenario's run function
-    (ValueError naming the parameter if it takes no such argument). Returns the metrics.
+    (ValueError naming the parameter if it takes no such argument); ``render`` False writes no PNG (sweeps).
+    Returns the metrics.
     """
     scen = SCENARIOS.get(name)
     if scen is None:
@@ -118,7 +119,7 @@ def run_one(name: str, controller: str, out: Path, quick: bool = True, duration:
                 print(f"warning: {name}/{controller}: no snapshots ({exc})", file=sys.stderr)
     np.savez_compressed(out / "log.npz", **log)
     signals = [s for s in ("tau", "residual") if s in run.log or any(k.startswith(s + "/") for k in run.log)]
-    if signals:
+    if signals and render:
         run.plot(out, signals=signals)
     (out / "metrics.json").write_text(json.dumps(_json_clean(metrics), indent=2, allow_nan=False) + "\n")
     return metrics
