@@ -228,8 +228,7 @@ CLAIMS: dict[str, Claim] = {c.scenario: c for c in (
           "The mini arm damps the macro arm's vibration (Eq. 27) during a reactionless swing: the amplitude "
           "at 10 s is a small fraction of the undamped one.", "Sect. 3.3, Eq. 27; Figs. 4, 6",
           (Target("macro_amplitude_ratio_10s", "qp", "<=", of="none", factor=0.1, full_only=True),
-           Target("macro_amplitude_ratio_10s", "closed-form", "<=", of="none", factor=0.1, full_only=True),
-           Target("mini_torque_peak_Nm", "qp", ">=", 0.0, unit="N m", note="reported: the mini arm's effort")),
+           Target("macro_amplitude_ratio_10s", "closed-form", "<=", of="none", factor=0.1, full_only=True)),
           (Plot("macro_deflection_norm_mrad", "macro deflection [mrad]", logy=True, title="macro vibration"),),
           {"macro_amplitude_ratio_10s": "lower", "settling_time_s": "lower"}, {"macro_amplitude_ratio_10s": 1e-3}),
     Claim("upper-body",

@@ -1,0 +1,89 @@
+"""rnsqp sweep: the same grid gives the same metrics on local processes and on a Dask LocalCluster (two
+workers); a finished sweep resumes without running a point again; a failing point is retried once, then
+reported as failed in the table and the exit code, never dropped.
+
+Physics: space-attitude runs for 0.1 s and 0.2 s (qp, none). MuJoCo and the solvers are deterministic, so
+the non-timing metrics must agree exactly between the two executions (tolerance 0, compared as CSV text).
+"""
+
+import csv
+
+import pytest
+
+from sims import sweep
+from sims.claims import is_timing
+
+SPEC = """
+[grid]
+scenario = ["space-attitude"]
+controller = ["qp", "none"]
+duration = [0.1, 0.2]
+[output]
+plot = ["base_attitude_final_deg"]
+"""
+
+
+def _rows(path):
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    return [{k: v for k, v in r.items() if not is_timing(k)} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def local_sweep(tmp_path_factory):
+    d = tmp_path_factory.mktemp("local")
+    spec = d / "spec.toml"
+    spec.write_text(SPEC)
+    code, csv_path = sweep.run_sweep(spec, d / "out", workers=2, progress=False)
+    return code, csv_path, spec
+
+
+def test_local_sweep_table_and_plot(local_sweep):
+    code, csv_path, _ = local_sweep
+    rows = _rows(csv_path)
+    assert code == 0 and len(rows) == 4 and all(r["status"] == "ok" for r in rows)
+    assert {(r["controller"], r["duration"]) for r in rows} == {("qp", "0.1"), ("qp", "0.2"), ("none", "0.1"), ("none", "0.2")}
+    # the attitude feedback (qp) reduces the 1 deg error; without it (none) the error stays ~1 deg
+    att = {(r["controller"], r["duration"]): float(r["base_attitude_final_deg"]) for r in rows}
+    assert att[("qp", "0.2")] < att[("qp", "0.1")] < 1.0 - 1e-3
+    assert abs(att[("none", "0.2")] - 1.0) < 0.01
+    assert (csv_path.parent / "base_attitude_final_deg.png").is_file()
+
+
+def test_resume_runs_nothing_again(local_sweep, monkeypatch):
+    _, csv_path, spec = local_sweep
+    calls = []
+    monkeypatch.setattr(sweep, "run_point", lambda p, out: calls.append(p))
+    code, again = sweep.run_sweep(spec, csv_path.parent, workers=1, progress=False)
+    assert code == 0 and calls == [] and _rows(again) == _rows(csv_path)
+
+
+def test_dask_local_cluster_gives_the_local_results(local_sweep, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    _, csv_path, spec = local_sweep
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        code, dask_csv = sweep.run_sweep(spec, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False)
+    a, b = _rows(csv_path), _rows(dask_csv)
+    assert code == 0
+    assert a == b
+
+
+def test_failing_point_is_retried_once_and_reported(tmp_path, capsys):
+    spec = tmp_path / "bad.toml"
+    spec.write_text('[grid]\nscenario = ["space-attitude"]\ncontroller = ["qp"]\nduration = [0.05]\n'
+                    '[grid.params]\nno_such_gain = [1.0]\n')
+    code, csv_path = sweep.run_sweep(spec, tmp_path / "out", workers=1, progress=False)
+    rows = _rows(csv_path)
+    err = capsys.readouterr().err
+    assert code == 1 and rows[0]["status"] == "failed" and "no_such_gain" in rows[0]["error"]
+    assert "attempt 1" in err and "attempt 2" in err
+
+
+def test_spec_errors_name_the_offender(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text('[grid]\nscenario = ["no-such-scenario"]\n')
+    with pytest.raises(ValueError, match="no-such-scenario"):
+        sweep.read_spec(spec)
+    spec.write_text('[grid]\nscenario = ["space-attitude"]\nseeds = [1]\n')
+    with pytest.raises(ValueError, match="seeds"):
+        sweep.read_spec(spec)
