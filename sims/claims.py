@@ -125,9 +125,9 @@ def evaluate(target: Target, metrics: dict[str, dict], quick: bool) -> Verdict:
         bound = None if ref is None else target.factor * ref
     else:
         ref, bound = None, target.bound
+    if target.full_only and quick:  # e.g. recovery after a push that outlasts the quick run
+        return Verdict(target, "not decided", value, bound, "needs the full-length run")
     if value is None or bound is None or (isinstance(value, float) and not math.isfinite(value)):
-        if target.full_only and quick:
-            return Verdict(target, "not decided", value, bound, "needs the full-length run")
         missing = target.controller if value is None else target.of
         return Verdict(target, "no data", value, bound, f"no value for {target.metric} ({missing})")
     ok = _OPS[target.op](value, bound)

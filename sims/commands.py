@@ -17,7 +17,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         only = [x.strip() for x in args.only.split(",") if x.strip()] if args.only else None
         try:
-            return run_all(args.out or "results", quick=args.quick, scenarios=only, progress=not args.no_progress)
+            return run_all(args.out or "results", quick=args.quick, scenarios=only, progress=not args.no_progress,
+                           workers=args.workers)
         except ValueError as exc:
             print(f"rnsqp run all: {exc}", file=sys.stderr)
             return 2
@@ -53,6 +54,7 @@ def register(subparsers) -> None:
     p.add_argument("--out", default=None, help="output folder (default out/NAME-CONTROLLER; `all`: results/)")
     p.add_argument("--quick", action="store_true", help="`all` only: short runs (under 5 minutes in all)")
     p.add_argument("--only", metavar="A,B", help="`all` only: these scenarios")
+    p.add_argument("--workers", type=int, default=1, help="`all` only: runs at once in worker processes (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
     from . import compare

@@ -30,6 +30,18 @@ section{margin-bottom:2.5em}h2{border-bottom:2px solid #ddd}.thumbs img{width:32
 """
 
 
+# marks <body> with how many images decoded and which did not (read by the headless-browser test)
+_LOAD_CHECK = """<script>
+window.addEventListener('load', function () {
+  var imgs = Array.prototype.slice.call(document.images);
+  var ok = imgs.filter(function (i) { return i.complete && i.naturalWidth > 0; });
+  var bad = imgs.filter(function (i) { return !(i.complete && i.naturalWidth > 0); });
+  document.body.setAttribute('data-images-loaded', String(ok.length));
+  document.body.setAttribute('data-images-broken', bad.map(function (i) { return i.getAttribute('src'); }).join(' '));
+});
+</script>"""
+
+
 def load_metrics(out: Path) -> dict[str, dict[str, dict]]:
     """scenario -> controller -> metrics.json of a run-all folder (scenarios in folder order)."""
     res: dict[str, dict[str, dict]] = {}
@@ -163,7 +175,7 @@ def write_report(out: str | Path, quick: bool, failures: dict[str, str] | None =
     for key, why in failures.items():
         summary.append(f"<tr><td>{esc(key)}</td><td colspan='4' class='missed'>run failed: {esc(why)}</td></tr>")
     summary.append("</table>")
-    text = "\n".join(head + summary + body + ["</body></html>"])
+    text = "\n".join(head + summary + body + [_LOAD_CHECK, "</body></html>"])
     path = out / "report.html"
     path.write_text(text, encoding="utf-8")
     return path

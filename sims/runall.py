@@ -158,9 +158,42 @@ class Progress:
                 sys.stderr.write("\x1b[2K\n")
 
 
+def _one(name: str, c: str, out: str, quick: bool) -> tuple[dict | None, str | None]:
+    """run_one in a worker process: (metrics, None) or (None, the error and its traceback)."""
+    import os
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        return run_one(name, c, Path(out) / name / c, quick=quick, progress=False), None
+    except Exception as exc:
+        return None, f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
+
+
+def _run_parallel(jobs, out: Path, quick: bool, workers: int, bar: Progress, failures: dict) -> int:
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    code = 0
+    bar.tty = False  # no per-run bars from the workers: one line per finished run
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futs = {pool.submit(_one, n, c, str(out), quick): (n, c) for n, c in jobs}
+        for f in as_completed(futs):
+            n, c = futs[f]
+            m, err = f.result()
+            if err is not None:
+                sys.stderr.write(err)
+                failures[f"{n}/{c}"] = err.splitlines()[0]
+                code = 1
+            elif m.get("nan_ticks"):
+                code = 1
+            bar.done += 1
+            bar.start(f"{n} / {c} finished")
+    return code
+
+
 def run_all(out: str | Path = "results", quick: bool = False, scenarios: list[str] | None = None,
-            progress: bool = True) -> int:
+            progress: bool = True, workers: int = 1) -> int:
     """Run every scenario (or ``scenarios``) with each controller into ``out``, then write report.html.
+
+    ``workers`` > 1 runs that many scenario runs at once in worker processes (one overall progress line).
 
     Returns 1 if a run failed or produced NaN ticks, else 0. A failing run is reported (its traceback on
     stderr, a ``failed`` entry in the report), never hidden; the others still run.
@@ -178,7 +211,9 @@ def run_all(out: str | Path = "results", quick: bool = False, scenarios: list[st
     failures: dict[str, str] = {}
     code = 0
     t0 = time.perf_counter()
-    for name, c in jobs:
+    if workers > 1:
+        code = _run_parallel(jobs, out, quick, workers, bar, failures)
+    for name, c in (jobs if workers <= 1 else []):
         bar.start(f"{name} / {c}")
         try:
             m = run_one(name, c, out / name / c, quick=quick, progress=bar.tty)
