@@ -1,6 +1,6 @@
 """The controller: each tick, stack + physics + limits -> prioritised QP -> torques.
 
-    ctrl = rnsqp.Controller(robot, stack, contacts=[...])   # solver="hqp": one DAQP call per tick
+    ctrl = rnsqp.Controller(robot, stack, contacts=[...])   # solver="hqp": DAQP, exact on its active set
     cmd = ctrl.step(state)          # cmd.tau for MuJoCo's actuators, plus diagnostics
 
 With ``closed_form=law`` the paper's law for the same scenario runs on the same tick (``law(ctx)``
@@ -12,6 +12,7 @@ beside it only with ``compare=True``.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -65,7 +66,7 @@ class Controller:
             system: the robot (Pinocchio + MuJoCo).
             stack: tasks in strict priority (``a / b``), weighted inside a level (``a + w * b``).
             contacts: contacts whose forces are QP variables.
-            solver: ``"hqp"`` (default: the whole hierarchy in one DAQP call), ``"proxsuite"`` or any
+            solver: ``"hqp"`` (default: DAQP finds the binding limits, the answer is exact on them), ``"proxsuite"`` or any
                 qpsolvers name (level-by-level cascade).
             mode: ``"qp"`` sends the QP's torques, ``"closed-form"`` the law's.
             closed_form: the paper's law for this stack, computed on the same tick.
@@ -110,7 +111,9 @@ class Controller:
         nx = self.layout.nx
         if rows.A.ndim != 2 or rows.A.shape[1] != nx or rows.b.shape != (rows.A.shape[0],):
             raise TaskError(f"task {task.name!r}: rows have shapes A{rows.A.shape}, b{rows.b.shape}; expected A (r, {nx}), b (r,)")
-        if not (np.all(np.isfinite(rows.A)) and np.all(np.isfinite(rows.b))):
+        # one sum is cheaper than two isfinite scans; a non-finite sum (or an overflow) gets the exact test
+        if not math.isfinite(float(rows.A.sum()) + float(rows.b.sum())) and not (
+                np.isfinite(rows.A).all() and np.isfinite(rows.b).all()):
             raise TaskError(f"task {task.name!r}: its rows are not finite at t={ctx.t:.4f} s (check its reference and gains)")
 
     def _task_rows(self, ctx: TickContext):
