@@ -9,7 +9,7 @@ the bound either a number or ``factor x`` another controller's value of the same
 ``full_only`` targets need the full-length run (a bisection, a 10 s amplitude): a quick run marks them
 "not decided" instead of guessing.
 
-``better``: metric -> "lower" or "higher", the direction the regression gate reads; metrics not named
+``better``: metric -> "lower", "higher" or "|lower|" (a signed error: closer to 0), the direction the regression gate reads; metrics not named
 here (and every timing metric) are reported by the gate but never fail it. ``floor`` gives a metric's
 absolute tolerance for the gate where its value is round-off (e.g. a base attitude of 1e-7 deg).
 """
@@ -109,7 +109,7 @@ class Claim:
 # every scenario: a run that went NaN or had to drop its limits is worse
 COMMON_BETTER = {"nan_ticks": "lower", "infeasible_ticks": "lower", "qp_vs_closed_form_max": "lower"}
 COMMON_FLOOR = {"qp_vs_closed_form_max": 1e-8, "nan_ticks": 0.0, "infeasible_ticks": 0.0}
-TIMING_KEYS = ("tick_us", "wall_time_s", "_us_", "solve_time")  # never gated: machines are noisy
+TIMING_KEYS = ("tick_us", "wall_time_s", "wall_s", "_us_", "solve_time")  # never gated: machines are noisy
 
 
 def is_timing(metric: str) -> bool:
@@ -222,7 +222,7 @@ CLAIMS: dict[str, Claim] = {c.scenario: c for c in (
            Target("settling_time_s", "qp", "<=", of="none", factor=0.2, full_only=True,
                   note="the undamped base settles in ~12 s")),
           (Plot("deflection_norm", "base deflection (norm)", logy=True, title="base vibration after release"),),
-          {"damping_ratio_error_rel": "lower", "settling_time_s": "lower", "damping_ratio_measured": "higher"},
+          {"damping_ratio_error_rel": "|lower|", "settling_time_s": "lower", "damping_ratio_measured": "higher"},
           {"damping_ratio_error_rel": 0.005}, camera=(120.0, -15.0)),
     Claim("macro-mini",
           "The mini arm damps the macro arm's vibration (Eq. 27) during a reactionless swing: the amplitude "

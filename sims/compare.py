@@ -2,7 +2,7 @@
 
 Both folders have the ``rnsqp run all`` layout (``NAME/CONTROLLER/metrics.json``). Metric by metric, run
 by run, a change is *better* or *worse* in the direction sims/claims.py declares for that metric
-(``Claim.better`` plus the common ``nan_ticks``, ``infeasible_ticks``, ``qp_vs_closed_form_max``); a
+(``Claim.better``: "lower", "higher", or "|lower|" for a signed error; plus the common ``nan_ticks``, ``infeasible_ticks``, ``qp_vs_closed_form_max``); a
 worse change beyond the tolerance is a **regression** and the command exits 1. A run of the baseline
 missing from the results is a regression too. Metrics with no declared direction are listed when they
 changed beyond tolerance but never fail; timing metrics (``tick_us_*``, wall times) are never compared —
@@ -143,7 +143,11 @@ def compare(baseline: dict, results: dict, tol: Tolerances | None = None) -> lis
             if direction is None:
                 changes.append(Change(scen, ctrl, metric, b, r, "changed", t))
             else:
-                worse = d > 0 if direction == "lower" else d < 0
+                if direction == "|lower|":  # a signed error: closer to zero is better
+                    d = abs(rn) - abs(bn)
+                    if abs(d) <= t:
+                        continue
+                worse = d > 0 if direction in ("lower", "|lower|") else d < 0
                 changes.append(Change(scen, ctrl, metric, b, r, "REGRESSION" if worse else "better", t))
     return changes
 

@@ -43,6 +43,12 @@ def test_worse_beyond_tolerance_fails_and_better_passes(tmp_path):
     assert _gate(tmp_path / "d", BASE, less) == 1
 
 
+def test_signed_error_is_judged_by_its_magnitude(tmp_path):
+    base = {("flexible-base", "qp"): {"damping_ratio_error_rel": -0.02}}
+    assert _gate(tmp_path / "a", base, {("flexible-base", "qp"): {"damping_ratio_error_rel": -0.04}}) == 1
+    assert _gate(tmp_path / "b", base, {("flexible-base", "qp"): {"damping_ratio_error_rel": 0.01}}) == 0
+
+
 def test_timing_is_never_gated_and_missing_run_fails(tmp_path):
     slow = {k: dict(v, tick_us_median=1e6) for k, v in BASE.items()}
     assert _gate(tmp_path / "a", BASE, slow) == 0
