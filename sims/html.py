@@ -158,7 +158,7 @@ def write_report(out: str | Path, quick: bool, failures: dict[str, str] | None =
             + (f"; the whole run took {wall_s:.0f} s" if wall_s else "") + ". Paper: D. N. Nenchev, "
             "<i>Reaction null space of a multibody system with applications in robotics</i>, Mech. Sci. 4, 97–112, 2013.</p>"]
     summary = ["<h2 id='summary'>Summary</h2><table id='summary-table'><tr><th>scenario</th><th>headline target</th>"
-               "<th>headline number</th><th>verdict</th><th>targets met</th></tr>"]
+               "<th>headline number</th><th>verdict</th><th>all targets</th></tr>"]
     body = []
     for name in order:
         ms = allm[name]
@@ -166,11 +166,11 @@ def write_report(out: str | Path, quick: bool, failures: dict[str, str] | None =
         controllers = [c for c in (scen.controllers if scen else ()) if c in ms] + [c for c in ms if not scen or c not in scen.controllers]
         vs = verdicts(name, ms, quick)
         status, number, text = _headline(name, vs)
-        n_met = sum(v.status == "met" for v in vs)
-        n_dec = sum(v.status in ("met", "missed") for v in vs)
+        counts = {k: sum(v.status == k for v in vs) for k in ("met", "missed", "not decided", "no data")}
+        tally = ", ".join(f"{n} {k}" for k, n in counts.items() if n) or "–"
+        worst = "missed" if counts["missed"] else "met" if counts["met"] else "nd"
         summary.append(f"<tr><td><a href='#{esc(name)}'>{esc(name)}</a></td><td>{esc(vs[0].target.text() if vs else '–')}</td>"
-                       f"<td>{esc(number)}</td><td class='{_cls(status)}'>{esc(status)}</td><td>{n_met}/{n_dec} decided"
-                       f"{'' if n_dec == len(vs) else f', {len(vs) - n_dec} not decided'}</td></tr>")
+                       f"<td>{esc(number)}</td><td class='{_cls(status)}'>{esc(status)}</td><td class='{worst}'>{esc(tally)}</td></tr>")
         body.append(_section(out, name, controllers, ms, vs, quick, failures))
     for key, why in failures.items():
         summary.append(f"<tr><td>{esc(key)}</td><td colspan='4' class='missed'>run failed: {esc(why)}</td></tr>")
