@@ -277,6 +277,27 @@ CLAIMS: dict[str, Claim] = {c.scenario: c for c in (
           "The same wiping task with the RNS w.r.t. the hand used to keep the centre of pressure centred.",
           "Sect. 5, Eq. 37; Figs. 13, 14", _CLEAN_TARGETS, _CLEAN_PLOTS,
           {**_CLEAN_BETTER, "cop_x_abs_max_mm": "lower"}, {"path_error_rms_mm": 1e-3, "force_error_rms_N": 1e-3}),
+    Claim("talos-balance",
+          "A full humanoid (Talos, nv 38) keeps its balance under a push on the torso with the RNS w.r.t. the "
+          "feet (Eq. 41) above a CoM lean, a hand task and posture; a stiff posture alone does not.",
+          "Sect. 4, Eq. 41 (Figs. 11, 12 on a full humanoid)",
+          (Target("survived", "qp", "==", True, note="at the scenario's nominal push"),
+           Target("foot_tilt_max_deg", "qp", "<=", 0.5, unit="deg"),
+           Target("relaxed_ticks", "qp", "<=", 0, note="no tick had to drop a limit"),
+           Target("survived", "none", "==", False, note="the stiff posture falls at this push"),
+           Target("max_push_survived_N", "qp", ">=", of="none", factor=1.0, full_only=True, note="qp > none")),
+          (Plot("sole_tilt_deg", "sole tilt [deg]", reduce="abs", logy=True, title="sole tilt (fell: > 0.5 deg)"),
+           Plot("cop_margin_m", "CoP margin [mm]", scale=1e3, title="CoP distance to the support's edge")),
+          {"survived": "higher", "foot_tilt_max_deg": "lower", "cop_margin_min_m": "higher", "relaxed_ticks": "lower",
+           "max_push_survived_N": "higher"}, {"foot_tilt_max_deg": 1e-3}, camera=(90.0, -10.0)),
+    Claim("talos-standing",
+          "Unpushed, the same stack stands still: no relaxed tick, the CoM does not drift, the soles stay flat.",
+          "Sect. 4 (sanity case)",
+          (Target("com_drift_max_m", "qp", "<=", 0.005, unit="m", note="the scenario's 'small (< 5 mm)'"),
+           Target("relaxed_ticks", "qp", "<=", 0), Target("foot_tilt_max_deg", "qp", "<=", 0.5, unit="deg")),
+          (Plot("sole_tilt_deg", "sole tilt [deg]", reduce="abs", title="sole tilt"),),
+          {"com_drift_max_m": "lower", "relaxed_ticks": "lower", "foot_tilt_max_deg": "lower"},
+          {"com_drift_max_m": 1e-4, "foot_tilt_max_deg": 1e-3}, camera=(90.0, -10.0)),
 )}
 
 
