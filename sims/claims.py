@@ -69,7 +69,7 @@ class Verdict:
 class Plot:
     """A comparison plot: log key ``key`` of every controller on one axis, against time.
 
-    ``reduce``: "norm" (row norm of a vector signal), "abs", an int (one component) or None (as logged);
+    ``reduce``: "norm" (row norm of a vector signal), "abs" (largest |component|), an int (one component) or None (as logged);
     ``scale`` multiplies the values (after reduce), ``logy`` a log-scale y axis.
     """
 

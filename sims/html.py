@@ -85,6 +85,8 @@ def _series(log, p: Plot, key: str | None = None) -> np.ndarray | None:
         y = np.linalg.norm(y.reshape(len(y), -1), axis=1)
     elif p.reduce == "abs":
         y = np.abs(y)
+        if y.ndim > 1:  # several components (e.g. two soles): the largest
+            y = np.max(y.reshape(len(y), -1), axis=1)
     elif isinstance(p.reduce, int):
         y = y.reshape(len(y), -1)[:, p.reduce]
     return y * p.scale
