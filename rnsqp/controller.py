@@ -44,7 +44,8 @@ class Command:
     solve_time_s: float
     closed_form_ddq: np.ndarray | None = None
     closed_form_tau: np.ndarray | None = None
-    closed_form_diff: float | None = None
+    closed_form_diff: float | None = None  # |ddq_QP - ddq_CF| / max(|ddq_CF|, 1e-12) on this tick (None: not compared)
+    closed_form_abs_diff: float | None = None  # |ddq_QP - ddq_CF| on this tick [rad/s^2 | m/s^2]
     rows: dict[str, int] = field(default_factory=dict)
     unmet: list[int] = field(default_factory=list)  # levels met only in least squares
     timing: dict[str, float] = field(default_factory=dict)  # seconds per part: dynamics, hard_rows, task_rows, solve, closed_form
@@ -158,8 +159,8 @@ class Controller:
             cmd.closed_form_ddq = x_cf[:nv]
             cmd.closed_form_tau = cmd.tau if sol.x is x_cf else torques(ctx, self.contacts, x_cf)
             if sol.x is not x_cf and not sol.binding:
-                cmd.closed_form_diff = float(np.linalg.norm(cmd.ddq - cmd.closed_form_ddq)
-                                             / max(np.linalg.norm(cmd.closed_form_ddq), 1e-12))
+                cmd.closed_form_abs_diff = float(np.linalg.norm(cmd.ddq - cmd.closed_form_ddq))
+                cmd.closed_form_diff = cmd.closed_form_abs_diff / max(float(np.linalg.norm(cmd.closed_form_ddq)), 1e-12)
             if self.mode == "closed-form":
                 cmd.tau, cmd.ddq = cmd.closed_form_tau, cmd.closed_form_ddq
                 cmd.forces = {n: x_cf[s].copy() for n, s in self.layout.contacts.items()}

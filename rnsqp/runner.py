@@ -13,7 +13,8 @@ The loop, at each controller tick k (every ``n = 1 / (rate_hz * dt)`` physics st
 
 The controller is duck-typed (anything with ``.step(state) -> command`` and optionally ``.system`` and
 ``.reset()``). The command needs ``tau`` (actuator order, N·m); ``ddq``, ``residuals``, ``binding``,
-``infeasible``, ``solve_time_s``, ``closed_form_ddq`` and ``closed_form_diff`` are read when present.
+``infeasible``, ``solve_time_s``, ``closed_form_ddq``, ``closed_form_diff`` and ``closed_form_abs_diff`` are
+read when present (``qp_vs_closed_form_max``: see :func:`simulate`).
 
 NaN handling: a tick whose MuJoCo state is not finite (or after which MuJoCo reported a bad qpos/qvel/qacc,
 whereupon it silently resets the data, or a bad ctrl, which it silently zeroes), or whose command has a non-finite ``tau`` or ``ddq``, is a
@@ -160,7 +161,7 @@ _UNITS = {
     "qacc": "qacc [rad/s² | m/s²]",
     "closed_form_ddq": "q̈ [rad/s² | m/s²]",
     "timing": "wall time [µs]",
-    "closed_form_diff": "relative |q̈_QP − q̈_CF| [–]",
+    "closed_form_diff": "relative |q̈_QP − q̈_CF| / |q̈_CF| of the tick [–]",
     "residual": "residual norm [task units]",
     "n_binding": "binding constraints [count]",
     "infeasible": "infeasible [0/1]",
@@ -496,6 +497,14 @@ def simulate(
         :class:`Run` with the log and the core metrics (:data:`CORE_METRICS`) plus ``rate_hz``,
         ``physics_dt_s``, ``steps_per_tick``, ``stopped_on_nan``, ``first_nan_t``, ``binding_ticks``
         (constraint name -> ticks it bound) and ``wall_time_s``.
+
+        ``qp_vs_closed_form_max`` (the certificate, one definition for every scenario): over the ticks
+        where the command compared the QP with the closed form (``closed_form_diff`` not None: a law is
+        given and nothing bound), ``max_k |q̈_QP,k − q̈_CF,k| / max_k |q̈_CF,k|`` (2-norms over the nv
+        accelerations, Pinocchio coordinates). Normalised by the run's largest closed-form acceleration,
+        not tick by tick: a resting tick (|q̈| ~ 1e-13) would otherwise report round-off as an O(1)
+        disagreement. ``qp_vs_closed_form_abs_max`` [rad/s² | m/s²] and ``closed_form_ddq_norm_max`` are its
+        numerator and denominator; all None when no tick was compared, NaN if a compared tick was NaN.
     """
     model = system.mj_model
     dt = float(model.opt.timestep)
@@ -528,7 +537,8 @@ def simulate(
     bar = _Progress(duration, progress)
     log = _DiskLog() if log_store == "disk" else _Log()
     tick_times = array("d")  # 8 bytes a tick: the median and p99 need them all
-    cf_max: float | None = None  # only the maximum is reported
+    cf_abs_max: float | None = None  # max over compared ticks of |q̈_QP − q̈_CF| (NaN propagates)
+    cf_norm_max = 0.0  # max over compared ticks of |q̈_CF|: the run's scale of the closed form
     binding_ticks: dict[str, int] = {}
     nan_ticks = infeasible_ticks = 0
     first_nan_t = None
@@ -571,9 +581,11 @@ def simulate(
         infeasible = bool(getattr(command, "infeasible", False))
         cfd = getattr(command, "closed_form_diff", None)
         if cfd is not None:
-            v_cf = float(cfd)  # NaN propagates, as np.max over all ticks would
-            if cf_max is None or math.isnan(v_cf) or (not math.isnan(cf_max) and v_cf > cf_max):
-                cf_max = v_cf
+            d_abs, n_cf = _closed_form_gap(command)
+            cf_norm_max = max(cf_norm_max, n_cf) if math.isfinite(n_cf) else math.nan
+            # NaN propagates, as np.max over all ticks would
+            if cf_abs_max is None or math.isnan(d_abs) or (not math.isnan(cf_abs_max) and d_abs > cf_abs_max):
+                cf_abs_max = d_abs
         binding = list(getattr(command, "binding", None) or [])
         for b in binding:
             binding_ticks[b] = binding_ticks.get(b, 0) + 1
@@ -637,7 +649,9 @@ def simulate(
         "ticks": ticks_done,
         "tick_us_median": float(np.median(tt)) if tt.size else None,
         "tick_us_p99": float(np.percentile(tt, 99)) if tt.size else None,
-        "qp_vs_closed_form_max": cf_max,
+        "qp_vs_closed_form_max": _closed_form_metric(cf_abs_max, cf_norm_max),
+        "qp_vs_closed_form_abs_max": cf_abs_max,
+        "closed_form_ddq_norm_max": cf_norm_max if cf_abs_max is not None else None,
         "nan_ticks": int(nan_ticks),
         "infeasible_ticks": int(infeasible_ticks),
         "rate_hz": float(rate_hz),
@@ -649,6 +663,35 @@ def simulate(
         "wall_time_s": time.perf_counter() - wall0,
     }
     return Run(system=system, controller_name=controller_name, t=arrays.get("t", np.zeros(0)), log=arrays, metrics=metrics)
+
+
+def _closed_form_gap(command) -> tuple[float, float]:
+    """(|q̈_QP − q̈_CF|, |q̈_CF|) of one compared tick, 2-norms over the nv accelerations [rad/s² | m/s²].
+
+    Read from ``command.closed_form_abs_diff`` when the command carries it (:class:`rnsqp.Command`: in
+    closed-form mode its ``ddq`` is the law's, so the QP's is gone), else from ``ddq - closed_form_ddq``."""
+    cf_ddq = getattr(command, "closed_form_ddq", None)
+    if cf_ddq is None:
+        raise ValueError("the command gives closed_form_diff but no closed_form_ddq: "
+                         "qp_vs_closed_form_max is normalised by the run's largest |closed_form_ddq|")
+    cf_ddq = np.asarray(cf_ddq, dtype=float)
+    d_abs = getattr(command, "closed_form_abs_diff", None)
+    if d_abs is None:
+        d_abs = np.linalg.norm(np.asarray(command.ddq, dtype=float) - cf_ddq)
+    if math.isnan(float(command.closed_form_diff)):
+        d_abs = math.nan
+    return float(d_abs), float(np.linalg.norm(cf_ddq))
+
+
+def _closed_form_metric(abs_max: float | None, norm_max: float) -> float | None:
+    """``qp_vs_closed_form_max``: max over ticks |q̈_QP − q̈_CF| / max over ticks |q̈_CF| (see :func:`simulate`)."""
+    if abs_max is None:
+        return None
+    if math.isnan(abs_max) or math.isnan(norm_max):
+        return math.nan
+    if norm_max == 0.0:  # the closed form asked for no motion on any tick: any difference is all of it
+        return 0.0 if abs_max == 0.0 else math.inf
+    return abs_max / norm_max
 
 
 # ---- shared metric helpers ---------------------------------------------------------------------

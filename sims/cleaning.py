@@ -87,8 +87,7 @@ rotated to world, summed, along the wall normal, minus F_ref), ``hand_friction_m
 ``cop_x_mm`` / ``cop_y_mm`` (final CoP from the floor contact forces, relative to the sole centre),
 ``cop_x_abs_max_mm`` after the ramp, ``cop_margin_min_mm`` (to the edge of the two-sole rectangle, after
 the first 10 ms of settling), ``joint_speed_peak_rad_s`` (all seven joints) and ``_active_rad_s``,
-``tau_peak_Nm``, ``qp_vs_closed_form_abs_max`` (|q̈_QP - q̈_CF| [rad/s²], since the runner's relative
-``qp_vs_closed_form_max`` is dominated by the first tick, where both accelerations are ~1e-13), and
+``tau_peak_Nm`` (the runner's ``qp_vs_closed_form_max`` is normalised by the run's largest |q̈_CF|), and
 for the closed-form controller ``eq38_vs_eom_max_Nm`` (Eq. 38's torque vs the actuated EoM rows at the
 same accelerations and forces).
 """
@@ -391,11 +390,10 @@ class CleaningController:
     def __init__(self, ctrl: Controller, law: Eq37Law, mode: str):
         self.ctrl, self.law, self.mode, self.system = ctrl, law, mode, ctrl.system
         self.eq38_diffs: list[float] = []
-        self.cf_abs: list[float] = []
 
     def reset(self) -> None:
         self.law.reset()
-        self.eq38_diffs, self.cf_abs = [], []
+        self.eq38_diffs = []
 
     def _offsets(self) -> list[int]:
         """Start of each hand contact's forces in the law's lambda = [F_B (6); hand forces]."""
@@ -407,8 +405,6 @@ class CleaningController:
 
     def step(self, state):
         cmd = self.ctrl.step(state)
-        if self.mode == "qp" and cmd.closed_form_ddq is not None and not cmd.binding:
-            self.cf_abs.append(float(np.linalg.norm(cmd.ddq - cmd.closed_form_ddq)))
         if self.mode == "closed-form" and self.law.last is not None:
             sol = self.law.last
             self.eq38_diffs.append(float(np.max(np.abs(sol.tau - sol.tau_rows))))
@@ -594,13 +590,6 @@ def _metrics(run: Run, setup: Setup) -> None:
     m["hand_contacts_min"] = int(np.min(log["hand_contacts"][late])) if np.any(late) else None
     ctrl = setup.controller
     m["eq38_vs_eom_max_Nm"] = max(ctrl.eq38_diffs) if ctrl.eq38_diffs else None
-    m["qp_vs_closed_form_abs_max"] = max(ctrl.cf_abs) if ctrl.cf_abs else None
-    if "closed_form_ddq" in log and run.controller_name == "qp":  # relative, where |q̈_CF| > 1e-3 rad/s^2 (the
-        # closed-form controller logs the law's q̈ as its q̈: nothing to compare there)
-        dq, cq = log["ddq"], log["closed_form_ddq"]
-        nc = np.linalg.norm(cq, axis=1)
-        ok = (nc > 1e-3) & np.isfinite(log["closed_form_diff"])
-        m["qp_vs_closed_form_rel_moving_max"] = _max(np.linalg.norm(dq - cq, axis=1)[ok] / nc[ok]) if np.any(ok) else None
 
 
 def plot_fig14(run: Run, setup: Setup, out: Path) -> Path:
@@ -736,7 +725,6 @@ TARGETS = {
         "foot_tilt_max_deg": "reported (foot flat)",
         "joint_speed_peak_rad_s": "reported",
         "tau_peak_Nm": "reported (limit 9)",
-        "qp_vs_closed_form_rel_moving_max": "reported (relative, ticks with |q̈_CF| > 1e-3; the core column is the resting first tick)",
     },
     "cleaning-balance": {
         "path_error_rms_mm": "<= 1 mm (qp)",
@@ -745,7 +733,6 @@ TARGETS = {
         "cop_x_mm": "reported: vs cleaning (CoP centred)",
         "joint_speed_peak_rad_s": "reported",
         "tau_peak_Nm": "reported (limit 9)",
-        "qp_vs_closed_form_rel_moving_max": "reported (as cleaning)",
     },
 }
 

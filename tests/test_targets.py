@@ -1,0 +1,282 @@
+"""Every scenario's target (sims/*.py ``TARGETS``, the paper's claim and issues 4, 5 and 10), asserted on
+the full-length run that defines it (``scenario.run(controller, duration=None)``, as `rnsqp run` and the
+report make it).
+
+One test per (scenario, target). Thresholds are the targets as stated, never the last measured value; a
+target known to be missed today is ``xfail(strict=True)`` with the measured number, so that a fix shows
+up as an XPASS failure and the mark is removed with it. Every run is made once per module (``full``);
+all tests are ``slow`` (full-length MuJoCo runs at 1 kHz; they run in CI, see README).
+
+Targets marked "reported" in ``TARGETS`` have no threshold and are not asserted here; nor is balance's
+``foot_tilt_max_deg <= 0.5 deg at the pushes survived``, which is the definition of "survived".
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from sims import flexible as F
+from sims.registry import SCENARIOS
+
+pytestmark = pytest.mark.slow
+
+CERTIFICATE = 1e-8  # issue 3: QP vs the paper's closed form, nothing binding, relative to the run's |q̈_CF|
+
+
+@pytest.fixture(scope="module")
+def full():
+    """``full(scenario, controller, **kw)``: the full-length run, made once per module (memoised)."""
+    cache: dict = {}
+
+    def get(name: str, controller: str, variant: str = "", **kw):
+        key = (name, controller, variant)
+        if key not in cache:
+            if kw:  # a variant of the scenario's own run function (documented parameters only)
+                cache[key] = kw.pop("fn")(controller, duration=None, progress=False, **kw)
+            else:
+                cache[key] = SCENARIOS[name].run(controller=controller, duration=None, out=None, progress=False)
+            m = cache[key].metrics
+            print(f"\n{name}{'/' + variant if variant else ''} {controller}: {m['duration_s']:.2f} s simulated, "
+                  f"{m['wall_time_s']:.0f} s wall")
+        return cache[key].metrics
+
+    return get
+
+
+def _healthy(m: dict) -> None:
+    assert m["nan_ticks"] == 0 and not m["stopped_on_nan"], (m["scenario"], m["controller"])
+
+
+# ---- S1 space (sims/space.py) -----------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["space-arm7", "space-ets7"])
+def test_reactionless_motion_keeps_the_base_attitude(full, name):
+    """Reactionless motion (Eq. 13, the RNS w.r.t. the base attitude) leaves the free-floating base's
+    attitude unchanged: target <= 1e-3 deg over the whole run (16 s / 8 s, MuJoCo's base quaternion)."""
+    m = full(name, "qp")
+    _healthy(m)
+    print(f"{name}: base attitude max {m['base_attitude_max_deg']:.2e} deg (target 1e-3)")
+    assert m["base_attitude_max_deg"] <= 1e-3
+
+
+@pytest.mark.parametrize("name", ["space-arm7", "space-ets7"])
+def test_without_the_rns_the_same_bound_is_broken(full, name):
+    """The comparison the target needs: the `none` baseline (joint motion not confined to the RNS) turns
+    the base beyond the same 1e-3 deg over the same run, so meeting the bound is the RNS's doing."""
+    m = full(name, "none")
+    _healthy(m)
+    print(f"{name} none: base attitude max {m['base_attitude_max_deg']:.2e} deg")
+    assert m["base_attitude_max_deg"] > 1e-3
+
+
+def test_space_arm7_tool_travels_10_cm_reactionlessly(full):
+    """The reactionless motion is a real end-effector motion: the tool's path length over the run is
+    >= 0.10 m (target; MuJoCo's tool site)."""
+    m = full("space-arm7", "qp")
+    print(f"space-arm7: tool path length {m['ee_travel_m']:.3f} m (target 0.10)")
+    assert m["ee_travel_m"] >= 0.10
+
+
+def test_space_attitude_error_is_removed_to_1_percent(full):
+    """Eq. 18 (attitude feedback through the RNS) removes a 1 deg initial base attitude error to <= 1 %
+    of it (0.01 deg) by the end of the 4 s run, while the null-space motion goes on."""
+    m = full("space-attitude", "qp")
+    _healthy(m)
+    print(f"space-attitude: {m['attitude_error_initial_deg']:.3f} -> {m['base_attitude_final_deg']:.2e} deg")
+    assert m["attitude_error_initial_deg"] == pytest.approx(1.0, rel=1e-9)  # the scenario's set-up
+    assert m["base_attitude_final_deg"] <= 0.01
+
+
+# ---- S2, S3 flexible base (sims/flexible.py) -----------------------------------------------------------
+def test_flexible_base_damping_ratio_within_10_percent_of_eq24(full):
+    """Inertial damping (Eq. 23) closes the base loop as Eq. 24, M_b dV + (D_b + G_b) V + K_b dX = 0: the
+    damping ratio fitted to MuJoCo's dominant-mode coordinate is within 10 % of Eq. 24's eigenvalue."""
+    m = full("flexible-base", "qp")
+    _healthy(m)
+    err = m["damping_ratio_measured"] / m["damping_ratio_predicted"] - 1
+    print(f"flexible-base: zeta {m['damping_ratio_measured']:.4f} vs Eq. 24 {m['damping_ratio_predicted']:.4f} ({err:+.1%})")
+    assert abs(err) <= 0.10
+
+
+def _settling_ratio(qp: dict, none: dict) -> float:
+    # none not settled within the run: its settling time is at least the run's length (a lower bound)
+    t_none = none["settling_time_s"] if none["settling_time_s"] is not None else none["duration_s"]
+    assert qp["settling_time_s"] is not None, "qp did not settle in the 5% band"
+    return t_none / qp["settling_time_s"]
+
+
+def test_flexible_base_settles_5x_faster_than_none(full):
+    """Damping injection shortens the base's settling into the 5 % band of the initial deflection by >= 5x
+    against the undamped base (`none`: the arm held by the same posture PD), released from the rocking
+    mode shape at 1 deg (the scenario's deflection)."""
+    qp, none = full("flexible-base", "qp"), full("flexible-base", "none")
+    r = _settling_ratio(qp, none)
+    print(f"flexible-base: settling qp {qp['settling_time_s']:.2f} s, none {none['settling_time_s']} s: {r:.2f}x")
+    assert r >= 5.0
+
+
+FB_ISSUE_DEFLECTION = [0.01, 0.0, 0.0, 0.0, math.radians(1.0), 0.0]  # bx 1 cm, bry 1 deg (issue 4's "1 cm + 1 deg")
+
+
+@pytest.mark.xfail(strict=True, reason="measured 2.6-2.8x against target 5x with the 1 cm + 1 deg deflection: "
+                                       "the sway modes it excites lie in M_bm's weak directions (see issue 10)")
+def test_flexible_base_settles_5x_faster_from_the_issues_1cm_1deg_deflection(full):
+    """The same >= 5x settling target from the issue's initial deflection, bx 1 cm + bry 1 deg."""
+    kw = dict(fn=F.run_flexible_base, initial=FB_ISSUE_DEFLECTION)
+    qp = full("flexible-base", "qp", "1cm+1deg", **dict(kw))
+    none = full("flexible-base", "none", "1cm+1deg", **dict(kw))
+    _healthy(qp)
+    r = _settling_ratio(qp, none)
+    print(f"flexible-base 1 cm + 1 deg: settling qp {qp['settling_time_s']:.2f} s, none {none['settling_time_s']} s: {r:.2f}x")
+    assert r >= 5.0
+
+
+def test_macro_mini_amplitude_at_10s_within_10_percent_of_none(full):
+    """The mini arm's damping (Eq. 27) during a reactionless swing leaves the macro manipulator's vibration
+    amplitude at 10 s (peak |q_M| over one slowest-mode period around 10 s, over its start) <= 10 % of what
+    it is without injection (`none`, the same swing)."""
+    qp, none = full("macro-mini", "qp"), full("macro-mini", "none")
+    _healthy(qp)
+    r = qp["macro_amplitude_ratio_10s"] / none["macro_amplitude_ratio_10s"]
+    print(f"macro-mini: amplitude at 10 s qp {qp['macro_amplitude_ratio_10s']:.4f}, none "
+          f"{none['macro_amplitude_ratio_10s']:.4f}: {r:.1%} of none")
+    assert r <= 0.10
+
+
+# ---- S4 upper body (sims/upper_body.py) -----------------------------------------------------------------
+def _deflection_ratio(full, name: str, key: str) -> float:
+    qp, none = full(name, "qp"), full(name, "none")
+    _healthy(qp)
+    r = qp[key] / none[key]
+    print(f"{name}: {key} qp {qp[key]:.2e} deg, none {none[key]:.2e} deg: {r:.1%} of none")
+    return r
+
+
+def test_upper_body_base_deflection_peak_within_20_percent_of_none(full):
+    """Reaction compensation by the left arm (Eq. 30) keeps the flexible base's deflection peak over the
+    reach and 2 s of settling (raw, static sag included) <= 20 % of the uncompensated reach's."""
+    assert _deflection_ratio(full, "upper-body", "base_deflection_peak_deg") <= 0.20
+
+
+@pytest.mark.xfail(strict=True, reason="measured 29 % against target 20 %: all of it static sag from the torso's "
+                                       "compensating pitch (see issue 10)")
+def test_upper_body_torso_base_deflection_peak_within_20_percent_of_none(full):
+    """The same <= 20 % of none with torso and left arm compensating (Eq. 30, degree of redundancy 8)."""
+    assert _deflection_ratio(full, "upper-body-torso", "base_deflection_peak_deg") <= 0.20
+
+
+@pytest.mark.parametrize("name", ["upper-body", "upper-body-torso"])
+def test_upper_body_dynamic_deflection_within_20_percent_of_none(full, name):
+    """The dynamic part of the deflection (about the quasi-static sag of the current posture: what Eq. 30
+    cancels, the reaction of the reach) peaks at <= 20 % of none's."""
+    assert _deflection_ratio(full, name, "base_deflection_dynamic_peak_deg") <= 0.20
+
+
+# ---- S5 end-link (sims/endlink.py) -------------------------------------------------------------------
+def test_endlink_osf_path_error_within_1mm(full):
+    """End-link RNS control (Eqs. 33-39) slides the hand round the cylinder: rms distance of MuJoCo's hand
+    from the reference path over the 4 s run <= 1 mm."""
+    m = full("endlink-osf", "qp")
+    _healthy(m)
+    print(f"endlink-osf: path error {m['path_error_rms_mm']:.4f} mm rms")
+    assert m["path_error_rms_mm"] <= 1.0
+
+
+def test_endlink_osf_force_error_within_half_a_newton(full):
+    """... pressing the wanted 5 N: rms error of MuJoCo's normal contact force <= 0.5 N."""
+    m = full("endlink-osf", "qp")
+    print(f"endlink-osf: force error {m['force_error_rms_N']:.4f} N rms")
+    assert m["force_error_rms_N"] <= 0.5
+
+
+# ---- S6 balance (sims/balance.py) ------------------------------------------------------------------------
+BISECT_RES = 24.0 / 2 ** 6  # N: the bisection brackets each threshold within this (balance.BISECT_*)
+
+
+def _push_ratio(full, name: str) -> tuple[float, float]:
+    qp, none = full(name, "qp"), full(name, "none")
+    lo_qp, hi_none = qp["max_push_survived_N"], none["max_push_fell_N"]
+    print(f"{name}: largest push survived qp {lo_qp:.3f} N, none {none['max_push_survived_N']:.3f} N "
+          f"(none fell at {hi_none:.3f} N): {lo_qp / none['max_push_survived_N']:.2f}x")
+    assert qp["max_push_fell_N"] - lo_qp <= BISECT_RES + 1e-9 and hi_none - none["max_push_survived_N"] <= BISECT_RES + 1e-9
+    return lo_qp, hi_none
+
+
+@pytest.mark.parametrize("name", [
+    "balance-sagittal",
+    "balance-frontal",
+    pytest.param("balance-frontal-liftleg", marks=pytest.mark.xfail(
+        strict=True, reason="measured 1.16x (8.25 vs 7.125 N) against target 1.2x: the model has no left ankle or "
+                            "knee (see issue 10)")),
+])
+def test_balance_survives_1_2x_the_push_none_survives(full, name):
+    """The RNS balance controller (Eq. 41 with the imposed foot moment) survives a 2 s push >= 1.2x as
+    large as the stiff posture controller does (fell: stance-foot tilt > 0.5 deg). Bisection brackets each
+    threshold within 0.375 N; asserted on the brackets' safe sides (qp's largest survived against 1.2x
+    none's smallest fallen), so the claim holds for the true thresholds."""
+    lo_qp, hi_none = _push_ratio(full, name)
+    assert lo_qp >= 1.2 * hi_none
+
+
+@pytest.mark.parametrize("name", ["balance-sagittal", "balance-frontal", "balance-frontal-liftleg"])
+def test_balance_survives_the_nominal_push(full, name):
+    """At the scenario's nominal push (its logged run) the RNS controller keeps the stance foot flat
+    (tilt <= 0.5 deg at every tick) and the sole in contact."""
+    m = full(name, "qp")
+    _healthy(m)
+    print(f"{name}: nominal push {m['push_N']} N, survived {m['survived']}, tilt max {m['foot_tilt_max_deg']:.3f} deg")
+    assert m["survived"] and m["foot_tilt_max_deg"] <= 0.5
+
+
+def test_balance_sagittal_recovers_upright(full):
+    """After the push the hip strategy returns: every joint within 0.5 deg of home and the foot within
+    0.5 deg of flat at the end of the run (2.5 s after the push)."""
+    m = full("balance-sagittal", "qp")
+    print(f"balance-sagittal: recovered {m['recovered']}, final joint error {m['joint_error_final_deg']:.3f} deg")
+    assert m["recovered"]
+
+
+# ---- S7 cleaning (sims/cleaning.py) ------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["cleaning", "cleaning-balance"])
+def test_cleaning_path_error_within_1mm(full, name):
+    """End-link RNS (Eq. 37) moves the hand 30 mm down the wall: rms distance of MuJoCo's ball centre from
+    the line over the 3 s run <= 1 mm."""
+    m = full(name, "qp")
+    _healthy(m)
+    print(f"{name}: path error {m['path_error_rms_mm']:.4f} mm rms")
+    assert m["path_error_rms_mm"] <= 1.0
+
+
+@pytest.mark.parametrize("name", ["cleaning", "cleaning-balance"])
+def test_cleaning_force_error_within_half_a_newton(full, name):
+    """... pressing 5 N on the wall: rms error of MuJoCo's normal contact force after the 0.5 s transient
+    <= 0.5 N."""
+    m = full(name, "qp")
+    print(f"{name}: force error {m['force_error_rms_N']:.4f} N rms")
+    assert m["force_error_rms_N"] <= 0.5
+
+
+# ---- the certificate, every scenario -------------------------------------------------------------------------
+# named, not list(SCENARIOS): a scenario added later brings its own full-length run (and its CI time) explicitly
+ALL = ["space-arm7", "space-ets7", "space-attitude", "flexible-base", "macro-mini", "upper-body", "upper-body-torso",
+       "endlink-osf", "endlink-osf-near-singular", "balance-sagittal", "balance-frontal", "balance-frontal-liftleg",
+       "cleaning", "cleaning-balance"]
+
+
+def test_the_certificate_list_names_every_scenario_of_the_paper():
+    """Each listed scenario exists (a rename must update this suite)."""
+    assert set(ALL) <= set(SCENARIOS)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_qp_equals_the_closed_form_over_the_full_run(full, name):
+    """With nothing binding, the strict-priority QP's q̈ is the paper's closed form (issue 3): over the ticks
+    compared, max |q̈_QP - q̈_CF| / max |q̈_CF| < 1e-8 (runner's ``qp_vs_closed_form_max``; round-off, the
+    closed forms' own solves carry ~1e-10 on the ill-conditioned systems)."""
+    m = full(name, "qp")
+    v = m["qp_vs_closed_form_max"]
+    print(f"{name}: qp_vs_closed_form_max {v} (abs {m['qp_vs_closed_form_abs_max']}, "
+          f"|q̈_CF| max {m['closed_form_ddq_norm_max']})")
+    assert v is not None, "no tick compared the QP with the closed form"
+    assert v < CERTIFICATE
