@@ -221,6 +221,37 @@ def test_save_writes_log_and_metrics_with_nan_as_null(tmp_path):
     assert all(p.stat().st_size > 1000 for p in paths)
 
 
+class _WithClosedForm(PD):
+    """PD whose 'closed form' is its own q̈ plus a known error: 1e-6 rad/s² while moving, and 1e-13 rad/s²
+    on top of a ~0 closed form from t = 0.15 s (the pendulum at rest at its target: a resting tick)."""
+
+    def step(self, state):
+        cmd = super().step(state)
+        if state.t >= 0.15:
+            cf = np.full(1, 1e-14)
+            cmd.ddq = cf + 1e-13
+        else:
+            cf = cmd.ddq + 1e-6
+        cmd.closed_form_ddq = cf
+        cmd.closed_form_diff = float(np.linalg.norm(cmd.ddq - cf) / max(np.linalg.norm(cf), 1e-12))
+        return cmd
+
+
+def test_qp_vs_closed_form_max_is_normalised_by_the_runs_largest_closed_form(tmp_path):
+    # one definition for every run: max_k |ddq_k - ddq_CF,k| / max_k |ddq_CF,k|. A resting tick's round-off
+    # (1e-13 on 1e-14: 0.1 tick by tick with the 1e-12 floor, as the old per-tick maximum read) must not dominate: the
+    # metric is 1e-6 over the run's largest closed-form acceleration (the PD's first tick, ~KP * 0.3 / I)
+    system = _pendulum(tmp_path)
+    run = simulate(system, _WithClosedForm(system, 0.3), duration=0.3, progress=False)
+    m = run.metrics
+    cf_norm = np.abs(run.log["closed_form_ddq"][:, 0])
+    assert m["closed_form_ddq_norm_max"] == pytest.approx(cf_norm.max(), rel=1e-12) and cf_norm.max() > 10.0
+    assert m["qp_vs_closed_form_abs_max"] == pytest.approx(1e-6, rel=1e-6)
+    assert m["qp_vs_closed_form_max"] == pytest.approx(1e-6 / cf_norm.max(), rel=1e-6)
+    # the per-tick relative value (1e-13 over the 1e-12 floor: 0.1 on the resting ticks) that it no longer takes
+    assert np.nanmax(run.log["closed_form_diff"]) > 1e3 * m["qp_vs_closed_form_max"]
+
+
 def test_nan_torque_is_counted_not_raised(tmp_path):
     system = _pendulum(tmp_path)
     run = simulate(system, PD(system, 0.3, nan_after=0.1), duration=0.5, progress=False)

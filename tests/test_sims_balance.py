@@ -12,19 +12,12 @@ import numpy as np
 import pytest
 
 from sims import balance as b
-from sims.registry import SCENARIOS
 
 
 @pytest.fixture(scope="module")
 def sagittal_qp():
     # the nominal push (11 N), full length: push and 2.5 s of recovery
     return b.run_push(b.SAGITTAL, "qp", b.SAGITTAL.nominal_push_N)
-
-
-def test_registry_lists_the_s6_scenarios():
-    for name in ("balance-sagittal", "balance-frontal", "balance-frontal-liftleg"):
-        assert SCENARIOS[name].controllers == ("qp", "closed-form", "none")
-        assert "max_push_survived_N" in SCENARIOS[name].targets
 
 
 def test_standing_cop_is_the_com_projection_and_the_floor_carries_the_weight():

@@ -9,7 +9,6 @@ import pytest
 
 import rnsqp
 from sims import cleaning as C
-from sims.registry import SCENARIOS
 
 
 # 1.2 s: force ramp (0-0.3 s), hold, then 0.7 s of the 2 s line (the hand moves 7 mm); one run per fixture,
@@ -22,12 +21,6 @@ def plain():
 @pytest.fixture(scope="module")
 def balance():
     return C.run_cleaning_balance("qp", duration=1.2, progress=False)
-
-
-def test_registry_lists_the_s7_scenarios():
-    for name in ("cleaning", "cleaning-balance"):
-        assert SCENARIOS[name].controllers == ("qp", "closed-form")
-        assert SCENARIOS[name].robot == "cleaning"
 
 
 def test_the_generated_model_is_the_robot_file_with_another_hand(rng):

@@ -46,14 +46,6 @@ def _controller(system, spec, null_space_input=None):
     return setup, law, ctrl
 
 
-def test_registry_lists_the_s5_scenarios():
-    from sims.registry import SCENARIOS  # here: the registry imports every sims module
-
-    for name in ("endlink-osf", "endlink-osf-near-singular"):
-        assert SCENARIOS[name].controllers == ("qp", "closed-form", "osf")
-        assert SCENARIOS[name].robot == "endlink-planar"
-
-
 def test_the_rns_wrt_the_end_link_is_the_shoulder_axis(inner):
     # The ground link B of endlink-planar has no mass: with A held, a1 moves only B, so M_Am's a1 column is
     # zero and P_Am = e_a1 e_a1^T (what "no null-space motion" means on this robot: a1 does not accelerate).

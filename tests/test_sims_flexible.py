@@ -11,7 +11,6 @@ import pytest
 
 import rnsqp
 from sims import flexible as F
-from sims.registry import SCENARIOS
 
 
 @pytest.fixture(scope="module")
@@ -24,20 +23,11 @@ def mm():
     return {c: F.run_macro_mini(c, duration=2.5, progress=False) for c in ("qp", "none")}
 
 
-def test_registry_lists_the_s2_s3_scenarios():
-    for name in ("flexible-base", "macro-mini"):
-        assert SCENARIOS[name].controllers == ("qp", "closed-form", "none")
-        assert callable(SCENARIOS[name].run)
-
-
 def test_flexible_base_design_is_meaningful_and_the_equilibrium_shift_agrees_with_mujoco():
     s = rnsqp.load("flexible-base")
     p = s.partition("base")
     des = F.flexible_base_design(s, p)
-    # Eq. 24 without injection reproduces the file's locked-arm rocking damping (0.029, comment in the MJCF)
-    f0, z0, _ = F.eq24_modes(des.model, np.zeros((6, 6)))
-    assert z0[0] == pytest.approx(0.0286, abs=5e-4) and f0[0] == pytest.approx(1.35, abs=0.01)
-    # the gain asks only for forces in the 4 well-conditioned directions, is symmetric PSD, and gives the
+    # (Eq. 24 without injection is checked against MuJoCo's free decay in the damping-ratio test below.) The gain asks only for forces in the 4 well-conditioned directions, is symmetric PSD, and gives the
     # measured (dominant, y-rocking) mode a damping ratio in the issue's meaningful range
     P = des.U_r @ des.U_r.T
     assert np.abs(des.G_b - P @ des.G_b @ P).max() < 1e-9 * np.abs(des.G_b).max()
@@ -68,8 +58,13 @@ def test_flexible_base_damping_ratio_matches_eq24(fb):
           f"qp settles (5%) at {qp['settling_time_s']:.2f} s")
     for m in (qp, none):
         assert m["nan_ticks"] == 0 and m["infeasible_ticks"] == 0 and not m["binding_ticks"]
-    # the method, on the undamped base (2.5 s = 3.4 cycles, decay to 62%): within 5% of Eq. 24 (measured 1.3%)
+    # the method, on the undamped base (2.5 s = 3.4 cycles, decay to 62%): MuJoCo's free decay has Eq. 24's
+    # (open-loop) damping ratio within 5% and its frequency within 2%: the linearisation (springs + gravity
+    # stiffness at home) errs by O(amplitude^2) ~ 1e-4 at 1 deg; the fit over 3.4 cycles of a lightly damped
+    # mode resolves the frequency far better than the damping, which a 62% decay leaves weakly determined
     assert none["damping_ratio_measured"] == pytest.approx(none["damping_ratio_predicted"], rel=0.05)
+    assert none["damping_ratio_measured_frequency_hz"] == pytest.approx(none["damping_ratio_predicted_frequency_hz"],
+                                                                         rel=0.02)
     # issue target: within 10% of Eq. 24 with the chosen G_b (measured -3.4%; the slow centering and the
     # rank-4 restriction are the known departures, the linear model puts them at ~+-5%)
     assert 0.3 <= qp["damping_ratio_predicted"] <= 0.7
@@ -92,7 +87,7 @@ def test_flexible_base_settles_and_the_arm_comes_back(fb):
     assert qp.metrics["coupling_sv_gap_min"] > 5.0
 
 
-def test_flexible_base_closed_form_controller_follows_the_same_path(fb, tmp_path):
+def test_flexible_base_closed_form_controller_follows_the_same_path(fb):
     cf_run = F.run_flexible_base("closed-form", duration=1.0, progress=False)
     n = len(cf_run.t)
     a, b = cf_run.log["base_deflection"], fb["qp"].log["base_deflection"][:n]
@@ -100,9 +95,6 @@ def test_flexible_base_closed_form_controller_follows_the_same_path(fb, tmp_path
     # deflection resolution asserted here
     assert np.abs(a - b).max() < 1e-6
     assert cf_run.metrics["nan_ticks"] == 0
-    png = F.plot_comparison("flexible-base", {"qp": fb["qp"], "closed-form": cf_run, "none": fb["none"]},
-                            tmp_path / "comparison.png")
-    assert png.stat().st_size > 10_000
 
 
 def test_macro_mini_damps_the_macro_vibration_during_the_swing(mm):

@@ -9,18 +9,11 @@ import numpy as np
 import pytest
 
 from sims import space
-from sims.registry import SCENARIOS
 
 
 @pytest.fixture(scope="module")
 def arm7():
     return {c: space.run_space_arm7(c, duration=1.0, progress=False) for c in ("qp", "none")}
-
-
-def test_registry_lists_the_s1_scenarios():
-    for name in ("space-arm7", "space-ets7", "space-attitude"):
-        assert SCENARIOS[name].controllers == ("qp", "closed-form", "none")
-        assert callable(SCENARIOS[name].run)
 
 
 def test_space_arm7_reactionless_keeps_the_base_still(arm7):
@@ -31,11 +24,9 @@ def test_space_arm7_reactionless_keeps_the_base_still(arm7):
     assert qp["nan_ticks"] == 0 and qp["infeasible_ticks"] == 0
     # issue target 1e-3 deg; measured ~1e-8 deg in 1 s (RK4 at 1 ms + zero-order hold), so a wide margin
     assert qp["base_attitude_max_deg"] < 1e-3
-    # the plain loop on j7 alone (cosine ~1 with n_bm) turns the base 1.8e-3 deg in 1 s: >10x (in fact ~5e4x) more
+    # the plain loop on j7 alone (cosine ~1 with n_bm) turns the base >10x (in fact ~5e4x) more. The targets
+    # themselves (none beyond 1e-3 deg, 0.10 m of tool travel) need the full 16 s: tests/test_targets.py
     assert none["base_attitude_max_deg"] > 10 * qp["base_attitude_max_deg"]
-    assert none["base_attitude_max_deg"] > 1e-3
-    # the arm really moved along the path: the tool's ~5 mm of path per rad of joint path, ~1 rad in 1 s
-    assert qp["ee_travel_m"] > 2e-3
 
 
 def test_space_arm7_qp_agrees_with_the_closed_form(arm7):

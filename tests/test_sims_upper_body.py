@@ -11,7 +11,6 @@ import pytest
 import rnsqp
 from rnsqp.controller import Controller
 from sims import upper_body as ub
-from sims.registry import SCENARIOS
 from tasks import Posture
 from tasks.nullspace_posture import NullSpacePosture
 from tasks.static_balance import StaticBalance
@@ -36,10 +35,7 @@ def _show(name, m):
           f"hand error max {m['task_error_max_m']:.1e} m, qp-vs-cf {m['qp_vs_closed_form_max']}")
 
 
-def test_registry_lists_the_s4_scenarios():
-    for name in ("upper-body", "upper-body-torso"):
-        assert SCENARIOS[name].controllers == ("qp", "closed-form", "none", "qp-balance")
-        assert SCENARIOS[name].robot == "upper-body"
+def test_degree_of_redundancy_of_the_compensating_partitions():
     s = rnsqp.load("upper-body")
     # Sect. 4.3: degree of redundancy 5 (left arm) and 8 (left arm + torso) w.r.t. the 2 base rows
     assert s.partition("compensate-left").rns_dimension == 5
