@@ -67,11 +67,11 @@ def test_sagittal_qp_survives_and_recovers_from_a_push_that_fells_none(sagittal_
 
 def test_sagittal_qp_equals_the_closed_form_while_nothing_binds(sagittal_qp):
     # Eq. 41 + M_fm^+ F_ref with the posture acceleration as ddtheta_a is the strict-priority QP's answer when
-    # no inequality binds (the law clips F_ref itself); the QP's equality accuracy is ~1e-9 relative
+    # no inequality binds (the law clips F_ref itself); measured 2.6e-14 of the run's largest |q̈_CF| over the full run, 1e-8 is issue 3's bound
     run, _ = sagittal_qp
     m = run.metrics
     assert not m["binding_ticks"], m["binding_ticks"]
-    assert m["qp_vs_closed_form_max"] is not None and m["qp_vs_closed_form_max"] < 1e-6
+    assert m["qp_vs_closed_form_max"] is not None and m["qp_vs_closed_form_max"] < 1e-8
     assert m["nan_ticks"] == 0 and m["infeasible_ticks"] == 0
 
 
@@ -109,4 +109,4 @@ def test_liftleg_lifts_the_left_foot_when_the_push_persists():
     # single support: the three-level QP equals its hierarchical closed form (Eq. 41 + M_fm^+ F_ref, ddtheta_a the
     # lifted sole's row then the posture, each by pseudoinverse) while nothing binds; measured ~4e-13
     assert not run.metrics["binding_ticks"]
-    assert run.metrics["qp_vs_closed_form_max"] < 1e-6
+    assert run.metrics["qp_vs_closed_form_max"] < 1e-8

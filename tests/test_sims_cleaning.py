@@ -80,10 +80,11 @@ def test_cleaning_tracks_the_line_and_the_force(plain):
     # CoP stays inside the sole with margin (the wall pushes it ~28 mm toward the heel of the 47.5 mm half-sole)
     assert m["foot_tilt_max_deg"] < 0.5
     assert m["cop_margin_min_mm"] > 5.0
-    # the closed form runs beside the QP on every tick: with nothing binding they agree (1e-6 rad/s² is far
-    # below any physical effect; measured ~1e-9)
+    # the closed form runs beside the QP on every tick: with nothing binding they agree to issue 3's 1e-8 of the
+    # run's largest |q̈_CF| (the runner's qp_vs_closed_form_max; measured ~1e-10 over the full 3 s: the passive
+    # U-joint's 3e-5 kg m² against the 7 kg body makes the closed form's solve ill-conditioned)
     assert not m["binding_ticks"]
-    assert m["qp_vs_closed_form_abs_max"] < 1e-6
+    assert m["qp_vs_closed_form_max"] < 1e-8
 
 
 def test_balance_centres_the_cop(plain, balance):
@@ -97,7 +98,7 @@ def test_balance_centres_the_cop(plain, balance):
     assert abs(bal["cop_x_mm"]) < 0.5 * abs(p["cop_x_mm"])
     assert bal["path_error_rms_mm"] < 1.0 and bal["force_error_rms_N"] < 0.5
     assert bal["foot_tilt_max_deg"] < 0.5 and bal["nan_ticks"] == 0
-    assert bal["qp_vs_closed_form_abs_max"] < 1e-6
+    assert bal["qp_vs_closed_form_max"] < 1e-8
 
 
 def test_closed_form_controller_sends_eq38_torques():

@@ -175,7 +175,8 @@ def test_qp_slides_the_hand_round_the_cylinder_pressing_5_N(short_runs):
     # no null-space motion: the shoulder does not accelerate in the model; in MuJoCo it drifts < 1e-3 rad
     assert m["a1_excursion_rad"] < 1e-3
     assert m["link_clearance_min_mm"] > 0  # the links stay clear of the cylinder (they do not collide)
-    assert m["qp_vs_closed_form_max"] < 1e-6  # relative; the largest at ticks with |ddq| ~ 1e-5 rad/s^2
+    # issue 3's 1e-8 of the run's largest |q̈_CF| (measured ~4e-11: the closed form's solve for (α, F_B))
+    assert m["qp_vs_closed_form_max"] < 1e-8
 
 
 def test_osf_tracks_equally_but_moves_the_shoulder(short_runs):

@@ -70,7 +70,7 @@ def test_flexible_base_damping_ratio_matches_eq24(fb):
     assert 0.3 <= qp["damping_ratio_predicted"] <= 0.7
     assert qp["damping_ratio_measured"] == pytest.approx(qp["damping_ratio_predicted"], rel=0.10)
     # QP = the closed form (Eq. 23 on the same terms) on every tick: no inequality binds; solver ~1e-12
-    assert qp["qp_vs_closed_form_max"] < 1e-6
+    assert qp["qp_vs_closed_form_max"] < 1e-8
 
 
 def test_flexible_base_settles_and_the_arm_comes_back(fb):
@@ -112,7 +112,7 @@ def test_macro_mini_damps_the_macro_vibration_during_the_swing(mm):
     # modal envelopes are 0.6-0.7 at 1 s and falling (measured 0.57): < 0.7, and < 0.8x none
     assert amp["none"] > 0.8
     assert amp["qp"] < 0.7 and amp["qp"] < 0.8 * amp["none"]
-    assert qp.metrics["qp_vs_closed_form_max"] < 1e-6
+    assert qp.metrics["qp_vs_closed_form_max"] < 1e-8
 
 
 def test_macro_mini_swing_runs_in_both(mm):

@@ -31,10 +31,10 @@ def test_space_arm7_reactionless_keeps_the_base_still(arm7):
 
 def test_space_arm7_qp_agrees_with_the_closed_form(arm7):
     # no inequality binds on this path: strict-priority QP = M^+(-dM dtheta) + P ddtheta_a; the QP solver's
-    # equality accuracy is ~1e-12 relative, measured 1e-14; 1e-6 is the issue report's headroom
+    # equality accuracy is ~1e-12 relative, measured 1e-14 (of the run's largest |q̈_CF|); 1e-8 is issue 3's bound
     m = arm7["qp"].metrics
     assert not m["binding_ticks"]
-    assert m["qp_vs_closed_form_max"] is not None and m["qp_vs_closed_form_max"] < 1e-6
+    assert m["qp_vs_closed_form_max"] is not None and m["qp_vs_closed_form_max"] < 1e-8
 
 
 def test_space_arm7_closed_form_controller_is_reactionless_too():
@@ -51,7 +51,7 @@ def test_space_ets7_orientation_rns_keeps_the_attitude():
     # centimetres (the base translates: its linear rows are not in the partition)
     assert m["base_attitude_max_deg"] < 1e-3
     assert m["ee_travel_m"] > 0.02
-    assert m["qp_vs_closed_form_max"] < 1e-6
+    assert m["qp_vs_closed_form_max"] < 1e-8
 
 
 def test_space_attitude_error_is_removed():
@@ -64,4 +64,4 @@ def test_space_attitude_error_is_removed():
     # leaves room for the coupling with the null-space motion and the zero-order hold
     assert err[-1] < 0.5 * err[0]
     assert np.all(np.diff(err[::50]) < 0)  # monotone (sampled every 50 ms): no overshoot in the critically damped loop
-    assert m["qp_vs_closed_form_max"] < 1e-6
+    assert m["qp_vs_closed_form_max"] < 1e-8

@@ -119,7 +119,7 @@ def test_flexible_base_settles_5x_faster_than_none(full):
 FB_ISSUE_DEFLECTION = [0.01, 0.0, 0.0, 0.0, math.radians(1.0), 0.0]  # bx 1 cm, bry 1 deg (issue 4's "1 cm + 1 deg")
 
 
-@pytest.mark.xfail(strict=True, reason="measured 2.6-2.8x against target 5x with the 1 cm + 1 deg deflection: "
+@pytest.mark.xfail(strict=True, reason="measured 2.78x (qp 4.67 s, none 13.0 s) against target 5x with the 1 cm + 1 deg deflection: "
                                        "the sway modes it excites lie in M_bm's weak directions (see issue 10)")
 def test_flexible_base_settles_5x_faster_from_the_issues_1cm_1deg_deflection(full):
     """The same >= 5x settling target from the issue's initial deflection, bx 1 cm + bry 1 deg."""
@@ -188,6 +188,17 @@ def test_endlink_osf_force_error_within_half_a_newton(full):
     m = full("endlink-osf", "qp")
     print(f"endlink-osf: force error {m['force_error_rms_N']:.4f} N rms")
     assert m["force_error_rms_N"] <= 0.5
+
+
+@pytest.mark.parametrize("key, target", [("path_error_rms_mm", 1.0), ("force_error_rms_N", 0.5)])
+def test_endlink_near_singular_meets_the_same_targets(full, key, target):
+    """Started with the arm stretched to 99.5 % of its reach, the end-link RNS controller still tracks the
+    path within 1 mm rms and the 5 N within 0.5 N rms (the scenario reports these; the run is the one the
+    certificate below needs anyway)."""
+    m = full("endlink-osf-near-singular", "qp")
+    _healthy(m)
+    print(f"endlink-osf-near-singular: {key} {m[key]:.4f} (target {target})")
+    assert m[key] <= target
 
 
 # ---- S6 balance (sims/balance.py) ------------------------------------------------------------------------
