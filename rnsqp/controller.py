@@ -190,7 +190,8 @@ class Controller:
             notes.append(f"{self.solver_name} failed ({why}); warm start reset; solved by {backup_name(self.solver_name)}"
                          + ("" if why2 is None else f", which failed too ({why2}): zero acceleration"))
             sol = sol2 if why2 is None else report_solution(np.zeros(self.layout.nx), hard, levels, 0.0, None, "failed")
-        broken = hard_violations(sol.x, hard)
+        # the exact hierarchy of "hqp" was already checked against every limit (and keeps the physics rows)
+        broken = [] if getattr(self.qp, "last_path", "") == "exact" and why is None else hard_violations(sol.x, hard)
         if broken:
             soft = self._soft_joint_limits(hard, levels)
             if soft is not None and not hard_violations(soft[0].x, soft[1]):
@@ -248,11 +249,16 @@ class Controller:
     def _fallback(self, cmd: Command, notes: list[str]) -> None:
         """Torques within the motor limits, always: clip, name the clipped actuators, say what happened."""
         lo, hi = self.system.torque_lower, self.system.torque_upper
-        over = (cmd.tau > hi) | (cmd.tau < lo)
+        excess = np.maximum(cmd.tau - hi, lo - cmd.tau)
+        if np.any(excess > 0.0):
+            cmd.tau = np.clip(cmd.tau, lo, hi)
+        # round-off past a bound the QP kept (~1e-15 N·m, measured) is clipped but is no saturation
+        with np.errstate(invalid="ignore"):
+            scale = 1.0 + np.maximum(np.abs(np.where(np.isfinite(lo), lo, 0.0)), np.abs(np.where(np.isfinite(hi), hi, 0.0)))
+        over = excess > 1e-9 * scale
         if over.any():
             cmd.saturated = [self.system.actuator_names[i] for i in np.flatnonzero(over)]
-            worst = float(np.max(np.maximum(cmd.tau - hi, lo - cmd.tau)))
-            cmd.tau = np.clip(cmd.tau, lo, hi)
+            worst = float(np.max(excess))
             notes.append(f"torques clipped to the motor limits ({', '.join(cmd.saturated)}; by up to {worst:.3g} N·m); "
                          "ddq is the plan before clipping")
         if notes:

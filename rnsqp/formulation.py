@@ -114,7 +114,7 @@ def joint_limit_bounds(ctx: TickContext, horizon: float | None = None) -> Bounds
     The acceleration a is held for one period T (``horizon``; None: the control period ``ctx.dt``), so
     ``v1 = v + a T`` and ``q1 = q + v T + a T²/2``. Rows (see :func:`viable_acceleration_bounds`):
 
-    * velocity: ``|v1| <= v_max`` (``System.velocity_limit``);
+    * velocity: ``|v1| <= v_max`` (``System.velocity_limit``); a joint already faster is braked at ``a_brake``;
     * position, viable: ``max(v1, 0)² <= 2 a_brake (q_max - m - q1)`` (and the mirror for q_min): from
       the next tick on, braking at ``a_brake`` stops the joint before ``q_max - m``. The condition is
       invariant under the held-acceleration update (braking at ``a_brake`` keeps it exactly), so a joint
@@ -133,8 +133,7 @@ def joint_limit_bounds(ctx: TickContext, horizon: float | None = None) -> Bounds
     qd = ctx.system.joint_positions(ctx.state.q)[idx]
     C = np.zeros((idx.size, ctx.layout.nx))
     C[np.arange(idx.size), idx] = 1.0
-    lo, hi = viable_acceleration_bounds(qd, ctx.state.v[idx], lim.q_lower, lim.q_upper, lim.v_max, lim.a_brake,
-                                        lim.a_box, T)
+    lo, hi = lim.viable_bounds(qd, ctx.state.v[idx], T)
     return C, lo, hi, lim.joint_labels
 
 
@@ -146,8 +145,9 @@ def _upper_bound(D: np.ndarray, v: np.ndarray, a_b: np.ndarray, v_max: np.ndarra
 
     Viable state (disc >= 0): the quadratic's upper root. A state past the end (D < 0) is pulled back at
     the speed from which a_b stops over |D| (capped at v_max), with a deceleration of at most a_b. A state inside the range but too fast to
-    be stopped (only after a disturbance or a start outside the viable set) stops at the end within
-    one tick (``q1 = q_max``), the least that keeps it inside.
+    be stopped (only after a disturbance or a start outside the viable set) could only be kept inside by
+    stopping within one tick (measured: 1e4 rad/s² asked of Talos's ankles): it brakes at a_b, the most
+    the bound counts on, and MuJoCo's limit may then act (the probe reports it).
     """
     disc = a_b * (a_b * T * T + 8.0 * D - 4.0 * v * T)
     with np.errstate(invalid="ignore"):
@@ -155,7 +155,10 @@ def _upper_bound(D: np.ndarray, v: np.ndarray, a_b: np.ndarray, v_max: np.ndarra
     # past the end (by the margin, normally: MuJoCo's integrator is not the held-acceleration model):
     # back at the speed from which a_b stops over |D|, but decelerating at most a_b, the braking counted on
     back = np.maximum((-np.minimum(np.sqrt(2.0 * a_b * np.maximum(-D, 0.0)), v_max) - v) / T, -a_b)
-    stop = 2.0 * (D - v * T) / (T * T)
+    # too fast to be stopped at a_b (a contact or a disturbance pushed it there): brake at a_b. Stopping
+    # within one tick instead asked Talos's rocking ankles for 3e3-1e4 rad/s² (measured), which made the
+    # hard rows infeasible and the fallback's least squares threw the robot over
+    stop = -a_b
     return np.where(D < 0.0, back, np.where(disc >= 0.0, root, stop))
 
 
@@ -167,16 +170,22 @@ def viable_acceleration_bounds(q: np.ndarray, v: np.ndarray, q_lower: np.ndarray
     Where the bounds cross (a state no acceleration within ``a_box`` can rescue) they are returned as
     computed: the tick's hard level is then infeasible and the Controller's fallback reports it.
     """
-    hi = np.minimum((v_max - v) / T, a_box)
-    lo = np.maximum((-v_max - v) / T, -a_box)
-    up, dn = np.isfinite(q_upper), np.isfinite(q_lower)
-    if up.any():
-        D = q_upper[up] - margin - q[up]
-        hi[up] = np.minimum(hi[up], _upper_bound(D, v[up], a_brake[up], v_max[up], T))
-    if dn.any():  # the mirror image: q -> -q
-        D = q[dn] - q_lower[dn] - margin
-        lo[dn] = np.maximum(lo[dn], -_upper_bound(D, -v[dn], a_brake[dn], v_max[dn], T))
-    return lo, hi
+    # velocity: back under v_max within one tick, but a joint already faster than v_max (a contact or a
+    # disturbance pushed it) is braked at a_brake, not within one tick: measured on Talos, whose feet rock on
+    # MuJoCo's floor, one-tick recovery asked for 3e3 rad/s² and made the hard rows infeasible
+    ends = np.concatenate([q_upper - margin, -(q_lower + margin)])
+    return _viable(q, v, ends, np.isfinite(ends), np.tile(a_brake, 2), np.tile(v_max, 2), v_max, a_brake, a_box, T)
+
+
+def _viable(q, v, ends, finite_ends, ab2, vmax2, v_max, a_brake, a_box, T):
+    """The bounds, with the lower range end as the upper end's mirror image (q -> -q): one vectorised call."""
+    hi = np.minimum(np.maximum((v_max - v) / T, -a_brake), a_box)
+    lo = np.maximum(np.minimum((-v_max - v) / T, a_brake), -a_box)
+    n = q.size
+    with np.errstate(invalid="ignore"):  # an infinite range end gives an infinite bound, never NaN
+        b = _upper_bound(ends - np.concatenate([q, -q]), np.concatenate([v, -v]), ab2, vmax2, T)
+    b[~finite_ends] = np.inf
+    return np.maximum(lo, -b[n:]), np.minimum(hi, b[:n])
 
 
 DEFAULT_ACC_LIMIT = 10.0  # rad/s² (m/s²): braking deceleration where the model gives none (a Panda-class arm's)
@@ -213,6 +222,15 @@ class LimitTables:
         self.a_brake = np.where(np.isfinite(self.a_box), self.a_box, _default_braking(sys_, idx))
         names = {sl.start: n for n, sl in sys_.dof_slices.items() if sl.stop - sl.start == 1}
         self.joint_labels = [f"joint_limit:{names.get(i, i)}" for i in self.joint_dofs]
+        # both range ends as one vector (the lower end mirrored, q -> -q), for viable_bounds
+        self._ends = np.concatenate([self.q_upper - LIMIT_MARGIN, -(self.q_lower + LIMIT_MARGIN)])
+        self._finite_ends = np.isfinite(self._ends)
+        self._ab2, self._vmax2 = np.tile(self.a_brake, 2), np.tile(self.v_max, 2)
+
+    def viable_bounds(self, q: np.ndarray, v: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`viable_acceleration_bounds` for these joints, with the constant parts kept."""
+        return _viable(q, v, self._ends, self._finite_ends, self._ab2, self._vmax2, self.v_max, self.a_brake,
+                       self.a_box, T)
 
 
 def _default_braking(sys_, idx: np.ndarray) -> np.ndarray:
