@@ -47,7 +47,8 @@ class Command:
     closed_form_diff: float | None = None  # |ddq_QP - ddq_CF| / max(|ddq_CF|, 1e-12) on this tick (None: not compared)
     closed_form_abs_diff: float | None = None  # |ddq_QP - ddq_CF| on this tick [rad/s^2 | m/s^2]
     rows: dict[str, int] = field(default_factory=dict)
-    unmet: list[int] = field(default_factory=list)  # levels met only in least squares
+    unmet: list[int] = field(default_factory=list)  # levels met only in least squares, numbered from 1 as
+    # the stack reads (``levels[k].index == k + 1``; ``levels`` itself is a plain 0-based list)
     timing: dict[str, float] = field(default_factory=dict)  # seconds per part: dynamics, hard_rows, task_rows, solve, closed_form
     saturated: list[str] = field(default_factory=list)  # actuators whose torque was clipped to its motor limit
     fallback: str | None = None  # what the tick did instead of the plain solve (see Controller._fallback)

@@ -10,10 +10,20 @@ from ._common import joint_indices, check_gains
 
 
 class Posture(Task):
-    """``ddq_j = Kp (q_ref - q) + Kd (dq_ref - dq) + ddq_ref`` on the chosen joints (default: actuated)."""
+    """``ddq_j = Kp (q_ref - q) + Kd (dq_ref - dq) + ddq_ref`` on the chosen joints [rad, m].
+
+    ``joints``: joint names (default: every actuated joint, in actuator order: ``System.actuator_names``).
+    ``target``: None (the home keyframe), an array or a trajectory in the order of ``joints``, or a dict
+    ``{joint name: position}``, which names the joints itself (``joints`` must then be None or the same set).
+    """
 
     def __init__(self, target=None, kp: float = 10.0, kd: float = 2.0 * np.sqrt(10.0), joints=None,
                  name: str = "posture", weight: float = 1.0):
+        if isinstance(target, dict):
+            if joints is not None and set(joints) != set(target):
+                raise TaskError(f"task {name!r}: target names joints {sorted(target)}, joints= names {sorted(joints)}")
+            joints = list(target) if joints is None else list(joints)
+            target = np.array([float(target[j]) for j in joints])
         self.target, self.kp, self.kd, self.joints = target, kp, kd, joints
         self.name, self.weight = name, weight
         check_gains(self.name, kp=kp, kd=kd, weight=weight)

@@ -304,3 +304,19 @@ def test_hqp_is_lexicographic_on_talos_with_binding_contacts():
         for name in ("com", "hand"):
             assert a.residuals[name] <= b.residuals[name] * (1 + 1e-6) + 1e-6, (i, name, a.residuals, b.residuals)
     assert bound >= 3  # the limits really bind on these ticks (else this test would prove nothing)
+
+
+def test_posture_target_by_joint_name_equals_the_same_target_by_order(rng):
+    # {name: position} and the same positions in the order of joints= are one task: the same rows
+    s = rnsqp.load("space-arm7")
+    st = _state(s, rng)
+    names = ["j7", "j2"]
+    by_name = Posture({"j7": 0.3, "j2": -0.2}, kp=5.0, kd=4.0)
+    by_order = Posture([0.3, -0.2], kp=5.0, kd=4.0, joints=names)
+    a = Controller(s, by_name, joint_limits=False).step(st).ddq
+    b = Controller(s, by_order, joint_limits=False).step(st).ddq
+    assert np.array_equal(a, b)
+    assert abs(a[s.dof_slices["j7"].start] - (5.0 * (0.3 - s.joint_positions(st.q)[s.dof_slices["j7"].start])
+                                               - 4.0 * st.v[s.dof_slices["j7"].start])) < 1e-9
+    with pytest.raises(TaskError, match="no joint 'elbow'"):
+        Controller(s, Posture({"elbow": 0.0}))
