@@ -192,7 +192,7 @@ class Controller:
                          + ("" if why2 is None else f", which failed too ({why2}): zero acceleration"))
             sol = sol2 if why2 is None else report_solution(np.zeros(self.layout.nx), hard, levels, 0.0, None, "failed")
         # the exact hierarchy of "hqp" was already checked against every limit (and keeps the physics rows)
-        broken = [] if getattr(self.qp, "last_path", "") == "exact" and why is None else hard_violations(sol.x, hard)
+        broken = [] if str(getattr(self.qp, "last_path", "")).startswith("exact") and why is None else hard_violations(sol.x, hard)
         if broken:
             soft = self._soft_joint_limits(hard, levels)
             if soft is not None and not hard_violations(soft[0].x, soft[1]):

@@ -2,9 +2,11 @@
 
 Each tick, for a stack of levels 1..K over x = [dv; lambda] (see :mod:`rnsqp.qp` for the hard rows):
 
-1. While the last tick bound nothing, first try the exact hierarchy with no limit active (step 3
+1. Unless the last tick needed step 2, first try the exact hierarchy with no limit active (step 3
    with an empty set). If it keeps every limit it is the answer — a feasible unconstrained
-   lexicographic optimum is the constrained one — and no QP is solved. Most ticks end here.
+   lexicographic optimum is the constrained one — and no QP is solved. If it breaks exactly one limit,
+   that limit is active at the optimum (convexity), and the exact hierarchy with it at its bound is the
+   answer if it keeps the others. Most ticks end here.
 2. Otherwise find the binding limits: level k is DAQP's dense QP
    ``min sum_i w_i |A_i x - b_i|^2 + eps |x|^2`` (inequality tasks with slack variables) subject to the
    hard rows and to every higher level held at what it achieved (its rows fixed at their values, its
@@ -46,7 +48,7 @@ class SequentialDAQP:
 
         self._daqp = daqp
         self.primal_tol, self.exact = primal_tol, exact
-        self.last_path = ""  # "exact" (nothing bound, no QP solved) or "qp", for profiling and the next tick
+        self.last_path = ""  # "exact", "exact, one limit" (no QP solved) or "qp", for profiling and the next tick
 
     def solve(self, hard: HardConstraints, levels: list[Level]) -> Solution:
         t_start = time.perf_counter()
@@ -56,6 +58,10 @@ class SequentialDAQP:
             if _keeps_limits(x, hard, levels):
                 self.last_path = "exact"
                 return report_solution(x, hard, levels, time.perf_counter() - t_start, 0, "ok")
+            x1 = _one_limit(x, hard, levels)
+            if x1 is not None:
+                self.last_path = "exact, one limit"
+                return report_solution(x1, hard, levels, time.perf_counter() - t_start, 0, "ok")
         self.last_path = "qp"
         status = "ok"
         x, iters = self._sequence(hard, levels, nx)
@@ -70,8 +76,8 @@ class SequentialDAQP:
         elif status == "ok" and self.exact:
             x = exact_on_active_set(x, hard, levels)
         sol = report_solution(x, hard, levels, time.perf_counter() - t_start, iters, status)
-        if not sol.binding:
-            self.last_path = "qp, nothing bound"  # the next tick tries the exact hierarchy first again
+        if len(sol.binding) <= 1:  # the next tick tries the exact paths first again
+            self.last_path = "qp, at most one limit bound"
         return sol
 
     def _sequence(self, hard: HardConstraints, levels: list[Level], nx: int) -> tuple[np.ndarray | None, int]:
@@ -218,6 +224,24 @@ def exact_on_active_set(x: np.ndarray, hard: HardConstraints, levels: list[Level
 def _no_active(hard: HardConstraints) -> tuple[np.ndarray, np.ndarray]:
     none = np.zeros(hard.C.shape[0], dtype=bool)
     return none, none
+
+
+def _one_limit(x: np.ndarray, hard: HardConstraints, levels: list[Level]) -> np.ndarray | None:
+    """The answer when the unconstrained optimum x breaks exactly one limit (and no task is an inequality).
+
+    Then that limit is active at the constrained optimum (were it slack there, the segment towards x would
+    improve some level or the norm while keeping every limit: convexity), so the exact hierarchy with it
+    held at its bound is the answer if it keeps the other limits. Measured: a joint-limit row binding on
+    82 % of the benchmark's space-arm7 ticks; each such tick was a DAQP sequence plus an exact step."""
+    if not hard.C.shape[0] or any(r.kind != "eq" for lvl in levels for _, r, _ in lvl):
+        return None
+    cx = hard.C @ x
+    over = cx - hard.u > _KEEP_RTOL * (1.0 + np.abs(hard.u))  # an infinite bound never counts
+    under = hard.l - cx > _KEEP_RTOL * (1.0 + np.abs(hard.l))
+    if int(over.sum() + under.sum()) != 1:
+        return None
+    x1 = _exact(x, hard, levels, over, under, inequality_tasks=False)
+    return x1 if _keeps_limits(x1, hard, levels) else None
 
 
 def _keeps_limits(x: np.ndarray, hard: HardConstraints, levels: list[Level]) -> bool:

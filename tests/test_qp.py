@@ -320,3 +320,31 @@ def test_posture_target_by_joint_name_equals_the_same_target_by_order(rng):
                                                - 4.0 * st.v[s.dof_slices["j7"].start])) < 1e-9
     with pytest.raises(TaskError, match="no joint 'elbow'"):
         Controller(s, Posture({"elbow": 0.0}))
+
+
+def test_one_binding_limit_is_solved_exactly_without_a_qp(rng):
+    # A torque limit that only the lower level's motion breaks (set between the reactionless-only torque
+    # and the one with the lower level, on the joint where that level adds most): level 1 stays feasible,
+    # the unconstrained optimum breaks exactly that one limit, so it is active at the constrained optimum
+    # (convexity) and "hqp" solves the hierarchy with it held at its bound, no QP. Reference: the proxsuite
+    # cascade, an independent implementation: the optimum is unique here, the same q-dot-dot to 1e-8.
+    s = rnsqp.load("space-arm7")
+    p = s.partition("base")
+    a = 20.0 * rng.normal(size=7)
+    stack = Reactionless(p) / JointAcceleration(a, name="ddtheta_a")
+    st = _state(s, rng)
+    free = Controller(s, stack, joint_limits=False).step(st)
+    rl_only = Controller(s, Reactionless(p), joint_limits=False).step(st)
+    k = int(np.argmax(np.abs(free.tau) - np.abs(rl_only.tau)))
+    assert abs(free.tau[k]) > abs(rl_only.tau[k]) + 1.0
+    lim = 0.5 * (abs(rl_only.tau[k]) + abs(free.tau[k]))
+    s.torque_lower[k], s.torque_upper[k] = -lim, lim
+    hqp = Controller(s, stack, joint_limits=False)
+    cmd = hqp.step(st)
+    ref = Controller(s, stack, joint_limits=False, solver="proxsuite").step(st)
+    print(f"level-1 residual {cmd.residuals['reactionless']:.1e}, relative ddq difference to the cascade "
+          f"{_rel(cmd.ddq, ref.ddq):.1e}")
+    assert hqp.qp.last_path == "exact, one limit"
+    assert any(b.startswith(f"torque:{s.actuator_names[k]}") for b in cmd.binding) and abs(cmd.tau[k]) <= lim * (1 + 1e-9)
+    assert cmd.residuals["reactionless"] < 1e-8 * (1 + np.abs(cmd.ddq).max())  # level 1 still met exactly
+    assert _rel(cmd.ddq, ref.ddq) < 1e-8
