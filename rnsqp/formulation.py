@@ -170,15 +170,15 @@ def viable_acceleration_bounds(q: np.ndarray, v: np.ndarray, q_lower: np.ndarray
     Where the bounds cross (a state no acceleration within ``a_box`` can rescue) they are returned as
     computed: the tick's hard level is then infeasible and the Controller's fallback reports it.
     """
-    # velocity: back under v_max within one tick, but a joint already faster than v_max (a contact or a
-    # disturbance pushed it) is braked at a_brake, not within one tick: measured on Talos, whose feet rock on
-    # MuJoCo's floor, one-tick recovery asked for 3e3 rad/s² and made the hard rows infeasible
     ends = np.concatenate([q_upper - margin, -(q_lower + margin)])
     return _viable(q, v, ends, np.isfinite(ends), np.tile(a_brake, 2), np.tile(v_max, 2), v_max, a_brake, a_box, T)
 
 
 def _viable(q, v, ends, finite_ends, ab2, vmax2, v_max, a_brake, a_box, T):
     """The bounds, with the lower range end as the upper end's mirror image (q -> -q): one vectorised call."""
+    # velocity: back under v_max within one tick, but a joint already faster than v_max (a contact or a
+    # disturbance pushed it) is braked at a_brake, not within one tick: measured on Talos, whose feet rock on
+    # MuJoCo's floor, one-tick recovery asked for 3e3 rad/s² and made the hard rows infeasible
     hi = np.minimum(np.maximum((v_max - v) / T, -a_brake), a_box)
     lo = np.maximum(np.minimum((-v_max - v) / T, a_brake), -a_box)
     n = q.size

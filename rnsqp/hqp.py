@@ -199,26 +199,31 @@ def exact_on_active_set(x: np.ndarray, hard: HardConstraints, levels: list[Level
     set was off, e.g. on a badly conditioned tick), that limit joins the active set and the point is
     recomputed, up to ``repairs`` times; if it still breaks a limit, ``x`` itself is returned.
     """
-    nC = hard.C.shape[0]
-    at_hi = at_lo = np.zeros(nC, dtype=bool)
-    if nC:
-        fl, fu = np.isfinite(hard.l), np.isfinite(hard.u)
-        lo = np.where(fl, hard.l, -np.inf)
-        hi = np.where(fu, hard.u, np.inf)
-        scale = 1.0 + np.abs(np.where(fl, hard.l, 0.0)) + np.abs(np.where(fu, hard.u, 0.0))
-        cx = hard.C @ x
-        at_hi = fu & (hi - cx <= _ACTIVE_RTOL * scale)
-        at_lo = fl & (cx - lo <= _ACTIVE_RTOL * scale) & ~at_hi
+    if not hard.C.shape[0]:
+        return _exact(x, hard, levels, *_no_active(hard))
+    # within _ACTIVE_RTOL of a bound counts as at it (an infinite bound never is: its gap is infinite)
+    scale, cx = _scale(hard), hard.C @ x
+    at_hi = hard.u - cx <= _ACTIVE_RTOL * scale
+    at_lo = (cx - hard.l <= _ACTIVE_RTOL * scale) & ~at_hi
     for _ in range(repairs + 1):
         xe = _exact(x, hard, levels, at_hi, at_lo)
-        if not nC:
-            return xe
-        cx = hard.C @ xe
-        over, under = cx > hi + _KEEP_RTOL * scale, cx < lo - _KEEP_RTOL * scale
+        over, under = _outside(hard.C @ xe, hard, _KEEP_RTOL, scale)
         if not (over.any() or under.any()):
             return xe
         at_hi, at_lo = at_hi | over, (at_lo | under) & ~(at_hi | over)
     return x
+
+
+def _scale(hard: HardConstraints) -> np.ndarray:
+    """Per limit row, ``1 + |l| + |u|`` over the finite bounds: the scale of the relative tolerances."""
+    return 1.0 + np.abs(np.where(np.isfinite(hard.l), hard.l, 0.0)) + np.abs(np.where(np.isfinite(hard.u), hard.u, 0.0))
+
+
+def _outside(cx: np.ndarray, hard: HardConstraints, rtol: float, scale: np.ndarray | None = None):
+    """(over, under): rows of ``cx = C x`` beyond their upper / lower bound by more than ``rtol * scale``
+    (an infinite bound never is)."""
+    tol = rtol * (_scale(hard) if scale is None else scale)
+    return cx - hard.u > tol, hard.l - cx > tol
 
 
 def _no_active(hard: HardConstraints) -> tuple[np.ndarray, np.ndarray]:
@@ -235,9 +240,7 @@ def _one_limit(x: np.ndarray, hard: HardConstraints, levels: list[Level]) -> np.
     82 % of the benchmark's space-arm7 ticks; each such tick was a DAQP sequence plus an exact step."""
     if not hard.C.shape[0] or any(r.kind != "eq" for lvl in levels for _, r, _ in lvl):
         return None
-    cx = hard.C @ x
-    over = cx - hard.u > _KEEP_RTOL * (1.0 + np.abs(hard.u))  # an infinite bound never counts
-    under = hard.l - cx > _KEEP_RTOL * (1.0 + np.abs(hard.l))
+    over, under = _outside(hard.C @ x, hard, _KEEP_RTOL)  # the same test _keeps_limits applies
     if int(over.sum() + under.sum()) != 1:
         return None
     x1 = _exact(x, hard, levels, over, under, inequality_tasks=False)
@@ -247,10 +250,8 @@ def _one_limit(x: np.ndarray, hard: HardConstraints, levels: list[Level]) -> np.
 def _keeps_limits(x: np.ndarray, hard: HardConstraints, levels: list[Level]) -> bool:
     """x keeps every limit and every inequality task (to _KEEP_RTOL relative)."""
     if hard.C.shape[0]:
-        cx = hard.C @ x
-        with np.errstate(invalid="ignore"):  # inf - inf never happens: a bound is finite or the row is free
-            tol = _KEEP_RTOL * (1.0 + np.abs(np.where(np.isfinite(hard.u), hard.u, 0.0)) + np.abs(np.where(np.isfinite(hard.l), hard.l, 0.0)))
-        if np.any(cx > hard.u + tol) or np.any(cx < hard.l - tol):
+        over, under = _outside(hard.C @ x, hard, _KEEP_RTOL)
+        if over.any() or under.any():
             return False
     for level in levels:
         for _, rows, _ in level:

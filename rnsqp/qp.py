@@ -134,7 +134,8 @@ def _hard_residual(x: np.ndarray, hard: HardConstraints) -> float:
 
 def report_solution(x: np.ndarray, hard: HardConstraints, levels: list[Level], solve_time_s: float,
                     iterations: int | None, status: str = "ok") -> Solution:
-    """The Solution of a one-call solve: per-level status from the residuals (``status`` overrides "ok")."""
+    """The Solution at a point x found without the cascade (``"hqp"``, a closed form): per-level status from
+    the residuals (``status`` overrides "ok"); every level reports the whole solve's time and iterations."""
     hard_res = _hard_residual(x, hard)
     residuals: dict[str, float] = {}
     reports = []
@@ -211,7 +212,7 @@ class CascadeQP:
         x = np.linalg.lstsq(E, f, rcond=None)[0] if E.shape[0] else np.zeros(nx)
         hard_res = _hard_residual(x, hard)
         Z, _ = null_basis(E)
-        C, l, u, labels = hard.C, hard.l, hard.u, list(hard.labels)
+        C, l, u = hard.C, hard.l, hard.u
         reports: list[LevelReport] = []
         residuals: dict[str, float] = {}
         kept: list[tuple[np.ndarray, np.ndarray, list[str]]] = []  # inequality tasks of higher levels
