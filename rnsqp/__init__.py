@@ -8,14 +8,15 @@ import os as _os
 if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
     _os.environ["MUJOCO_GL"] = "egl"
 
-from .controller import Command, Controller
+from .controller import Command, Controller, LawResult, Phase
 from .dynamics import Dynamics
+from .hooks import JointImpedance
 from .partition import Partition, PartitionError
 from .runner import Disturbance, Run, simulate
 from .stack import Level, Stack
 from .system import ModelError, State, System, list_robots, load
 from .task import Task, TaskError, TaskRows, TickContext
 
-__all__ = ["Command", "Controller", "Disturbance", "Dynamics", "Level", "ModelError", "Partition", "PartitionError",
+__all__ = ["Command", "Controller", "Disturbance", "Dynamics", "JointImpedance", "LawResult", "Phase", "Level", "ModelError", "Partition", "PartitionError",
            "Run", "Stack", "State", "System", "Task", "TaskError", "TaskRows", "TickContext", "list_robots", "load",
            "simulate"]

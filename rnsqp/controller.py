@@ -7,7 +7,19 @@ With ``closed_form=law`` the paper's law for the same scenario runs on the same 
 returns joint accelerations: an nu-vector for the actuated joints, an nv-vector with NaN where the
 physics decides, or a full x = [dv; lambda] with NaN where the physics decides, when the law also
 sets contact forces); ``mode="closed-form"`` sends its torques instead of the QP's, and solves the QP
-beside it only with ``compare=True``.
+beside it only with ``compare=True``. A law that computes its own torques (Eq. 38) returns a
+:class:`LawResult` with them; closed-form mode then sends those.
+
+Hooks instead of wrappers (one Controller per robot, whatever the scenario needs):
+
+* **phases**: ``Controller(robot, phases={"double": Phase(stack2, feet2), "single": Phase(stack1, feet1)})``
+  and ``ctrl.switch("single")`` (e.g. double -> single support); each phase keeps its own solver warm start;
+* **hooks**: objects with ``after_step(state, cmd)`` (runs after the solve, before the motor limits: it may
+  add torques, e.g. :class:`rnsqp.hooks.JointImpedance`, or update a stateful task) and/or ``reset()``;
+* ``reset()`` before a new run: fresh solvers, the first phase, and ``reset()`` of every task, contact,
+  law and hook that has one (a task resets its stateful references, :meth:`rnsqp.task.Task.reset`);
+* ``halt()``: zero torque and no solve until ``reset()`` (e.g. after a fall);
+* ``saturate=False``: torques beyond the motor limits are sent as planned (still named in ``cmd.saturated``).
 """
 
 from __future__ import annotations
@@ -15,7 +27,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -35,7 +47,7 @@ class Command:
     """One tick's output. Accelerations in Pinocchio coordinates; torques in actuator order [N·m]."""
 
     tau: np.ndarray
-    ddq: np.ndarray
+    ddq: np.ndarray | None  # None on a halted tick
     forces: dict[str, np.ndarray]
     residuals: dict[str, float]
     binding: list[str]
@@ -52,6 +64,9 @@ class Command:
     timing: dict[str, float] = field(default_factory=dict)  # seconds per part: dynamics, hard_rows, task_rows, solve, closed_form
     saturated: list[str] = field(default_factory=list)  # actuators whose torque was clipped to its motor limit
     fallback: str | None = None  # what the tick did instead of the plain solve (see Controller._fallback)
+    phase: str | None = None  # the controller's phase on this tick (None: a controller without phases)
+    law_torque_gap: float | None = None  # max |tau_law - tau from the equation of motion| [N·m], for a law's own torques
+    halted: bool = False  # zero torque, no solve (Controller.halt); ddq is None then
 
     @property
     def status(self) -> list[tuple[int, str, float]]:
@@ -59,12 +74,63 @@ class Command:
         return [(lv.index, lv.status, lv.residual) for lv in self.levels]
 
 
+@dataclass
+class LawResult:
+    """What a closed-form law may return instead of bare accelerations.
+
+    ``ddq``: as a bare law's return (an nu-vector, an nv-vector with NaN where the physics decides, or
+    x = [dv; lambda]); ``tau``: the law's own torques in actuator order [N·m] (e.g. Eq. 38), sent in
+    closed-form mode instead of those of the equation of motion; ``forces``: contact name -> the law's own
+    contact force (in the contact's frame and order), replacing the ones completed from the physics rows.
+    """
+
+    ddq: np.ndarray
+    tau: np.ndarray | None = None
+    forces: Mapping[str, np.ndarray] | None = None
+
+
+@dataclass
+class Phase:
+    """One phase of a controller (e.g. single support): its stack, planned contacts and closed-form law."""
+
+    stack: object
+    contacts: Sequence[Contact] = ()
+    closed_form: ClosedFormLaw | None = None
+
+
+class _Plan:
+    """A phase bound to the system: its layout of variables and its own solvers (their warm starts)."""
+
+    def __init__(self, name: str, system: System, phase: Phase, solver: str):
+        self.name = name
+        self.stack: Stack = as_stack(phase.stack)
+        self.stack.check_names()
+        self.contacts = list(phase.contacts)
+        self.closed_form = phase.closed_form
+        for c in self.contacts:
+            c.bind(system)
+        for t in self.stack.tasks:
+            t.bind(system)
+        off, slices = system.nv, {}
+        for c in self.contacts:
+            slices[c.name] = slice(off, off + c.force_dim)
+            off += c.force_dim
+        self.layout = Layout(system.nv, slices)
+        self.solver_name = solver
+        self.fresh_solvers()
+
+    def fresh_solvers(self) -> None:
+        self.qp = make_solver(self.solver_name)
+        self.backup = self.soft = None
+
+
 class Controller:
     """Prioritised-QP RNS controller (and the closed-form reference on the same tick)."""
 
-    def __init__(self, system: System, stack, contacts: list[Contact] | tuple = (), solver: str = DEFAULT_SOLVER,
+    def __init__(self, system: System, stack=None, contacts: list[Contact] | tuple = (), solver: str = DEFAULT_SOLVER,
                  mode: str = "qp", closed_form: ClosedFormLaw | None = None, torque_limits: bool = True,
-                 joint_limits: bool = True, dt: float = 1e-3, limit_horizon: float | None = None, compare: bool | None = None):
+                 joint_limits: bool = True, dt: float = 1e-3, limit_horizon: float | None = None, compare: bool | None = None,
+                 phases: Mapping[str, Phase] | None = None, hooks: Sequence[object] = (), saturate: bool = True):
         """
         Args:
             system: the robot (Pinocchio + MuJoCo).
@@ -79,33 +145,93 @@ class Controller:
                 is held for (None: dt; see :func:`rnsqp.formulation.joint_limit_bounds`).
             compare: also solve the QP in closed-form mode (default False there; QP mode always
                 computes a given closed form beside it).
+            phases: instead of ``stack``/``contacts``/``closed_form``: named phases, the first one active;
+                :meth:`switch` changes phase.
+            hooks: objects with ``after_step(state, cmd)`` and/or ``reset()`` (see the module docstring).
+            saturate: clip the torques to the motor limits (default); False sends them as planned.
         """
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-        if mode == "closed-form" and closed_form is None:
-            raise ValueError("mode 'closed-form' needs a closed_form law")
+        if phases is not None:
+            if stack is not None or contacts or closed_form is not None:
+                raise ValueError("give either phases or stack/contacts/closed_form, not both")
+            if not phases:
+                raise ValueError("phases is empty: give at least one Phase")
+            bad = [n for n, p in phases.items() if not isinstance(p, Phase)]
+            if bad:
+                raise TypeError(f"phases {bad}: each value must be an rnsqp.Phase(stack, contacts, closed_form)")
+            named = dict(phases)
+        elif stack is None:
+            raise ValueError("Controller needs a stack (or phases)")
+        else:
+            named = {"main": Phase(stack, tuple(contacts), closed_form)}
+        if mode == "closed-form":
+            missing = [n for n, p in named.items() if p.closed_form is None]
+            if missing:
+                raise ValueError("mode 'closed-form' needs a closed_form law" + (f" in phase(s) {missing}" if phases else ""))
+        for h in hooks:
+            if not (callable(getattr(h, "after_step", None)) or callable(getattr(h, "reset", None))):
+                raise TypeError(f"hook {h!r} has neither after_step(state, cmd) nor reset()")
         self.system = system
-        self.stack: Stack = as_stack(stack)
-        self.stack.check_names()
-        self.contacts = list(contacts)
         self.mode = mode
-        self.closed_form = closed_form
         self.torque_limits, self.joint_limits = torque_limits, joint_limits
         self.dt, self.limit_horizon = dt, limit_horizon
-        for c in self.contacts:
-            c.bind(system)
-        for t in self.stack.tasks:
-            t.bind(system)
-        off, slices = system.nv, {}
-        for c in self.contacts:
-            slices[c.name] = slice(off, off + c.force_dim)
-            off += c.force_dim
-        self.layout = Layout(system.nv, slices)
         self.solver_name = solver
-        self.qp = make_solver(solver)
+        self._plans = {n: _Plan(n, system, p, solver) for n, p in named.items()}
+        self._first = next(iter(self._plans))
+        self._plan = self._plans[self._first]
+        self._has_phases = phases is not None
+        self.hooks = list(hooks)
+        self.saturate = saturate
+        self.halted = False
         self.compare = (mode == "qp") if compare is None else bool(compare)
         self.workspace = Workspace(system.model)  # Pinocchio Data reused every tick
         self.limits = LimitTables(system)
+
+    # ---- the active phase ------------------------------------------------------------------------
+    @property
+    def phase(self) -> str:
+        """Name of the active phase ("main" for a controller made from one stack)."""
+        return self._plan.name
+
+    @property
+    def phases(self) -> tuple[str, ...]:
+        return tuple(self._plans)
+
+    def switch(self, phase: str) -> None:
+        """Make ``phase`` the active one from the next tick (its solver keeps its own warm start)."""
+        if phase not in self._plans:
+            raise KeyError(f"no phase {phase!r}; this controller has {list(self._plans)}")
+        self._plan = self._plans[phase]
+
+    @property
+    def stack(self) -> Stack:
+        return self._plan.stack
+
+    @property
+    def contacts(self) -> list[Contact]:
+        return self._plan.contacts
+
+    @property
+    def layout(self) -> Layout:
+        return self._plan.layout
+
+    @property
+    def closed_form(self) -> ClosedFormLaw | None:
+        return self._plan.closed_form
+
+    @property
+    def qp(self):
+        """The active phase's solver."""
+        return self._plan.qp
+
+    @qp.setter
+    def qp(self, solver) -> None:
+        self._plan.qp = solver
+
+    def halt(self) -> None:
+        """From the next tick: zero torque and no solve (``cmd.halted``), until :meth:`reset`."""
+        self.halted = True
 
     def context(self, state: State) -> TickContext:
         """The tick context at a state (validates the state). Valid until the next call."""
@@ -134,6 +260,8 @@ class Controller:
 
     def step(self, state: State) -> Command:
         """One control tick at a measured state. Raises on bad input, never on an infeasible level."""
+        if self.halted:
+            return self._halted_command()
         t0 = time.perf_counter()
         ctx = self.context(state)
         t1 = time.perf_counter()
@@ -142,9 +270,9 @@ class Controller:
         levels = self._task_rows(ctx)
         t3 = time.perf_counter()
         timing = {"dynamics": t1 - t0, "hard_rows": t2 - t1, "task_rows": t3 - t2}
-        x_cf = None
+        x_cf = law_out = None
         if self.closed_form is not None:
-            x_cf = self.closed_form_solution(ctx, hard)
+            x_cf, law_out = self._closed_form(ctx, hard)
             timing["closed_form"] = time.perf_counter() - t3
         fallback: list[str] = []
         if self.mode == "qp" or self.compare:
@@ -158,7 +286,7 @@ class Controller:
             forces={n: sol.x[s].copy() for n, s in self.layout.contacts.items()},
             residuals=sol.residuals, binding=sol.binding, levels=sol.levels, infeasible=sol.infeasible,
             solve_time_s=sol.solve_time_s, rows={n: r.A.shape[0] for lvl in levels for n, r, _ in lvl},
-            unmet=sol.unmet, timing=timing,
+            unmet=sol.unmet, timing=timing, phase=self.phase if self._has_phases else None,
         )
         if x_cf is not None:
             cmd.closed_form_ddq = x_cf[:nv]
@@ -166,12 +294,32 @@ class Controller:
             if sol.x is not x_cf and not sol.binding:
                 cmd.closed_form_abs_diff = float(np.linalg.norm(cmd.ddq - cmd.closed_form_ddq))
                 cmd.closed_form_diff = cmd.closed_form_abs_diff / max(float(np.linalg.norm(cmd.closed_form_ddq)), 1e-12)
+            forces = {n: x_cf[s].copy() for n, s in self.layout.contacts.items()}
+            if law_out is not None and law_out.tau is not None:  # the law's own torques (e.g. Eq. 38)
+                tau_law = np.asarray(law_out.tau, dtype=float)
+                if tau_law.shape != (self.system.nu,):
+                    raise TaskError(f"closed-form law returned tau of shape {tau_law.shape}; expected ({self.system.nu},)")
+                cmd.law_torque_gap = float(np.max(np.abs(tau_law - cmd.closed_form_tau))) if tau_law.size else 0.0
+                cmd.closed_form_tau = tau_law.copy()
+            if law_out is not None and law_out.forces is not None:
+                unknown = set(law_out.forces) - set(forces)
+                if unknown:
+                    raise TaskError(f"closed-form law returned forces of {sorted(unknown)}; the contacts are {sorted(forces)}")
+                forces.update({n: np.asarray(f, dtype=float).copy() for n, f in law_out.forces.items()})
             if self.mode == "closed-form":
                 cmd.tau, cmd.ddq = cmd.closed_form_tau, cmd.closed_form_ddq
-                cmd.forces = {n: x_cf[s].copy() for n, s in self.layout.contacts.items()}
+                cmd.forces = forces
                 cmd.solve_time_s = timing["closed_form"]
+        for h in self.hooks:
+            after = getattr(h, "after_step", None)
+            if after is not None:
+                after(state, cmd)
         self._fallback(cmd, fallback)
         return cmd
+
+    def _halted_command(self) -> Command:
+        return Command(tau=np.zeros(self.system.nu), ddq=None, forces={}, residuals={}, binding=[], levels=[],
+                       infeasible=False, solve_time_s=0.0, phase=self.phase if self._has_phases else None, halted=True)
 
     # ---- fallbacks: the loop never dies, the torques stay within the motors' limits -------------
     def _solve(self, hard: HardConstraints, levels, notes: list[str]) -> Solution:
@@ -185,7 +333,7 @@ class Controller:
         """
         sol, why = self._try(self.qp, hard, levels)
         if why is not None:
-            self.qp = make_solver(self.solver_name)  # warm start reset: the next tick starts clean
+            self._plan.qp = make_solver(self.solver_name)  # warm start reset: the next tick starts clean
             backup = self._backup_solver()
             sol2, why2 = self._try(backup, hard, levels)
             notes.append(f"{self.solver_name} failed ({why}); warm start reset; solved by {backup_name(self.solver_name)}"
@@ -219,9 +367,9 @@ class Controller:
         return sol, None
 
     def _backup_solver(self):
-        if getattr(self, "_backup", None) is None:
-            self._backup = make_solver(backup_name(self.solver_name))
-        return self._backup
+        if self._plan.backup is None:
+            self._plan.backup = make_solver(backup_name(self.solver_name))
+        return self._plan.backup
 
     def _soft_joint_limits(self, hard: HardConstraints, levels):
         """(solution, its hard rows, joint-limit residual): joint-limit rows moved into a top least-squares
@@ -234,9 +382,9 @@ class Controller:
                                [lab for lab, k in zip(hard.labels, keep) if k])
         rows = as_inequality_rows((hard.C[is_joint], hard.l[is_joint], hard.u[is_joint],
                                    [lab for lab, j in zip(hard.labels, is_joint) if j]))
-        if getattr(self, "_soft_qp", None) is None:
-            self._soft_qp = make_solver(self.solver_name)
-        sol, why = self._try(self._soft_qp, kept, [[("joint_limits", rows, 1.0)]] + list(levels))
+        if self._plan.soft is None:
+            self._plan.soft = make_solver(self.solver_name)
+        sol, why = self._try(self._plan.soft, kept, [[("joint_limits", rows, 1.0)]] + list(levels))
         if why is not None:
             return None
         gap = rows.A @ sol.x - rows.b
@@ -251,7 +399,7 @@ class Controller:
         """Torques within the motor limits, always: clip, name the clipped actuators, say what happened."""
         lo, hi = self.system.torque_lower, self.system.torque_upper
         excess = np.maximum(cmd.tau - hi, lo - cmd.tau)
-        if np.any(excess > 0.0):
+        if self.saturate and np.any(excess > 0.0):
             cmd.tau = np.clip(cmd.tau, lo, hi)
         # round-off past a bound the QP kept (~1e-15 N·m, measured) is clipped but is no saturation
         with np.errstate(invalid="ignore"):
@@ -260,8 +408,12 @@ class Controller:
         if over.any():
             cmd.saturated = [self.system.actuator_names[i] for i in np.flatnonzero(over)]
             worst = float(np.max(excess))
-            notes.append(f"torques clipped to the motor limits ({', '.join(cmd.saturated)}; by up to {worst:.3g} N·m); "
-                         "ddq is the plan before clipping")
+            if self.saturate:
+                notes.append(f"torques clipped to the motor limits ({', '.join(cmd.saturated)}; by up to {worst:.3g} N·m); "
+                             "ddq is the plan before clipping")
+            else:
+                notes.append(f"torques beyond the motor limits sent unclipped (saturate=False: {', '.join(cmd.saturated)}; "
+                             f"by up to {worst:.3g} N·m)")
         if notes:
             cmd.fallback = "; ".join(notes)
             if any(lv.status in ("relaxed", "failed") for lv in cmd.levels):
@@ -273,15 +425,29 @@ class Controller:
         return [f for f in (getattr(c, "frame", None) for c in self.contacts) if f]
 
     def reset(self) -> None:
-        """Fresh solvers (no warm start), e.g. before a new run."""
-        self.qp = make_solver(self.solver_name)
-        self._backup = self._soft_qp = None
+        """Before a new run: fresh solvers (no warm start), the first phase, not halted, and ``reset()`` of every
+        task, contact, closed-form law and hook that has one (each object once)."""
+        for plan in self._plans.values():
+            plan.fresh_solvers()
+        self._plan = self._plans[self._first]
+        self.halted = False
+        seen: set[int] = set()
+        for plan in self._plans.values():
+            for obj in [*plan.stack.tasks, *plan.contacts, plan.closed_form]:
+                _reset_once(obj, seen)
+        for h in self.hooks:
+            _reset_once(h, seen)
 
     def closed_form_solution(self, ctx: TickContext, hard=None) -> np.ndarray:
         """x = [dv; lambda] of the closed-form law, completed by the physics (base rows, contacts)."""
+        return self._closed_form(ctx, hard)[0]
+
+    def _closed_form(self, ctx: TickContext, hard=None) -> tuple[np.ndarray, LawResult | None]:
         if hard is None:
             hard = hard_constraints(ctx, self.contacts, self.torque_limits, self.joint_limits, self.limit_horizon)
-        dd = np.asarray(self.closed_form(ctx), dtype=float)
+        out = self.closed_form(ctx)
+        law_out = out if isinstance(out, LawResult) else None
+        dd = np.asarray(out.ddq if law_out is not None else out, dtype=float)
         nv, nu = self.layout.nv, self.system.nu
         if dd.shape == (nu,):
             full = np.full(nv, np.nan)
@@ -290,7 +456,7 @@ class Controller:
             full = dd
         else:
             raise TaskError(f"closed-form law returned shape {dd.shape}; expected ({nu},), ({nv},) or ({self.layout.nx},)")
-        return complete_acceleration(hard, full, self.layout)
+        return complete_acceleration(hard, full, self.layout), law_out
 
     def describe(self) -> str:
         """The stack as a table, with row counts from the home state."""
@@ -318,6 +484,15 @@ def hard_violations(x: np.ndarray, hard: HardConstraints) -> list[str]:
             bad = (cx > hard.u + _KEEP_TOL * (1 + np.abs(hard.u))) | (cx < hard.l - _KEEP_TOL * (1 + np.abs(hard.l)))
         out += [f"{hard.labels[i]}" for i in np.flatnonzero(bad)]
     return out
+
+
+def _reset_once(obj, seen: set[int]) -> None:
+    if obj is None or id(obj) in seen:
+        return
+    seen.add(id(obj))
+    r = getattr(obj, "reset", None)
+    if callable(r):
+        r()
 
 
 def _relabel(lv: LevelReport, status: str, index: int | None = None) -> LevelReport:

@@ -146,6 +146,16 @@ class Task:
     def rows(self, ctx: TickContext) -> TaskRows:
         raise NotImplementedError
 
+    def reset(self) -> None:
+        """Before a new run (``Controller.reset``): reset the task's stateful references, i.e. every attribute
+        that has a ``reset()`` (a trajectory, a vector field, an observer). Override for other state."""
+        done: set[int] = set()
+        for v in vars(self).values():
+            r = getattr(v, "reset", None)
+            if callable(r) and not isinstance(v, type) and id(v) not in done:
+                done.add(id(v))  # one object held under two names is reset once
+                r()
+
     # ---- composing stacks: `/` strict priority, `+` weighted sum, `w * task` weight -----------
     def __truediv__(self, other) -> "Stack":
         from .stack import as_stack

@@ -2,6 +2,7 @@
 
 * the regression gate against the repository's own baseline (``baseline/``, quick runs, metrics only):
   no metric worse beyond its tolerance in its declared direction, no baseline run missing;
+* every metric as recorded in that baseline within 1e-6 relative (a refactor changes no result);
 * report.html rendered by headless Chromium: a section for every scenario, every image loaded (the page's
   own load check, read back from Chromium's DOM), a screenshot saved (``tests/artifacts/report.png``);
 * the whole output stays under 20 MB (the issue's budget for a quick run).
@@ -49,6 +50,17 @@ def test_gate_against_the_repository_baseline(quick):
     bad = [c for c in changes if c.verdict in ("REGRESSION", "missing")]
     assert not bad, "\n".join(f"{c.scenario}/{c.controller} {c.metric}: {c.baseline} -> {c.result} ({c.verdict})"
                               for c in bad) + "\n(a deliberate change: rnsqp compare --update baseline RESULTS_DIR)"
+
+
+def test_every_metric_as_recorded(quick):
+    # Issue 9's guard for moving the laws into the library: the same scenario with the same controller gives the
+    # same metrics, within 1e-6 relative (a rerun on one machine reproduces them exactly; round-off across
+    # machines moves the smooth scenarios' metrics by far less). The absolute floor is each metric's round-off
+    # floor from the claims table (e.g. 1e-5 deg for a base attitude of ~1e-8 deg). Better counts as changed.
+    _, out = quick
+    changes = compare.compare(compare.load(ROOT / "baseline"), compare.load(out), compare.Tolerances(rel=1e-6))
+    assert not changes, "\n".join(f"{c.scenario}/{c.controller} {c.metric}: {c.baseline} -> {c.result} ({c.verdict})"
+                                  for c in changes) + "\n(a deliberate change: rnsqp compare --update baseline RESULTS_DIR)"
 
 
 def test_output_stays_small(quick):
