@@ -19,6 +19,7 @@ from .dynamics import Dynamics
 from .system import State, System
 
 if TYPE_CHECKING:
+    from .endlink import EndLinkTerms
     from .rns import Coupling
     from .stack import Level, Stack
 
@@ -57,6 +58,7 @@ class TickContext:
     cache: dict[Any, Any] = field(default_factory=dict)  # free-form per-tick memo for task modules
     limits: Any = None  # the controller's formulation.LimitTables (None: read from the System)
     _couplings: dict[int, Any] = field(default_factory=dict, repr=False)
+    _endlinks: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property
     def t(self) -> float:
@@ -70,6 +72,16 @@ class TickContext:
 
             c = self._couplings[id(partition)] = coupling(self.dyn, partition)
         return c
+
+    def endlink(self, model) -> "EndLinkTerms":
+        """End-link A's Sect. 5 terms (:meth:`rnsqp.endlink.EndLinkModel.terms`) at this tick, computed once
+        per tick per link, whichever task or law asks first (one CRBA per model per tick)."""
+        e = self._endlinks.get(model.link)
+        if e is None:
+            if model.system is not self.system:
+                raise TaskError(f"end-link model of robot {model.system.name!r} asked on a tick of {self.system.name!r}")
+            e = self._endlinks[model.link] = model.terms(self.state.q, self.state.v, self.dyn)
+        return e
 
     def acc_rows(self, J: np.ndarray) -> np.ndarray:
         """Rows over x for a Jacobian J (r x nv) acting on dv (zeros over contact forces)."""

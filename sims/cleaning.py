@@ -1,95 +1,11 @@
 """S7 — a HOAP-2-class humanoid cleaning a vertical wall (Nenchev 2013, Sect. 6.2, Eqs. 33–39, Figs. 13–14).
 
-The robot of ``robots/cleaning.xml`` (7.16 kg, gravity on) stands on the MuJoCo floor on its free foot
-(``foot_free``, end-link B; the soles collide with the floor) and presses its hand (end-link A, body
-``hand_link`` behind the passive U-joint w1 w2) on the wall in front of it (face x = 0.2155 m, normal -x
-toward the robot, friction 0.3). The hand moves 30 mm straight down (-z) in the wall plane (minimum
-jerk, :class:`rnsqp.trajectory.MinJerkLine`) while regulating a 5 N normal force (the paper writes
-"5 Nm"; it is a force). MuJoCo judges: no welded foot, no welded hand.
-
-**The hand.** The passive U-joint carries the hand link with its centre of mass on the joint centre, so
-the arm can push on the hand only through that point: the wall's force must pass through it, or the
-hand turns about the U-joint with nothing to stop it but the wall. Three hands were run in MuJoCo:
-
-* the file's hand sphere (radius 1 cm, centre 0.036 m beyond the U-joint centre): the normal force has a
-  destabilising moment about the U-joint (a pinned link in compression: ``sqrt(N L / I)`` ~ 77 rad/s,
-  N = 5 N, L = 0.036 m, I = 3e-5 kg m²) and kinetic friction adds 0.3 x 5 N x 0.036 m at once; the wrist
-  folds (w2 0.49 -> 1.06 rad by 0.25 s), the foot lifts at 0.3 s and MuJoCo declares the simulation
-  unstable at 0.33 s (:func:`run_sphere_check`, the QP below with a normal-only contact on the sphere);
-* a flat pad (the paper's "loop closure": the wall holds the hand flat; four contact spheres at
-  ±25 mm, the CoP inside the pad, :class:`tasks.pad_tilt.PadTilt`, Coulomb friction fed forward against
-  the planned sliding velocity): over the full 3 s path error 0.54 mm RMS, but the 4-point contact on
-  the 3e-5 kg m² hand sticks and slips while it slides, corners lift, and the force chatters between
-  0 and 8 N (1.0 N RMS after 0.5 s). In 1.3 s trials (before the null-space damping below) neither pad
-  half-sizes of 25–45 mm, three or nine contact points, contact margins, an elliptic cone, a 0.25 ms
-  physics step nor other gains removed the chatter (force 0.7–1.4 N RMS); only a sponge-soft pad
-  (contact time constant 50 ms instead of 5) brought the RMS to 0.2–0.4 N, with force spikes of 3–4 N
-  and the path error up to 0.8–1.1 mm — ``run_cleaning(hand="pad")`` keeps the 5 ms pad runnable;
-* **a ball centred on the U-joint centre** (radius 0.046 m, so that its surface reaches where the file's
-  sphere tip was; the same contact bit, friction 0.3 and solref): the wall's force always passes
-  through the U-joint centre, the ball *rolls* down the wall (the U-joint angles follow the rolling),
-  friction stays small and no moment reaches the passive wrist. This is the scenario's hand.
-
-The scenario therefore loads a generated copy of the robot file (:func:`scenario_system`) whose hand
-sphere is replaced by that ball, with a site ``ball_center`` at the U-joint centre (the point the path
-is for; the wall contact point has the same y-z). Bodies, joints, inertias, actuators, the wall, the
-floor and the keyframe are untouched (the tests check M and the bias against the robot file).
-
-**The QP** (controller ``qp``): x = [dv; f_foot (6); f_n (1)], solver daqp. (proxsuite, the engine's default,
-needs 250–900 iterations on level 1 of this stack, from the hand's 3e-5 kg m² rows, and doubles the tick
-time; with the file's sphere and the foot's CoP limit binding its ticks took up to 3.2 s.) Hard rows: the unactuated rows of the
-equation of motion (B's six CRB rows of Eq. 33 and the two passive U-joint rows), the foot
-:class:`tasks.contact.PlanarContact` on ``sole_center`` (its 6-D spatial force = the Lagrange multiplier
-F_B; unilateral, friction pyramid, CoP inside the two-sole rectangle 0.095 x 0.143 m), the hand's
-:class:`tasks.sliding_contact.SlidingContact` (the ball centre keeps its wall distance: normal
-acceleration zero, damped; unilateral normal force; frictionless model: the ball rolls), torque
-limits ±9 N·m. Stack:
-
-    level 1: ball centre y, z on the line (EndLinkMotion)  +  f_n = F_ref (ContactForce, Eq. 35's S-perp)
-    level 2: hand roll about its own axis damped (EndLinkMotion on hand_link, local x, Kd only)
-    level 3: ``cleaning``: P_Am (ddθ - ddθ_a) = 0, ddθ_a = -K_N dθ  (EndLinkReactionless: Eq. 37's RNS term)
-             ``cleaning-balance``: CoM x to the point where the foot's CoP is centred (CopCentering)
-
-After the hard rows 5 directions are free (the 5 motor torques): level 1 takes 3, level 2 one, and the
-last one lies in the Reaction Null Space w.r.t. the hand (ker M_Am, M_Am 6 x 7 over all joints).
-``ddθ_a``: the paper uses ddθ_a = 0 ("no null-space motion"). In MuJoCo that lets the self-motion drift:
-the elbow opens steadily, the largest joint speed grows (0.3 rad/s at 1.0 s, 0.9 at 1.5 s, 5.0 at 2.0 s)
-and MuJoCo declares the simulation unstable at 2.16 s
-(``run_cleaning(null_damping=0)``). ``cleaning`` therefore damps the reactionless component,
-ddθ_a = -K_N dθ (K_N = :data:`NULL_DAMPING`), which leaves Eq. 37's pseudoinverse part untouched and only
-removes the drift; ``cleaning-balance`` gives the same freedom to foot pitch balance instead.
-
-**The closed form** (controller ``closed-form``, and beside the QP on every ``qp`` tick): :class:`Eq37Law`,
-Eq. 37 with the pseudoinverse in end-link coordinates (:class:`rnsqp.endlink.EndLinkModel`, A = the hand
-link, B = the foot). The hand's rows (line y, z; roll; the contact's normal row) fix dV_A up to the two
-directions that the passive U-joint leaves free; F_A is the wall force (f_n = F_ref), F_B the foot wrench.
-F_B and dV_A's free part are the Lagrange-multiplier unknowns: the foot stays still (6 rows) and the
-U-joint is torque-free (2 rows, lower part of Eq. 33), with ddθ = M_Am^+ (F_A - M_A dV_A + A_T_B^T F_B -
-C_A - G_A) + P_Am ddθ_a substituted — an 8 x 8 linear system. ``cleaning``: ddθ_a = -K_N dθ (the same
-as the QP's level 3); ``cleaning-balance``: ddθ_a = s n (n spanning ker M_Am) with s the one that gives
-the balance task's CoM acceleration. The closed-form controller sends the torques of Eq. 38 (lower part
-of Eq. 33, ``rnsqp.closed_form.eq38_endlink_torque``).
-
-No ``none`` controller: the paper compares nothing here (Fig. 14 shows the RNS controller alone), and a
-joint-space PD holding the home posture with a J^T F feedforward does not follow the line — its path error
-would be the 30 mm by construction, a number that restates its definition.
-
-Timeline: the normal force ramps 1 -> 5 N (minimum jerk) over ``T_RAMP`` with the hand still, the hand
-descends over [T_START, T_START + T_PATH] and holds until the end (``DURATIONS``).
-
-Keys (metrics.json, besides the runner's): ``path_error_rms_mm`` / ``_max_mm`` (MuJoCo's ball centre vs
-the reference in the wall plane, y-z, whole run), ``hand_travel_z_mm``, ``normal_deviation_max_mm``,
-``force_error_rms_N`` / ``_max_N`` after 0.5 s (MuJoCo's hand-wall contact forces, ``mj_contactForce``
-rotated to world, summed, along the wall normal, minus F_ref), ``hand_friction_mean_N``,
-``foot_tilt_max_deg`` (MuJoCo's foot: its z axis from the vertical), ``foot_yaw_max_deg`` and
-``foot_slip_max_mm`` (MuJoCo's soft friction lets the foot creep under the wall's yaw moment),
-``joint_speed_*`` and ``tau_peak_Nm`` after the soles' first 10 ms of contact settling (``*_settling_*``: within it),
-``cop_x_mm`` / ``cop_y_mm`` (final CoP from the floor contact forces, relative to the sole centre),
-``cop_x_abs_max_mm`` after the ramp, ``cop_margin_min_mm`` (to the edge of the two-sole rectangle, after
-the first 10 ms of settling), ``joint_speed_peak_rad_s`` (all seven joints) and ``_active_rad_s``,
-``tau_peak_Nm`` (the runner's ``qp_vs_closed_form_max`` is normalised by the run's largest |q̈_CF|), and
-for the closed-form controller ``eq38_vs_eom_max_Nm`` (Eq. 38's torque vs the actuated EoM rows at the
-same accelerations and forces).
+The robot of ``robots/cleaning.xml`` stands on its free foot (end-link B) and presses its hand (end-link A,
+behind a passive U-joint) on a wall while the hand moves 30 mm down at 5 N normal force; MuJoCo judges.
+Scenarios ``cleaning`` (Eq. 37's RNS term damped) and ``cleaning-balance`` (that freedom used for foot pitch
+balance); controllers ``qp`` (the stack below) and ``closed-form`` (:class:`rnsqp.laws.endlink.Eq37Law`,
+free B, its own Eq. 38 torques and Lagrange multipliers). The hand (why a ball), the QP, the closed form,
+the timeline and the metric keys: docs/systems/S7-cleaning.md.
 """
 
 from __future__ import annotations
@@ -104,18 +20,15 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from rnsqp import closed_form as cf
 from rnsqp.controller import Controller
-from rnsqp.endlink import EndLinkModel
-from rnsqp.qp import null_basis
-from rnsqp.rns import kernel_basis, pinv, reactionless_projector
+from rnsqp.laws.endlink import Eq37Law, NullSpaceDamping
 from rnsqp.runner import Run, base_attitude_deg, simulate
 from rnsqp.system import System, load, robot_path
 from rnsqp.trajectory import MinJerkLine
 from tasks.contact import PlanarContact
 from tasks.cop_centering import CopCentering
 from tasks.endlink import EndLinkMotion
-from tasks.endlink_reactionless import EndLinkReactionless, endlink_dynamics
+from tasks.endlink_reactionless import EndLinkReactionless
 from tasks.force import ContactForce
 from tasks.pad_tilt import PadTilt
 from tasks.sliding_contact import Plane, SlidingContact
@@ -223,200 +136,17 @@ def force_ramp() -> MinJerkLine:
     return MinJerkLine([F_START], [F_REF], T_RAMP)
 
 
-class NullDamping:
-    """``ddθ_a = -K_N dθ`` over all seven joints (Eq. 37's null-space input; K_N = 0 is the paper's ddθ_a = 0)."""
-
-    def __init__(self, gain: float):
-        self.gain = float(gain)
-
-    def __call__(self, ctx) -> np.ndarray:
-        return -self.gain * ctx.state.v[6:]
-
-
-# ---- the closed form: Eq. 37 with the Lagrange-multiplier foot force --------------------------------
-@dataclass
-class Eq37Solution:
-    """One tick of :class:`Eq37Law` (end-link coordinates; contact forces in world axes at their points)."""
-
-    dv: np.ndarray  # generalized acceleration (Pinocchio coordinates)
-    dV_A: np.ndarray  # hand link's spatial acceleration (its frame, linear first)
-    ddtheta: np.ndarray  # all seven joints
-    F_B: np.ndarray  # foot wrench at sole_center (world axes) = the Lagrange multiplier
-    hand_forces: np.ndarray  # the hand contacts' force variables (f_n first)
-    tau: np.ndarray  # Eq. 38, actuated joints
-    tau_passive: np.ndarray  # Eq. 38 on the passive joints (zero by construction)
-    ddtheta_a: np.ndarray
-    tau_rows: np.ndarray  # the actuated rows of the EoM (Pinocchio coordinates) at dv and these forces
-
-
-class Eq37Law:
-    """Eq. 37 for S7 with F_B and the hand's free acceleration from the Lagrange-multiplier conditions.
-
-    ``ddθ = M_Am^+ (F_A - M_A dV_A + A_T_B^T F_B - C_A - G_A) + P_Am ddθ_a`` (module doc). ``foot``: the foot
-    contact; ``hand_contacts``: the hand's contacts, the first one's force variable 0 being f_n (given by
-    ``force``), every other force variable unknown; ``hand_rows``: the motion tasks that act on A only.
-    ``null``: None (ddθ_a = 0), a callable ``ctx -> ddθ_a`` (7,), or a one-row task whose wanted value picks
-    ddθ_a = s n in ker M_Am (balance). Called as a ``closed_form=`` law it returns dv; ``last`` keeps the tick.
-    """
-
-    def __init__(self, system: System, foot: PlanarContact, hand_contacts, hand_rows, force, null=None):
-        self.system, self.foot, self.hand_contacts = system, foot, list(hand_contacts)
-        self.hand_rows, self.force, self.null = list(hand_rows), force, null
-        self.model = EndLinkModel(system, LINK_A)
-        self.n = self.model.n
-        self.passive = [i - 6 for i in system.unactuated if i >= 6]  # θ indices of w1, w2
-        self.actuated = system.actuated - 6
-        self.last: Eq37Solution | None = None
-
-    def reset(self) -> None:
-        self.last = None
-
-    def _setup(self, ctx) -> dict:
-        nv = self.system.nv
-        e = endlink_dynamics(ctx, self.model)
-        T = e.T
-        # v̇ = T ẇ + d with d = [-X_BA a_A; 0], a_A the hand link's spatial acceleration (own frame) at ẇ = 0
-        acc = ctx.dyn.frame_drift(LINK_A, "local")
-        V = ctx.dyn.frame_velocity(LINK_A, "local")
-        a_A = acc.copy()
-        a_A[:3] -= np.cross(V[3:], V[:3])  # classical -> spatial
-        d = np.zeros(nv)
-        d[:6] = -T[:6, :6] @ a_A
-        # the hand's rows (tasks + contact constraints) act on dV_A only: A dv = b, dv = T ẇ + d, A T = [W, 0]
-        rows = [t.rows(ctx) for t in self.hand_rows] + [c.constraint(ctx) for c in self.hand_contacts]
-        A = np.vstack([r.A[:, :nv] for r in rows])
-        b = np.concatenate([r.b for r in rows])
-        AT = A @ T
-        if np.abs(AT[:, 6:]).max() > 1e-9 * max(1.0, np.abs(AT).max()):
-            raise RuntimeError("Eq37Law: a hand row acts on joints, not on the hand link only")
-        W = AT[:, :6]
-        dV0 = np.linalg.lstsq(W, b - A @ d, rcond=None)[0]
-        Nh, rank = null_basis(W)
-        if rank != W.shape[0]:
-            raise RuntimeError(f"Eq37Law: the {W.shape[0]} hand rows have rank {rank}")
-        # contact forces in end-link coordinates: Q_w = T^T J_c^T lambda, lambda = [F_B (6); hand forces]
-        JcT = np.hstack([self.foot.jacobian_transpose(ctx)] + [c.jacobian_transpose(ctx) for c in self.hand_contacts])
-        return dict(e=e, T=T, d=d, dV0=dV0, Nh=Nh, Phi=T.T @ JcT, JcT=JcT, f_n=float(self.force.rows(ctx).b[0]),
-                    foot=self.foot.constraint(ctx))
-
-    def _solve(self, ctx, S: dict, ddtheta_a: np.ndarray | None) -> Eq37Solution:
-        e, T, d, dV0, Nh, Phi, f_n, foot = S["e"], S["T"], S["d"], S["dV0"], S["Nh"], S["Phi"], S["f_n"], S["foot"]
-        n, nv = self.n, self.system.nv
-        a = np.zeros(n) if ddtheta_a is None else np.asarray(ddtheta_a, float)
-        nl, nxi = Phi.shape[1], Nh.shape[1]
-        # unknowns u = [F_B (6); other hand forces; xi (free part of dV_A)]; f_n given
-        nu_ = 6 + (nl - 7) + nxi
-        if nu_ != 6 + len(self.passive):
-            raise RuntimeError(f"Eq37Law: {nu_} unknowns for {6 + len(self.passive)} conditions")
-        Sl = np.zeros((nl, nu_))
-        Sl[:6, :6] = np.eye(6)
-        Sl[7:, 6 : 6 + nl - 7] = np.eye(nl - 7)
-        l0 = np.zeros(nl)
-        l0[6] = f_n
-        Sx = np.zeros((nxi, nu_))
-        Sx[:, nu_ - nxi :] = np.eye(nxi)
-        Mi = pinv(e.M_Am)
-        P = reactionless_projector(e.M_Am)
-        # Eq. 37: ddθ = g0 + G u, dV_A = dV0 + Nh Sx u
-        g0 = Mi @ (Phi[:6] @ l0 - e.M_A @ dV0 - e.h[:6]) + P @ a
-        G = Mi @ (Phi[:6] @ Sl - e.M_A @ Nh @ Sx)
-        w0, Wu = np.concatenate([dV0, g0]), np.vstack([Nh @ Sx, G])
-        Af = foot.A[:, :nv] @ T  # foot still: A_f (T ẇ + d) = b_f
-        K1, k1 = Af @ Wu, foot.b - foot.A[:, :nv] @ d - Af @ w0
-        r = [6 + p for p in self.passive]  # U-joint torque-free: lower part of Eq. 33
-        K2 = e.M[r] @ Wu - Phi[r] @ Sl
-        k2 = -(e.M[r] @ w0 + e.h[r] - Phi[r] @ l0)
-        u = np.linalg.solve(np.vstack([K1, K2]), np.concatenate([k1, k2]))
-        lam = l0 + Sl @ u
-        dV_A = dV0 + Nh @ (Sx @ u)
-        F_B = lam[:6]
-        # Eq. 37 as printed (rnsqp.closed_form), with the multipliers now known
-        g_A = e.g[:6]
-        ddtheta = cf.eq37_endlink_acceleration(e.M_Am, e.M_A, Phi[:6, 6:] @ lam[6:], dV_A, Phi[:6, :6] @ F_B,
-                                               e.h[:6] - g_A, g_A, a)
-        dv = T @ np.concatenate([dV_A, ddtheta]) + d
-        # Eq. 38: tau = M_Am^T dV_A + M_m ddθ + c_m + g_m - J^T F_B (the hand's force is on A: no joint rows)
-        tau_all = (cf.eq38_endlink_torque(e.M_Am, e.M_m, e.h[6:] - e.g[6:], e.g[6:], Phi[6:, :6].T, dV_A, ddtheta, F_B)
-                   - Phi[6:, 6:] @ lam[6:])
-        gen = ctx.dyn.M @ dv + ctx.dyn.h - S["JcT"] @ lam
-        return Eq37Solution(dv=dv, dV_A=dV_A, ddtheta=ddtheta, F_B=F_B, hand_forces=lam[6:], tau=tau_all[self.actuated],
-                            tau_passive=tau_all[self.passive], ddtheta_a=a, tau_rows=gen[self.system.actuated])
-
-    def solve(self, ctx, ddtheta_a: np.ndarray | None = None) -> Eq37Solution:
-        """The law at a tick for a given ddθ_a (None: zero)."""
-        return self._solve(ctx, self._setup(ctx), ddtheta_a)
-
-    def __call__(self, ctx) -> np.ndarray:
-        S = self._setup(ctx)
-        if self.null is None or (callable(self.null) and not hasattr(self.null, "rows")):
-            sol = self._solve(ctx, S, None if self.null is None else self.null(ctx))
-        else:
-            # ddθ_a = s n in ker M_Am: the solution is affine in s; pick s for the balance task's wanted value
-            nk = kernel_basis(S["e"].M_Am)[:, 0]
-            rows = self.null.rows(ctx)
-            c = rows.A[0, : self.system.nv]
-            y0, y1 = c @ self._solve(ctx, S, None).dv, c @ self._solve(ctx, S, nk).dv
-            if abs(y1 - y0) < 1e-12:
-                raise RuntimeError("Eq37Law: the RNS w.r.t. the hand does not move the balance task's row")
-            sol = self._solve(ctx, S, (rows.b[0] - y0) / (y1 - y0) * nk)
-        self.last = sol
-        return sol.dv
-
-
 # ---- the controller ---------------------------------------------------------------------------------
 @dataclass
 class Setup:
     system: System
-    controller: "CleaningController"
+    controller: Controller
     law: Eq37Law
     line: MinJerkLine
     plane: Plane
     hand: str
     contacts: list
     metrics: dict = field(default_factory=dict)
-
-
-class CleaningController:
-    """The Controller; in closed-form mode it sends the torques of Eq. 38 from the law's tick.
-
-    Why not the Controller's own closed-form torques: given only the law's accelerations,
-    ``Controller.closed_form_solution`` completes the contact forces from the *hard* equalities
-    (``complete_acceleration``). Here the wall force is fixed by a task (f_n = F_ref) and the foot/wall split of
-    the 7 force variables is not determined by B's 6 CRB rows (the ball's force has no moment on the U-joint),
-    so least squares would return the minimum-norm split (off by ~0.36 N·m). A law may return the full
-    x = [dv; lambda] to avoid that; this class keeps the law's own Lagrange multipliers and Eq. 38 directly.
-    """
-
-    @property
-    def contact_frames(self) -> list[str]:
-        """The inner controller's planned contact frames (for the runner's unplanned-contact probe)."""
-        return self.ctrl.contact_frames
-
-    def __init__(self, ctrl: Controller, law: Eq37Law, mode: str):
-        self.ctrl, self.law, self.mode, self.system = ctrl, law, mode, ctrl.system
-        self.eq38_diffs: list[float] = []
-
-    def reset(self) -> None:
-        self.law.reset()
-        self.eq38_diffs = []
-
-    def _offsets(self) -> list[int]:
-        """Start of each hand contact's forces in the law's lambda = [F_B (6); hand forces]."""
-        out, k = [], 6
-        for c in self.law.hand_contacts:
-            out.append(k)
-            k += c.force_dim
-        return out
-
-    def step(self, state):
-        cmd = self.ctrl.step(state)
-        if self.mode == "closed-form" and self.law.last is not None:
-            sol = self.law.last
-            self.eq38_diffs.append(float(np.max(np.abs(sol.tau - sol.tau_rows))))
-            cmd.tau = sol.tau.copy()
-            cmd.forces = {"foot": sol.F_B.copy(), **{c.name: sol.hand_forces[s - 6 : s - 6 + c.force_dim].copy()
-                                                     for c, s in zip(self.law.hand_contacts, self._offsets())}}
-        return cmd
 
 
 def hand_wrenches(contact: SlidingContact, force_ref):
@@ -454,11 +184,11 @@ def build(controller: str = "qp", balance: bool = False, hand: str = "ball", nul
         last = CopCentering(FOOT, hand_wrenches(wall, ramp), rows=(0,), kp=KP_COM, kd=KD_COM, name="cop_centering")
         null = last
     else:
-        null = NullDamping(null_damping)
+        null = NullSpaceDamping(null_damping)
         last = EndLinkReactionless("endlink", acceleration=null, name="null_space_damping")
     stack = (motion + force) / level2 / last
     contacts = [foot] + hand_contacts
-    law = Eq37Law(system, foot, hand_contacts, [motion, level2], force, null=null)
+    law = Eq37Law(system, LINK_A, force, null, foot=foot, hand_contacts=hand_contacts, hand_rows=[motion, level2])
     ctrl = Controller(system, stack, contacts=contacts, solver=solver, mode=controller, closed_form=law)
     metrics = {"hand": hand, "hand_contact": ("ball of radius 46 mm on the U-joint centre (generated model copy; the "
                                               "file's hand sphere tips the passive wrist over, see sims/cleaning.py)"
@@ -466,7 +196,7 @@ def build(controller: str = "qp", balance: bool = False, hand: str = "ball", nul
                "path_point": point, "force_ref_N": F_REF, "drop_mm": DROP * 1e3, "t_path_s": T_PATH, "mu_wall": MU_WALL,
                "solver": solver, "null_damping_per_s": None if balance else null_damping,
                "stack": [lvl.names for lvl in ctrl.stack.levels], "balance": balance}
-    return Setup(system, CleaningController(ctrl, law, controller), law, line, plane, hand, contacts, metrics)
+    return Setup(system, ctrl, law, line, plane, hand, contacts, metrics)
 
 
 # ---- MuJoCo measurements ------------------------------------------------------------------------------
@@ -593,8 +323,7 @@ def _metrics(run: Run, setup: Setup) -> None:
     log["hand_axis_tilt_deg"] = tilt_h
     m["hand_axis_tilt_max_deg"] = _max(tilt_h)  # the ball rolls: its axis turns; the pad stays flat
     m["hand_contacts_min"] = int(np.min(log["hand_contacts"][late])) if np.any(late) else None
-    ctrl = setup.controller
-    m["eq38_vs_eom_max_Nm"] = max(ctrl.eq38_diffs) if ctrl.eq38_diffs else None
+    m["eq38_vs_eom_max_Nm"] = _max(log["eq38_vs_eom_Nm"])  # Eq. 38 vs the actuated EoM rows (law's ticks)
 
 
 def plot_fig14(run: Run, setup: Setup, out: Path) -> Path:
@@ -672,6 +401,8 @@ def _run(scenario: str, balance: bool, controller: str, duration: float | None, 
         row = probe(data)
         row["planned_f_n"] = float(command.forces["wall"][0])
         row["planned_foot_moment"] = command.forces["foot"][3:5].copy()
+        gap = command.law_torque_gap if controller == "closed-form" else None
+        row["eq38_vs_eom_Nm"] = math.nan if gap is None else gap
         return row
 
     run = simulate(setup.system, setup.controller, duration, state=setup.system.keyframe(), on_tick=on_tick,
@@ -710,7 +441,7 @@ def run_sphere_check(duration: float = 0.4, progress: bool = False) -> Run:
     stack = ((EndLinkMotion("hand", hand_line(system, "hand"), kp=KP_HAND, kd=KD_HAND, rows=(1, 2), name="hand_yz")
               + ContactForce("wall", force_ramp(), rows=(0,), name="hand_force"))
              / EndLinkMotion(LINK_A, None, kp=0.0, kd=KD_ROLL, rows=(3,), reference="local", name="hand_roll")
-             / EndLinkReactionless("endlink", acceleration=NullDamping(NULL_DAMPING), name="null_space_damping"))
+             / EndLinkReactionless("endlink", acceleration=NullSpaceDamping(NULL_DAMPING), name="null_space_damping"))
     ctrl = Controller(system, stack, contacts=[foot, wall], solver=SOLVER)
     w2 = system.dof_slices["w2"].start
     run = simulate(system, ctrl, duration, progress=progress, controller_name="qp")

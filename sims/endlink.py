@@ -1,65 +1,10 @@
 """S5 — end-link RNS vs the Operational Space formulation (Nenchev 2013, Sect. 5, Eqs. 31–39, Figs. 9–10).
 
-The planar arm of ``robots/endlink-planar.xml`` (a1 a2 a3 actuated, passive p4 carrying the end-link A,
-zero gravity) slides its hand (site ``hand``, the centre of a 1 cm sphere at the end-link's tip) half way
-round a cylinder on a semicircle (:class:`rnsqp.trajectory.Arc`) while pressing a wanted normal force
-on it. MuJoCo judges. Two scenarios: ``endlink-osf`` (a path well inside the workspace) and
-``endlink-osf-near-singular`` (the arm starts stretched to 99.5 % of its reach).
-
-The surface (a generated copy of the model file, :func:`scenario_system`; the arm's bodies, joints,
-inertias and its hand sphere are untouched):
-
-* **A cylinder, not the wall.** The arm moves in the x-z plane; the robot file's wall is the plane
-  x = 0.711 m, whose trace in that plane is a straight line: a planar arm cannot follow a semicircle on
-  it. The wall box is replaced by a fixed cylinder (axis y, solref 0.005 1 as the wall); the hand presses
-  on the side that faces the arm, the force normal to the path — the task of Fig. 10.
-* **Frictionless** (condim 1, priority 1 so that it rules the sphere's friction 0.5). With friction 0.5
-  the hand does not slide: the sphere sits 5 cm from the passive joint, so the end-link can only push
-  it along the surface by leaning past the friction angle (atan 0.5 = 27 deg); a controller that ignores
-  the end-link's orientation (Fig. 9) never leans it, the contact sticks and the path error grows
-  (measured with ``run_endlink(..., mu=0.5)``: 86 mm after 1.5 s of path for qp and osf alike, then qp
-  diverges). Every controller's contact model (:class:`tasks.sliding_contact.SlidingContact`, kinetic
-  friction model) is given the surface's friction, here zero.
-
-Timeline: the normal force ramps 0 -> ``F_REF`` (minimum jerk) over ``T_RAMP`` with the hand at rest,
-the hand sweeps the semicircle in ``T_PATH`` (minimum-jerk timing) and holds for ``T_HOLD``.
-
-Controllers (the same motion/force task, gains and contact model):
-
-* ``qp`` — RNS end-link formulation in the strict-priority QP (Eqs. 33–39, pseudoinverse, no null-space
-  motion). Hard: p4's equation of motion, the sliding contact (the hand's normal acceleration keeps it
-  on the surface, unilateral normal force). Level 1: :class:`tasks.endlink_rns.EndLinkRNS` (the hand's
-  tangential acceleration through Eq. 34, with the base force F_B as the Lagrange multiplier of the fixed
-  base) + :class:`tasks.force.ContactForce` (normal force = F_ref, Eq. 35's S-perp part). Level 2:
-  :class:`tasks.endlink_reactionless.EndLinkReactionless`, ``P_Am (ddθ - ddθ_a) = 0`` with ddθ_a = 0.
-* ``closed-form`` — Eq. 37 with the pseudoinverse (``rnsqp.closed_form.eq37_endlink_acceleration``) and
-  the torques of Eq. 38 (``eq38_endlink_torque``) drive MuJoCo; see :class:`Eq37Law`: Eq. 37 needs F_B and
-  the whole end-link acceleration dV_A, of which the task fixes only the hand's linear part (orientation
-  ignored); F_B (Lagrange multiplier of V_B = 0) and A's angular acceleration are solved so that the
-  base stays fixed and p4 takes no torque.
-* ``osf`` — operational space (Eqs. 31–32, 35–36, τ_a = 0), :class:`OperationalSpaceController`; p4 is
-  unactuated, so the operational-space inertia and Jacobian are those of the actuated joints with p4's
-  free motion solved out (they are Eq. 32's M_e and the dynamically consistent J_M# when all joints are
-  actuated).
-
-A property of this robot that decides the RNS behaviour: the ground link B is the world body and has no
-mass. With A held, joint a1 only moves B, so M_Am's a1 column is zero, the Reaction Null Space w.r.t.
-the end-link is span(e_a1) and P_Am = e_a1 e_a1^T: "pseudoinverse, no null-space motion" means
-ddθ_a1 = 0. Under the RNS controllers the shoulder stays where it starts and links 2–3 with the passive
-end-link do the whole task; the paths are laid out for that sub-arm (:data:`PATHS`), with the links
-clear of the cylinder (links do not collide in the model).
-
-Keys (metrics.json, besides the runner's): ``path_error_rms_mm`` / ``_max_mm`` (|p_hand - p_ref(t)|,
-MuJoCo's site position, whole run), ``force_error_rms_N`` / ``_max_N`` (MuJoCo's contact force on the hand
-sphere — ``mj_contactForce`` rotated to world — along the surface normal, minus the reference),
-``joint_speed_peak_rad_s`` and ``joint_excursion_max_rad`` (largest |q(t) - q(0)|) over the actuated
-joints; ``a1_excursion_rad`` (the shoulder), ``joint_speed_after_path_rad_s`` (actuated joint speeds once
-the hand has stopped: self-motion), the same for the passive joint, ``tau_peak_Nm``, ``reach_max`` (p4's
-distance from the shoulder over the reach 1.05 m), ``jacobian_sigma_min_m`` (smallest singular value of
-the hand's 2x3 Jacobian of a1–a3: the distance to the kinematic singularity), ``link_clearance_min_mm``,
-``endlink_tilt_max_deg`` (end-link vs the surface normal), ``contact_lost_ticks``, ``Lambda_cond_max``
-(osf) and ``eq38_vs_eom_max_Nm`` (closed-form). Plots: the runner's time series, ``snapshots.png`` and,
-when the qp and osf runs of a scenario are both in ``out/``, ``fig10.png`` (Fig. 10: snapshots side by side).
+The planar arm of ``robots/endlink-planar.xml`` (passive p4 carrying the end-link A, zero gravity) slides its
+hand half way round a cylinder while pressing 5 N on it; MuJoCo judges. Scenarios ``endlink-osf`` and
+``endlink-osf-near-singular``; controllers ``qp`` (the RNS end-link stack), ``closed-form`` (Eq. 37/38,
+:class:`rnsqp.laws.endlink.Eq37Law`) and ``osf`` (:class:`rnsqp.laws.osc.OperationalSpaceController`).
+The surface, the timeline, the controllers, the measurements and the metric keys: docs/systems/S5-endlink.md.
 """
 
 from __future__ import annotations
@@ -69,20 +14,20 @@ import math
 import os
 import re
 import tempfile
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from rnsqp import closed_form as cf
 from rnsqp.controller import Controller
+from rnsqp.endlink import cross
+from rnsqp.laws.endlink import Eq37Law
+from rnsqp.laws.osc import OperationalSpaceController
 from rnsqp.runner import Run, simulate
 from rnsqp.system import State, System, robot_path
-from rnsqp.trajectory import Arc
-from tasks._endlink_terms import cross, skew
+from rnsqp.trajectory import Arc, MinJerkLine
 from tasks.endlink_reactionless import EndLinkReactionless
 from tasks.endlink_rns import EndLinkRNS
 from tasks.force import ContactForce
@@ -91,7 +36,7 @@ from tasks.sliding_contact import Cylinder, SlidingContact
 from .scenario import Scenario
 
 ROBOT = "endlink-planar"
-HAND, SPHERE = "hand", "hand_sphere"
+HAND, SPHERE, LINK_A = "hand", "hand_sphere", "endlink"
 SPHERE_RADIUS = 0.01  # m, the hand sphere of the robot file
 AXIS = np.array([0.0, 1.0, 0.0])  # the arm's joint axes; the cylinder's axis
 REACH = 0.40 + 0.35 + 0.30  # m, shoulder to p4 with the arm stretched
@@ -190,19 +135,9 @@ def hand_path(spec: PathSpec) -> Arc:
     return Arc(spec.center3, spec.hand_radius, [1.0, 0, 0], [0, 0, 1.0], spec.psi0, spec.psi1, T_PATH, t0=T_RAMP)
 
 
-class ForceRamp:
-    """Normal-force reference [N]: minimum-jerk 0 -> F over [0, t_ramp], then constant."""
-
-    def __init__(self, force: float = F_REF, t_ramp: float = T_RAMP):
-        self.force, self.t_ramp = force, t_ramp
-
-    def sample(self, t: float):
-        x = min(max(t / self.t_ramp, 0.0), 1.0)
-        s, ds, dds = 10 * x**3 - 15 * x**4 + 6 * x**5, 30 * x**2 - 60 * x**3 + 30 * x**4, 60 * x - 180 * x**2 + 120 * x**3
-        if not 0.0 <= t <= self.t_ramp:
-            ds = dds = 0.0
-        return (np.array([self.force * s]), np.array([self.force * ds / self.t_ramp]),
-                np.array([self.force * dds / self.t_ramp**2]))
+def force_ramp() -> MinJerkLine:
+    """Normal-force reference [N] (1-vector): minimum jerk 0 -> F_REF over [0, T_RAMP], then constant."""
+    return MinJerkLine([0.0], [F_REF], T_RAMP)
 
 
 def surface(spec: PathSpec) -> Cylinder:
@@ -263,182 +198,21 @@ def rns_setup(system: System, spec: PathSpec, null_space_input=None, path=None, 
 
     motion = EndLinkRNS(HAND, hand_path(spec) if path is None else path, tangent, partition="endlink",
                         contacts=[contact], kp=KP, kd=KD, name="hand_path")
-    force = ContactForce("hand", ForceRamp() if force_ref is None else force_ref, rows=(0,), name="hand_force")
+    force = ContactForce("hand", force_ramp() if force_ref is None else force_ref, rows=(0,), name="hand_force")
     null = EndLinkReactionless("endlink", acceleration=null_space_input, name="no_null_space_motion")
     return RNSSetup(system, spec, contact, motion, force, null)
-
-
-class Eq37Law:
-    """Eq. 37 with the pseudoinverse, F_B by the Lagrange-multiplier method, Eqs. 38–39 for the torque.
-
-    Unknowns: A's angular acceleration α (the task leaves the end-link's orientation free) and the base
-    force F_B (6). With ``dV_A(α) = [R_A^T ddp - ω x (v + ω x r) + r x α; α]`` (ddp: the hand's wanted
-    acceleration: the PD along the path, and along the normal what keeps it on the surface) and F_A the
-    modelled contact wrench (normal force = its reference, kinetic friction),
-
-        ddθ(α, F_B) = M_Am^+ (F_A - M_A dV_A + A_T_B^T F_B - C_A - G_A) + P_Am ddθ_a     (Eq. 37)
-
-    must satisfy the fixed base, ``J_rel ddθ + a_A = dV_A`` (6 rows: V_B stays zero), and the passive
-    joint, ``[M_Am^T dV_A + M_m ddθ + c_m + g_m - J^T F_B]_p4 = 0`` (the lower part of Eq. 33 with τ_p4 = 0).
-    The system is affine in (α, F_B); it is solved in least squares (the planar model's out-of-plane
-    components are structurally free and come out zero) and its residual is kept in ``last``.
-    ``last`` also holds dV_A, F_B and the torque of Eq. 38 (``eq38_endlink_torque``).
-    """
-
-    def __init__(self, setup: RNSSetup):
-        self.s = setup
-        self.passive = list(setup.system.unactuated)
-        self.last: dict = {}
-
-    def wanted_hand_acceleration(self, ctx) -> np.ndarray:
-        S = self.s.motion.S(ctx)
-        a = self.s.motion.desired_acceleration(ctx)
-        n = self.s.contact.geometry(ctx)["n"]
-        return S.T @ np.linalg.solve(S @ S.T, S @ a) + n * self.s.contact.normal_acceleration(ctx)
-
-    def __call__(self, ctx) -> np.ndarray:
-        tm = self.s.motion.terms(ctx)
-        r = tm.point_offset(HAND)
-        ddp = self.wanted_hand_acceleration(ctx)
-        f_n = float(self.s.force.target.sample(ctx.t)[0][0])
-        lam = np.zeros(ctx.layout.nx)
-        lam[ctx.layout.force(self.s.contact.name)] = f_n
-        F_A = tm.X_T @ tm.JcB_T @ lam
-        dd_a = self.s.null.null_space_input(ctx)
-        P, Mi = tm.P_Am(), tm.M_Am_pinv
-        p = self.passive
-
-        def solve(u):  # (α, F_B) -> (dV_A, ddθ) by Eq. 37
-            alpha, F_B = u[:3], u[3:]
-            dV_A = tm.endlink_velocity_for_point(r, ddp, alpha)
-            ddth = cf.eq37_endlink_acceleration(tm.M_Am, tm.M_A, F_A, dV_A, tm.X_T @ F_B, tm.h_A, np.zeros(6),
-                                                ddtheta_a=dd_a if np.any(dd_a) else None, inverse=Mi)
-            return dV_A, ddth
-
-        def residual(u):  # fixed base (6 rows) and passive joint (lower part of Eq. 33, τ_p = 0)
-            dV_A, ddth = solve(u)
-            base = tm.J_rel @ ddth + tm.a_A - dV_A
-            lower = tm.M_Am.T @ dV_A + tm.M_m @ ddth + tm.h_m - tm.J_B.T @ u[3:]
-            return np.concatenate([base, lower[p]])
-
-        # the residual's linear part, from the same expressions without their constant terms:
-        # dV_A = E α, ddθ = M_Am^+ (-M_A E α + A_T_B^T F_B)
-        E = np.vstack([skew(r), np.eye(3)])
-        D_alpha, D_F = Mi @ (-tm.M_A @ E), Mi @ tm.X_T
-        K = np.block([[tm.J_rel @ D_alpha - E, tm.J_rel @ D_F],
-                      [(tm.M_Am.T @ E + tm.M_m @ D_alpha)[p], (tm.M_m @ D_F - tm.J_B.T)[p]]])
-        u = np.linalg.lstsq(K, -residual(np.zeros(9)), rcond=1e-12)[0]
-        u = u + np.linalg.lstsq(K, -residual(u), rcond=1e-12)[0]  # one step of iterative refinement
-        dV_A, ddth = solve(u)
-        F_B = u[3:]
-        tau = cf.eq38_endlink_torque(tm.M_Am, tm.M_m, tm.h_m, np.zeros_like(tm.h_m), tm.J_B, dV_A, ddth, F_B)
-        self.last = dict(t=ctx.t, dV_A=dV_A, F_B=F_B, tau=tau, ddtheta=ddth, F_A=F_A, P_Am=P,
-                         residual=float(np.linalg.norm(residual(u))))
-        return ddth
-
-
-class ClosedFormController:
-    """The closed-form law drives MuJoCo: ddθ of Eq. 37, torques of Eq. 38 (the QP runs beside it)."""
-
-    @property
-    def contact_frames(self) -> list[str]:
-        """The inner controller's planned contact frames (for the runner's unplanned-contact probe)."""
-        return self.ctrl.contact_frames
-
-    def __init__(self, setup: RNSSetup):
-        self.law = Eq37Law(setup)
-        self.ctrl = Controller(setup.system, setup.stack, contacts=[setup.contact], closed_form=self.law,
-                               mode="closed-form", joint_limits=False, solver=SOLVER)
-        self.system = setup.system
-
-    def step(self, state):
-        cmd = self.ctrl.step(state)
-        tau38 = self.law.last["tau"][self.system.actuated]
-        cmd.eq38_vs_eom_Nm = float(np.max(np.abs(tau38 - cmd.tau)))  # Eq. 38 vs the engine's actuated rows
-        cmd.tau = tau38
-        return cmd
-
-
-# ---- operational space --------------------------------------------------------------------------
-@dataclass
-class OSFCommand:
-    tau: np.ndarray
-    ddq: np.ndarray
-    solve_time_s: float
-    Lambda_cond: float
-    residuals: dict = field(default_factory=dict)
-    binding: list = field(default_factory=list)
-    infeasible: bool = False
-
-
-class OperationalSpaceController:
-    """Khatib's motion/force controller (Eqs. 31–32, 35–36 with τ_a = 0) for the hand.
-
-    Operational space: the hand centre's in-plane position x (world x and z; the planar model's other
-    rows are structurally zero). Eq. 35 with S = t t^T (motion along the surface tangent t) and
-    S-perp = n n^T:
-
-        F_ref = Λ (S ddx_ref + dS/dt V) + μ + p + S-perp F_c,ref
-
-    where ``Λ (S ddx_ref + dS/dt V)`` is written as Λ ddx* with ddx* = t (t . a_PD) + n a_n (a_n: the normal
-    acceleration that keeps the hand on the surface, = dS/dt V on the circle, plus the gap-rate damping),
-    μ + p = Λ (J M^-1 h - dJ/dt dq) and the contact term is the modelled contact force's reaction,
-    ``-Λ J M^-1 J^T f_c`` with ``f_c = (n + mu t_f) F_ref`` (= -f_c for all joints actuated: the commanded
-    force on the surface, plus the kinetic friction's compensation). Joint torques ``τ = J*^T F_ref``.
-
-    The passive joint p4 takes no torque, so J and Λ are those of the actuated joints with p4's free
-    motion solved out: ``J* = J M^-1 S^T Φ^-1``, ``Φ = S M^-1 S^T``, ``Λ = (J* Φ J*^T)^-1``. With S = I they are
-    the manipulator Jacobian and Eq. 32's M_e, and J*^T Λ = (J_M#)^T ... i.e. the dynamically consistent
-    inverse (Khatib 1995; the underactuated form of Sentis and Khatib). No null-space torque (τ_a = 0).
-    """
-
-    def __init__(self, system: System, spec: PathSpec, path=None, force_ref=None, mu: float = SURFACE_MU):
-        self.system, self.spec, self.mu = system, spec, mu
-        self.path = hand_path(spec) if path is None else path
-        self.force_ref = ForceRamp() if force_ref is None else force_ref
-        self.surface = surface(spec)
-        self.rows = [0, 2]  # in-plane rows of the hand's linear Jacobian (y is structurally zero)
-        self.S = system.S
-
-    def step(self, state: State) -> OSFCommand:
-        t0 = time.perf_counter()
-        sys_ = self.system
-        dyn = sys_.dynamics(state.q, state.v)
-        M, h = dyn.M, dyn.h
-        J3 = dyn.frame_jacobian(HAND)[:3]
-        drift3 = dyn.frame_drift(HAND)[:3]
-        p = dyn.frame_placement(HAND).translation
-        dp = J3 @ state.v
-        n3 = self.surface.normal(p)
-        t3 = cross(AXIS, n3)
-        v_t = dp - (n3 @ dp) * n3
-        f_c3 = (n3 - self.mu * v_t / np.sqrt(v_t @ v_t + SLIP_SPEED**2)) * float(self.force_ref.sample(state.t)[0][0])
-        pr, vr, ar = self.path.sample(state.t)
-        a_pd = ar + KD * (vr - dp) + KP * (pr - p)
-        a_n = -float(dp @ self.surface.hessian(p) @ dp) - KD_NORMAL * float(n3 @ dp)
-        ddx = (t3 * (t3 @ a_pd) + n3 * a_n)[self.rows]
-        J, drift, f_c = J3[self.rows], drift3[self.rows], f_c3[self.rows]
-        Minv = np.linalg.inv(M)
-        Phi = self.S @ Minv @ self.S.T
-        Jstar = J @ Minv @ self.S.T @ np.linalg.inv(Phi)
-        Lam = np.linalg.inv(Jstar @ Phi @ Jstar.T)
-        F = Lam @ (ddx - drift + J @ Minv @ (h - J.T @ f_c))
-        tau = Jstar.T @ F
-        ddq = Minv @ (self.S.T @ tau + J.T @ f_c - h)
-        return OSFCommand(tau=tau, ddq=ddq, solve_time_s=time.perf_counter() - t0, Lambda_cond=float(np.linalg.cond(Lam)))
 
 
 # ---- runs -----------------------------------------------------------------------------------------
 def make_controller(system: System, spec: PathSpec, controller: str, mu: float = SURFACE_MU):
     """(controller, closed-form law or None) by name; ``mu``: the friction of the contact model."""
     if controller == "osf":
-        return OperationalSpaceController(system, spec, mu=mu), None
+        return OperationalSpaceController(system, HAND, hand_path(spec), force_ramp(), surface(spec), AXIS, kp=KP, kd=KD,
+                                          kd_normal=KD_NORMAL, mu=mu, slip_speed=SLIP_SPEED, rows=(0, 2)), None
     setup = rns_setup(system, spec, mu=mu)
-    if controller == "closed-form":
-        c = ClosedFormController(setup)
-        return c, c.law
-    law = Eq37Law(setup)
-    return Controller(system, setup.stack, contacts=[setup.contact], closed_form=law, joint_limits=False, solver=SOLVER), law
+    law = Eq37Law(system, LINK_A, setup.force, setup.null, point=setup.motion, contact=setup.contact)
+    return Controller(system, setup.stack, contacts=[setup.contact], closed_form=law, mode=controller, joint_limits=False,
+                      solver=SOLVER), law
 
 
 def _hand_geom(system: System) -> int:
@@ -472,7 +246,7 @@ def segment_clearance(a: np.ndarray, b: np.ndarray, c: np.ndarray, radius: float
 LINK_RADII = (0.025, 0.022, 0.02)  # m, the capsule radii of links 1-3 in the robot file
 
 
-def _logger(system: System, spec: PathSpec, path: Arc, force_ref: ForceRamp):
+def _logger(system: System, spec: PathSpec, path: Arc, force_ref: MinJerkLine):
     sid = mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_SITE, HAND)
     bid = mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_BODY, "endlink")
     chain = [mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_BODY, b) for b in ("link1", "link2", "link3", "endlink")]
@@ -497,8 +271,8 @@ def _logger(system: System, spec: PathSpec, path: Arc, force_ref: ForceRamp):
             "jacobian_sigma_min": float(sv[-1]), "p4_reach": float(np.linalg.norm(data.xpos[bid])) / REACH,
             "endlink_tilt_deg": tilt,
         }
-        if hasattr(command, "eq38_vs_eom_Nm"):
-            out["eq38_vs_eom_Nm"] = command.eq38_vs_eom_Nm
+        if getattr(command, "law_torque_gap", None) is not None:  # Eq. 38 vs the engine's actuated rows
+            out["eq38_vs_eom_Nm"] = command.law_torque_gap
         if hasattr(command, "Lambda_cond"):
             out["Lambda_cond"] = command.Lambda_cond
         return out
@@ -549,7 +323,7 @@ def run_endlink(scenario: str, path_name: str, controller: str = "qp", duration:
     system = scenario_system(spec, mu)
     state = initial_state(system, spec)
     ctrl, _ = make_controller(system, spec, controller, mu)
-    run = simulate(system, ctrl, duration, state=state, on_tick=_logger(system, spec, hand_path(spec), ForceRamp()),
+    run = simulate(system, ctrl, duration, state=state, on_tick=_logger(system, spec, hand_path(spec), force_ramp()),
                    progress=progress, controller_name=controller)
     run.metrics["scenario"] = scenario
     run.metrics.update(_metrics(run, system))

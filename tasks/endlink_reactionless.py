@@ -7,28 +7,19 @@ of Eq. 33 are B's unactuated rows, which the QP always keeps; a nonzero ``ddθ_a
 or callable ``ctx -> (n,)``) adds the reactionless acceleration ``P_Am ddθ_a``.
 
 θ are all joints (active and passive), the velocity coordinates after B's free joint, as in Eq. 33 and
-:class:`rnsqp.endlink.EndLinkModel`; B may be fixed (S5's arm) or free (S7's foot held by contacts). The end-link dynamics are computed once per tick and
-shared through ``ctx.cache`` (:func:`endlink_dynamics`), e.g. with a closed-form law on the same tick.
+:class:`rnsqp.endlink.EndLinkModel`; B may be fixed (S5's arm) or free (S7's foot held by contacts). The end-link terms are computed once per tick and
+shared through ``ctx.endlink(model)``, e.g. with a closed-form law on the same tick.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from rnsqp.endlink import EndLinkDynamics, EndLinkModel
+from rnsqp.endlink import EndLinkModel
 from rnsqp.rns import reactionless_projector
 from rnsqp.task import Task, TaskError, TaskRows, TickContext, as_trajectory, sample_reference
 
 from ._common import resolve_partition, check_gains
-
-
-def endlink_dynamics(ctx: TickContext, model: EndLinkModel) -> EndLinkDynamics:
-    """The tick's end-link dynamics for ``model`` (computed once per tick, cached in ``ctx.cache``)."""
-    key = ("endlink_dynamics", model.link)
-    e = ctx.cache.get(key)
-    if e is None:
-        e = ctx.cache[key] = model.dynamics(ctx.state.q, ctx.state.v)
-    return e
 
 
 class EndLinkReactionless(Task):
@@ -61,7 +52,7 @@ class EndLinkReactionless(Task):
 
     def projector(self, ctx: TickContext) -> np.ndarray:
         """P_Am = I - M_Am^+ M_Am (n x n)."""
-        return reactionless_projector(endlink_dynamics(ctx, self.model).M_Am)
+        return reactionless_projector(ctx.endlink(self.model).M_Am)
 
     def rows(self, ctx: TickContext) -> TaskRows:
         P = self.projector(ctx)

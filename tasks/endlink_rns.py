@@ -7,7 +7,7 @@ Rows over ``x = [ddθ; f_c]``, for the chosen world directions S (k x 3) of the 
     dV_A(x) = M_A^-1 (F_A(x) + A_T_B^T F_B(x) - M_Am ddθ - C_A - G_A)            (Eq. 34)
 
 with F_B the base force as the Lagrange multiplier of the fixed base and F_A the contact wrench on A
-(see :mod:`tasks._endlink_terms`). The directions not in S (the contact normal of a motion/force task,
+(:class:`rnsqp.endlink.EndLinkTerms`, shared per tick through ``ctx.endlink``). The directions not in S (the contact normal of a motion/force task,
 Eq. 35's S-perp) are left to a contact and a :class:`~tasks.force.ContactForce`. The redundancy left
 over is resolved by :class:`~tasks.endlink_reactionless.EndLinkReactionless` at a lower level (Eq. 37's
 null-space term; ``ddθ_a = 0`` gives the pseudoinverse solution, "no null-space motion").
@@ -20,11 +20,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from rnsqp.endlink import EndLinkModel
+from rnsqp.endlink import EndLinkContactTerms, EndLinkModel, EndLinkTerms
 from rnsqp.task import Task, TaskError, TaskRows, TickContext, as_trajectory, sample_reference
 
 from ._common import check_frame, resolve_partition, check_gains
-from ._endlink_terms import endlink_terms
 
 
 class EndLinkRNS(Task):
@@ -43,8 +42,13 @@ class EndLinkRNS(Task):
         self.partition = p
         self.model = EndLinkModel(system, p.link)
 
-    def terms(self, ctx: TickContext):
-        return endlink_terms(ctx, self.model, self.contacts)
+    def terms(self, ctx: TickContext) -> EndLinkTerms:
+        """The tick's end-link terms (shared with every task and law of this link)."""
+        return ctx.endlink(self.model)
+
+    def contact_terms(self, ctx: TickContext) -> EndLinkContactTerms:
+        """F_B, F_A and Eq. 34 over x with this task's contacts (B fixed)."""
+        return self.terms(ctx).contacts(ctx.layout, self.contacts, ctx)
 
     def S(self, ctx: TickContext) -> np.ndarray:
         S = self.directions(ctx) if callable(self.directions) else self.directions
@@ -63,7 +67,7 @@ class EndLinkRNS(Task):
 
     def rows(self, ctx: TickContext) -> TaskRows:
         tm = self.terms(ctx)
-        A_v, b_v = tm.endlink_acceleration_rows()  # dV_A = A_v x + b_v
+        A_v, b_v = self.contact_terms(ctx).endlink_acceleration_rows()  # dV_A = A_v x + b_v
         G, c = tm.point_map(tm.point_offset(self.frame))
         S = self.S(ctx)
         return TaskRows(S @ G @ A_v, S @ (self.desired_acceleration(ctx) - c - G @ b_v))
