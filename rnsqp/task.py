@@ -76,10 +76,10 @@ class TickContext:
     def endlink(self, model) -> "EndLinkTerms":
         """End-link A's Sect. 5 terms (:meth:`rnsqp.endlink.EndLinkModel.terms`) at this tick, computed once
         per tick per link, whichever task or law asks first (one CRBA per model per tick)."""
+        if model.system is not self.system:
+            raise TaskError(f"end-link model of robot {model.system.name!r} asked on a tick of {self.system.name!r}")
         e = self._endlinks.get(model.link)
         if e is None:
-            if model.system is not self.system:
-                raise TaskError(f"end-link model of robot {model.system.name!r} asked on a tick of {self.system.name!r}")
             e = self._endlinks[model.link] = model.terms(self.state.q, self.state.v, self.dyn)
         return e
 

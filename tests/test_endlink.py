@@ -108,3 +108,63 @@ def test_endlink_rns_of_a_fixed_base_arm():
     assert eig.min() > -1e-12 and np.sum(eig < 1e-9) == 1
     P = reactionless_projector(e.M_Am)
     assert np.abs(e.M_Am @ P).max() < 1e-10 * np.abs(e.M_Am).max()
+
+
+def _crba_counter(monkeypatch):
+    """Count pin.crba calls per Pinocchio model size (nv) while the test runs."""
+    counts: dict[int, int] = {}
+    crba = pin.crba
+
+    def counting(model, data, q, *args):
+        counts[model.nv] = counts.get(model.nv, 0) + 1
+        return crba(model, data, q, *args)
+
+    monkeypatch.setattr(pin, "crba", counting)
+    return counts
+
+
+@pytest.mark.parametrize("mode", ["qp", "closed-form"])
+def test_one_crba_per_model_per_tick_on_the_endlink_stack(monkeypatch, mode):
+    # S5's stack (end-link task, reactionless task, Eq. 37 law) shares one EndLinkTerms per tick through
+    # ctx.endlink: one CRBA of the 4-DOF arm (the tick's Dynamics) and one of the 10-DOF floating chain
+    # (B hung under a free-flyer), whatever the number of tasks and laws that read them (it was 1 + 3)
+    from sims import endlink as S
+
+    spec = S.PATHS["inner"]
+    system = S.scenario_system(spec)
+    ctrl, _ = S.make_controller(system, spec, mode)
+    st = S.initial_state(system, spec)
+    ctrl.step(st)  # binding and the first solve outside the count
+    counts = _crba_counter(monkeypatch)
+    for _ in range(3):
+        ctrl.step(st)
+    assert counts == {system.nv: 3, system.nv + 6: 3}
+
+
+def test_one_crba_per_tick_for_a_free_base_endlink(monkeypatch):
+    # S7 (B free): the end-link model is the system's own, so the end-link terms reuse the tick's M and h
+    from sims import cleaning as C
+
+    setup = C.build("closed-form")
+    st = setup.system.keyframe()
+    setup.controller.step(st)
+    counts = _crba_counter(monkeypatch)
+    for _ in range(3):
+        setup.controller.step(st)
+    assert counts == {setup.system.nv: 3}
+
+
+def test_endlink_memo_is_shared_and_rejects_another_robot():
+    # ctx.endlink(model) returns the same terms for every EndLinkModel of the link on one tick (one CRBA),
+    # and refuses a model of another System (its M would belong to another robot)
+    from sims import endlink as S
+
+    spec = S.PATHS["inner"]
+    system, other = S.scenario_system(spec), S.scenario_system(spec)
+    ctrl, _ = S.make_controller(system, spec, "qp")
+    ctx = ctrl.context(S.initial_state(system, spec))
+    a, b = EndLinkModel(system, "endlink"), EndLinkModel(system, "endlink")
+    assert ctx.endlink(a) is ctx.endlink(b)
+    np.testing.assert_array_equal(ctx.endlink(a).M_Am, a.dynamics(ctx.state.q, ctx.state.v).M_Am)
+    with pytest.raises(rnsqp.TaskError, match="another|endlink-planar"):
+        ctx.endlink(EndLinkModel(other, "endlink"))

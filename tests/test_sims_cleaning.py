@@ -47,7 +47,7 @@ def test_qp_equals_eq37_with_the_lagrange_multiplier_foot_force(balance, rng):
     # (null-space damping, or s n for the balance row). Measured ~1e-10 (the passive U-joint's 3e-5 kg m²
     # against the 7 kg body makes the systems ill-conditioned); 1e-8 is the bound.
     setup = C.build("qp", balance=balance)
-    s, ctrl = setup.system, setup.controller.ctrl
+    s, ctrl = setup.system, setup.controller
     for k in range(3):
         st = s.keyframe()
         q, v = st.q.copy(), np.zeros(s.nv)

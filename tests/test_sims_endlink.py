@@ -15,6 +15,7 @@ import pytest
 import rnsqp
 from rnsqp import closed_form as cf
 from rnsqp.controller import Controller
+from rnsqp.laws.endlink import Eq37Law
 from sims import endlink as S
 from tasks.sliding_contact import Cylinder, Plane
 
@@ -40,7 +41,7 @@ def _near_path_states(system, spec, state0, rng, n=4):
 
 def _controller(system, spec, null_space_input=None):
     setup = S.rns_setup(system, spec, null_space_input=null_space_input)
-    law = S.Eq37Law(setup)
+    law = Eq37Law(system, S.LINK_A, setup.force, setup.null, point=setup.motion, contact=setup.contact)
     ctrl = Controller(system, setup.stack, contacts=[setup.contact], closed_form=law, joint_limits=False,
                       solver=S.SOLVER)
     return setup, law, ctrl
@@ -56,7 +57,7 @@ def test_the_rns_wrt_the_end_link_is_the_shoulder_axis(inner):
     assert np.linalg.matrix_rank(tm.M_Am) == 3  # the planar rows x, z, ry
     E1 = np.zeros((system.nv, system.nv))
     E1[0, 0] = 1.0
-    np.testing.assert_allclose(tm.P_Am(), E1, atol=1e-12)
+    np.testing.assert_allclose(tm.P_Am, E1, atol=1e-12)
 
 
 def test_eq34_rows_equal_the_fixed_base_kinematics(inner, rng):
@@ -97,7 +98,7 @@ def test_base_force_multiplier_equals_mujocos_base_joint_force(inner):
     mujoco.mj_rnePostConstraint(m, data)
     f = S.contact_force_world(m, data, S._hand_geom(system))
     assert n @ f > 1.0
-    A, b = setup.motion.terms(ctrl.context(st)).base_force_rows()
+    A, b = setup.motion.contact_terms(ctrl.context(st)).base_force_rows()
     F_B = A @ np.r_[data.qacc, n @ f] + b
     b1 = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "link1")
     cfrc = data.cfrc_int[b1]  # [torque; force] about the subtree CoM
@@ -123,14 +124,17 @@ def test_qp_equals_eq37_closed_form(inner, rng, null_space):
         cmd = ctrl.step(s)
         assert not cmd.binding and [lv.status for lv in cmd.levels] == ["ok", "ok"]
         worst = max(worst, cmd.closed_form_diff)
-        assert law.last["residual"] < 1e-9 * (1 + np.abs(law.last["ddtheta"]).max())
-        tau38 = law.last["tau"]
-        np.testing.assert_allclose(tau38[system.actuated], cmd.closed_form_tau, rtol=1e-9, atol=1e-9)
+        sol = law.last
+        assert sol.residual < 1e-9 * (1 + np.abs(sol.ddtheta).max())
+        tau38 = np.zeros(system.nv)
+        tau38[system.actuated], tau38[system.unactuated] = sol.tau, sol.tau_passive
+        # the engine's actuated rows at the law's accelerations: the law's own torques differ by cmd.law_torque_gap
+        assert cmd.law_torque_gap < 1e-9
         assert abs(tau38[3]) < 1e-9 * (1 + np.abs(tau38).max())  # the passive joint takes no torque
         if a is None:
             tm = setup.motion.terms(ctrl.context(s))
             tau39 = cf.eq39_nominal_torque(tm.M_Am, tm.M_A, tm.M_m, tm.h_m, np.zeros(system.nv), tm.J_B, tm.X_T.T,
-                                           law.last["dV_A"], law.last["F_A"], law.last["F_B"], tm.h_A, np.zeros(6))
+                                           sol.dV_A, sol.F_A, sol.F_B, tm.h_A, np.zeros(6))
             np.testing.assert_allclose(tau39, tau38, rtol=1e-8, atol=1e-8 * np.abs(tau38).max())
         else:  # strict priority: the lower level only sets the RNS component, P_Am ddθ = P_Am ddθ_a
             assert cmd.ddq[0] == pytest.approx(a[0], rel=1e-9)

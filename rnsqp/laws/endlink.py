@@ -47,7 +47,8 @@ class Eq37Solution:
     tau: np.ndarray  # Eq. 38, actuated joints [N·m]
     ddtheta_a: np.ndarray | None  # the null-space input used (None: zero)
     hand_forces: np.ndarray | None = None  # free B: the hand contacts' force variables (f_n first)
-    tau_passive: np.ndarray | None = None  # free B: Eq. 38 on the passive joints (zero by construction)
+    tau_passive: np.ndarray | None = None  # Eq. 38 on the passive joints (zero by construction)
+    F_A: np.ndarray | None = None  # fixed B: the modelled contact wrench carried to A (A's frame)
     residual: float | None = None  # fixed B: |conditions| at the solution
 
 
@@ -169,8 +170,8 @@ class Eq37Law:
         dV_A, ddth = solve(u)
         F_B = u[3:]
         tau = cf.eq38_endlink_torque(tm.M_Am, tm.M_m, tm.h_m, np.zeros_like(tm.h_m), tm.J_B, dV_A, ddth, F_B)
-        return Eq37Solution(dv=ddth, dV_A=dV_A, ddtheta=ddth, F_B=F_B, tau=tau[self.system.actuated],
-                            ddtheta_a=dd_a, residual=float(np.linalg.norm(residual(u))))
+        return Eq37Solution(dv=ddth, dV_A=dV_A, ddtheta=ddth, F_B=F_B, tau=tau[self.system.actuated], ddtheta_a=dd_a,
+                            tau_passive=tau[p], F_A=F_A, residual=float(np.linalg.norm(residual(u))))
 
     # ---- B free ---------------------------------------------------------------------------------------
     def _setup(self, ctx) -> dict:
