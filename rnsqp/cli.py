@@ -92,12 +92,12 @@ def _csv(text: str | None) -> list[str] | None:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     try:
-        from sims import bench  # the CLI is the one engine module allowed to reach sims/
+        from sims import bench, bench_run  # the CLI is the one engine module allowed to reach sims/
     except ImportError as exc:
         print(f"rnsqp bench needs the sims package next to rnsqp ({exc})", file=sys.stderr)
         return 2
     try:
-        doc = bench.run_bench(_csv(args.cases), _csv(args.variants), quick=args.quick, json_path=args.json,
+        doc = bench_run.run_bench(_csv(args.cases), _csv(args.variants), quick=args.quick, json_path=args.json,
                               plot_path=args.plot, ticks=args.ticks)
     except ValueError as exc:
         print(f"rnsqp bench: {exc}", file=sys.stderr)

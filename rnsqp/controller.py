@@ -33,7 +33,8 @@ import numpy as np
 
 from .dynamics import Workspace
 from .formulation import LimitTables, as_inequality_rows, complete_acceleration, hard_constraints, torques
-from .qp import DEFAULT_SOLVER, UNMET_TOL, HardConstraints, LevelReport, Solution, make_solver, report_solution
+from .qp import UNMET_TOL, HardConstraints, LevelReport, Solution, report_solution
+from .solvers import DEFAULT_SOLVER, make_solver
 from .stack import Stack, as_stack
 from .system import State, System
 from .task import Contact, Layout, TaskError, TaskRows, TickContext

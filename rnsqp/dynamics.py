@@ -12,13 +12,21 @@ the skew-symmetry property), so coupling-inertia derivatives need no finite diff
 from __future__ import annotations
 
 from functools import cached_property
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
 
-if TYPE_CHECKING:
-    from .system import System
+
+
+class RobotModel(Protocol):
+    """What :class:`Dynamics` needs of a robot (:class:`rnsqp.System` is one; no import of it: no circle)."""
+
+    model: pin.Model
+
+    def passive_force(self, q: np.ndarray, v: np.ndarray) -> np.ndarray: ...
+
+    def frame_id(self, frame: str) -> int: ...
 
 _REFERENCE_FRAMES = {
     "world": pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,  # origin at the frame, axes of the world
@@ -50,7 +58,7 @@ class Dynamics:
         h: bias forces (Coriolis, centrifugal, gravity, minus springs and dampers) [N·m].
     """
 
-    def __init__(self, system: "System", q: np.ndarray, v: np.ndarray, workspace: Workspace | None = None):
+    def __init__(self, system: RobotModel, q: np.ndarray, v: np.ndarray, workspace: Workspace | None = None):
         self.system = system
         self.q, self.v = q, v
         model = system.model

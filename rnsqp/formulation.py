@@ -98,7 +98,7 @@ Bounds = tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]
 
 def torque_limit_bounds(ctx: TickContext, contacts: list[Contact]) -> Bounds:
     """``tau_lo - h_a <= M_a dv - J_c,a^T lambda <= tau_hi - h_a`` on actuators with finite limits."""
-    sys_, dyn, nv = ctx.system, ctx.dyn, ctx.layout.nv
+    dyn, nv = ctx.dyn, ctx.layout.nv
     lim = _limit_tables(ctx)
     rows = lim.torque_dofs
     C = np.zeros((rows.size, ctx.layout.nx))

@@ -275,19 +275,3 @@ class CascadeQP:
                                        time.perf_counter() - t0, iters, Z.shape[1]))
         binding = binding_rows(x, hard, kept)
         return Solution(x, reports, residuals, binding, hard_res, time.perf_counter() - t_start)
-
-
-DEFAULT_SOLVER = "hqp"
-
-
-def make_solver(name: str = DEFAULT_SOLVER, **options):
-    """A strict-priority solver by name: ``"hqp"`` (the default, :mod:`rnsqp.hqp`) or the cascade
-    with a backend: ``"proxsuite"`` or any qpsolvers name (``"daqp"``, ``"osqp"``, ...)."""
-    if not isinstance(name, str):
-        raise TypeError(f"solver must be a name (str), got {type(name).__name__}")
-    if name == "hqp":
-        from .hqp import SequentialDAQP
-
-        return SequentialDAQP(**options)
-    make_backend(name)  # fails now, naming the solver and the available ones, if it is not installed
-    return CascadeQP(name, **options)

@@ -8,8 +8,20 @@ reads as: level 1 before level 2 before level 3; inside level 2 a weighted sum.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
 
-from .task import Task
+
+@runtime_checkable
+class StackTask(Protocol):
+    """What a stack holds: a task with a name, a weight and rows (:class:`rnsqp.task.Task` is one)."""
+
+    name: str
+    weight: float
+
+    def rows(self, ctx): ...
+
+
+Task = StackTask  # the stack's view of a task (rnsqp.task imports this module, not the other way round)
 
 
 @dataclass

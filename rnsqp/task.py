@@ -16,11 +16,11 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from .dynamics import Dynamics
+from .stack import Level, Stack, as_stack
 from .system import State, System
 
 if TYPE_CHECKING:
     from .rns import Coupling
-    from .stack import Level, Stack
 
 
 class TaskError(ValueError):
@@ -158,13 +158,9 @@ class Task:
 
     # ---- composing stacks: `/` strict priority, `+` weighted sum, `w * task` weight -----------
     def __truediv__(self, other) -> "Stack":
-        from .stack import as_stack
-
         return as_stack(self) / other
 
     def __add__(self, other) -> "Level":
-        from .stack import Level
-
         return Level([self]) + other
 
     def __rmul__(self, w: float) -> "Task":

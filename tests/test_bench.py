@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 from rnsqp.cli import main
-from sims import bench
+from sims import bench, bench_run
 
 CASE_KEYS = {"name", "variant", "tick_us_median", "tick_us_p99", "parts_us", "ticks", "nv", "peak_rss_mb"}
 
@@ -60,9 +60,9 @@ def test_bench_quick_writes_the_documented_json(tmp_path, capsys):
 
 def test_bench_rejects_unknown_names():
     with pytest.raises(ValueError, match="nosuch"):
-        bench.run_bench(["nosuch"], progress=None)
+        bench_run.run_bench(["nosuch"], progress=None)
     with pytest.raises(ValueError, match="fastest"):
-        bench.run_bench(["chain-7"], ["fastest"], progress=None)
+        bench_run.run_bench(["chain-7"], ["fastest"], progress=None)
 
 
 def test_command_timing_parts_override_and_extend():
