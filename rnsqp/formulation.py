@@ -19,12 +19,11 @@ from .task import Contact, Layout, TaskRows, TickContext
 
 def contact_jacobian_transpose(ctx: TickContext, contacts: list[Contact]) -> np.ndarray:
     """nv x n_lambda matrix mapping all contact forces into generalized forces (once per tick and contact set)."""
-    key = ("contact_jacobian_transpose", tuple(id(c) for c in contacts))
-    JcT = ctx.cache.get(key)
-    if JcT is None:
+    def stacked() -> np.ndarray:
         blocks = [c.jacobian_transpose(ctx) for c in contacts]
-        JcT = ctx.cache[key] = np.hstack(blocks) if blocks else np.zeros((ctx.layout.nv, 0))
-    return JcT
+        return np.hstack(blocks) if blocks else np.zeros((ctx.layout.nv, 0))
+
+    return ctx.memo(contacts, stacked)  # the controller passes the same list object all tick
 
 
 def hard_constraints(ctx: TickContext, contacts: list[Contact], torque_limits: bool = True,

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, Callable, Protocol, TypeVar
 
 import numpy as np
 
@@ -21,6 +21,8 @@ from .system import State, System
 
 if TYPE_CHECKING:
     from .rns import Coupling
+
+T = TypeVar("T")
 
 
 class TaskError(ValueError):
@@ -54,9 +56,10 @@ class TickContext:
     dyn: Dynamics
     layout: Layout
     dt: float  # control period [s]
-    cache: dict[Any, Any] = field(default_factory=dict)  # free-form per-tick memo for task modules
+    cache: dict[Any, Any] = field(default_factory=dict)  # deprecated free-form memo: use memo() or a named accessor
     limits: Any = None  # the controller's formulation.LimitTables (None: read from the System)
     _couplings: dict[int, Any] = field(default_factory=dict, repr=False)
+    _memo: dict[int, tuple[object, Any]] = field(default_factory=dict, repr=False)
 
     @property
     def t(self) -> float:
@@ -70,6 +73,15 @@ class TickContext:
 
             c = self._couplings[id(partition)] = coupling(self.dyn, partition)
         return c
+
+    def memo(self, owner: object, compute: Callable[[], T]) -> T:
+        """``compute()`` once per tick for ``owner`` (a task, a contact, a contact set's tuple): what the owner's
+        methods share on one tick (a contact's Jacobian used by its constraint, force map and torques). The key
+        is the owner itself, not a hand-typed tuple, so two owners never collide and a lookup cannot miss."""
+        got = self._memo.get(id(owner))
+        if got is None or got[0] is not owner:
+            got = self._memo[id(owner)] = (owner, compute())
+        return got[1]
 
     def acc_rows(self, J: np.ndarray) -> np.ndarray:
         """Rows over x for a Jacobian J (r x nv) acting on dv (zeros over contact forces)."""

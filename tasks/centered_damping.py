@@ -40,7 +40,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rnsqp.rns import coupling
 from rnsqp.task import TaskError, TaskRows, TickContext
 
 from .damping import InertialDamping
@@ -99,16 +98,11 @@ class CenteredInertialDamping(InertialDamping):
         self._home = home
 
     def terms(self, ctx: TickContext) -> DampingTerms:
-        """The tick's terms, computed once per tick (shared with a closed form through ``ctx.cache``)."""
-        key = ("centered_damping", self.name)
-        got = ctx.cache.get(key)
-        if got is not None:
-            return got
-        p = self.partition
-        ckey = ("coupling", p.name, p.base, p.active)
-        c = ctx.cache.get(ckey)
-        if c is None:
-            c = ctx.cache[ckey] = coupling(ctx.dyn, p)
+        """The tick's terms, computed once per tick (shared with a closed form through ``ctx.memo``)."""
+        return ctx.memo(self, lambda: self._terms(ctx))
+
+    def _terms(self, ctx: TickContext) -> DampingTerms:
+        c = ctx.coupling(self.partition)
         th = ctx.state.v[self._a]
         V = ctx.state.v[self._b]
         M, Mdot = c.M_bm, c.Mdot_bm
@@ -124,7 +118,6 @@ class CenteredInertialDamping(InertialDamping):
         F_c = M @ a_c
         out = DampingTerms(M=M, Mdot=Mdot, M_r=M_r, U_r=U[:, :r], singular_values=S, V=V, F_c=F_c, F_ref=self.G @ V + F_c)
         self.last_singular_values = S
-        ctx.cache[key] = out
         return out
 
     def imposed_force_reference(self, ctx: TickContext) -> np.ndarray:

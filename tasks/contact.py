@@ -41,14 +41,14 @@ class _FrameContact(Contact):
         self._all_live = bool(self._live.all())
 
     def _J(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray]:
-        key = (id(self), "jacobian")  # used by the constraint, the force map and the torques: once a tick
-        got = ctx.cache.get(key)
-        if got is None:
-            J, drift = ctx.dyn.frame_jacobian(self.frame), ctx.dyn.frame_drift(self.frame)
-            if len(self.rows_used) != 6:
-                J, drift = J[list(self.rows_used)], drift[list(self.rows_used)]
-            got = ctx.cache[key] = (J, drift)
-        return got
+        """(J, drift) of the contact's rows: used by the constraint, the force map and the torques, once a tick."""
+        return ctx.memo(self, lambda: self._jacobian(ctx))
+
+    def _jacobian(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray]:
+        J, drift = ctx.dyn.frame_jacobian(self.frame), ctx.dyn.frame_drift(self.frame)
+        if len(self.rows_used) != 6:
+            J, drift = J[list(self.rows_used)], drift[list(self.rows_used)]
+        return J, drift
 
     def jacobian_transpose(self, ctx: TickContext) -> np.ndarray:
         return self._J(ctx)[0].T
