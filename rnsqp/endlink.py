@@ -31,7 +31,6 @@ import pinocchio as pin
 
 from .rns import pinv
 from .system import System
-from .task import TaskError
 
 
 def skew(r: np.ndarray) -> np.ndarray:
@@ -247,7 +246,7 @@ class EndLinkTerms:
         """Position of a frame fixed on A, in A's frame [m]."""
         fm = self.model.model
         if not fm.existFrame(frame):
-            raise TaskError(f"robot {self.system.name!r}: no frame {frame!r} in the end-link model")
+            raise KeyError(f"robot {self.system.name!r}: no frame {frame!r} in the end-link model")
         oMp = self._data.oMf[fm.getFrameId(frame)]
         return (self.oMA.inverse() * oMp).translation.copy()
 
@@ -274,13 +273,13 @@ class EndLinkTerms:
         ct = self._contact_terms.get(key)
         if ct is None:
             if not self.model.floating_added:
-                raise TaskError(f"robot {self.system.name!r}: the base force as a Lagrange multiplier is written "
-                                "for a fixed base B")
+                raise ValueError(f"robot {self.system.name!r}: the base force as a Lagrange multiplier is written "
+                                 "for a fixed base B")
             fm = self.model.model
             JcB_T = np.zeros((6, layout.nx))  # J_c,B^T f_c as rows over x
             for c in contacts:
                 if not fm.existFrame(c.frame):
-                    raise TaskError(f"contact {c.name!r}: frame {c.frame!r} not in the end-link model")
+                    raise KeyError(f"contact {c.name!r}: frame {c.frame!r} not in the end-link model")
                 Jc = pin.getFrameJacobian(fm, self._data, fm.getFrameId(c.frame),
                                           pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3, :6]
                 JcB_T[:, layout.force(c.name)] = Jc.T @ _force_directions(c, ctx)
@@ -294,7 +293,7 @@ def _force_directions(c, ctx) -> np.ndarray:
         return c.force_direction(ctx)[:, None]
     if c.force_dim == 3:
         return np.eye(3)
-    raise TaskError(f"contact {c.name!r}: end-link terms support point-force contacts only")
+    raise ValueError(f"contact {c.name!r}: end-link terms support point-force contacts only")
 
 
 @dataclass
