@@ -22,7 +22,7 @@ import numpy as np
 
 from rnsqp.controller import Controller
 from rnsqp.laws.endlink import Eq37Law, NullSpaceDamping
-from rnsqp.runner import Run, base_attitude_deg, simulate
+from rnsqp.runner import Run, simulate
 from rnsqp.system import System, load, robot_path
 from rnsqp.trajectory import MinJerkLine
 from tasks.contact import PlanarContact
@@ -34,6 +34,7 @@ from tasks.pad_tilt import PadTilt
 from tasks.sliding_contact import Plane, SlidingContact
 from tasks.sliding_contact_feedforward import FeedforwardSlidingContact
 
+from .cleaning_report import finite_max, metrics, plot_fig14
 from .scenario import Scenario
 
 ROBOT = "cleaning"
@@ -243,152 +244,6 @@ class _Probe:
                 "hand_x_axis": data.xmat[self.link].reshape(3, 3)[:, 0].copy()}
 
 
-def foot_motion(system: System, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per row of MuJoCo qpos: the foot's tilt (its z axis from the vertical, roll/pitch only) [deg], its yaw
-    relative to the first row [deg], and its horizontal slip from the first row [mm]."""
-    a = system.mj_model.jnt_qposadr[mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_JOINT, "foot_free")]
-    tilt, yaw = np.zeros(len(qpos)), np.zeros(len(qpos))
-    R = np.zeros(9)
-    for i, row in enumerate(qpos):
-        mujoco.mju_quat2Mat(R, row[a + 3 : a + 7] / np.linalg.norm(row[a + 3 : a + 7]))
-        tilt[i] = math.degrees(math.acos(min(1.0, R[8])))
-        yaw[i] = math.degrees(math.atan2(R[3], R[0]))
-    slip = np.linalg.norm(qpos[:, a : a + 2] - qpos[0, a : a + 2], axis=1) * 1e3
-    return tilt, yaw - yaw[0], slip
-
-
-def _rms(x) -> float | None:
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    return float(np.sqrt(np.mean(x**2))) if x.size else None
-
-
-def _min(x) -> float | None:
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    return float(np.min(x)) if x.size else None
-
-
-def _max(x) -> float | None:
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    return float(np.max(x)) if x.size else None
-
-
-def _metrics(run: Run, setup: Setup) -> None:
-    s, log, t = setup.system, run.log, run.t
-    ref = np.array([setup.line.sample(tt)[0] for tt in t]) if len(t) else np.zeros((0, 3))
-    p = log["hand_pos"]
-    m = run.metrics
-    err_yz = np.linalg.norm((p - ref)[:, 1:], axis=1) * 1e3
-    log["path_error_mm"] = err_yz
-    m["path_error_rms_mm"] = _rms(err_yz)
-    m["path_error_max_mm"] = _max(err_yz)
-    m["hand_travel_z_mm"] = float((p[0, 2] - p[-1, 2]) * 1e3) if len(p) else None
-    m["normal_deviation_max_mm"] = _max(np.abs(setup.plane.gap(p[0]) - np.array([setup.plane.gap(x) for x in p])) * 1e3)
-    fn = log["hand_force"] @ setup.plane.n  # the wall pushes the robot along n
-    log["hand_normal_force_N"] = fn
-    fref = np.array([force_ramp().sample(tt)[0][0] for tt in t])
-    log["hand_force_ref_N"] = fref
-    late = t >= TRANSIENT
-    m["force_error_rms_N"] = _rms((fn - fref)[late])
-    m["force_error_max_N"] = _max(np.abs(fn - fref)[late])
-    m["hand_force_mean_N"] = float(np.mean(fn[late])) if np.any(late) else None
-    ft = log["hand_force"] - fn[:, None] * setup.plane.n
-    m["hand_friction_mean_N"] = float(np.mean(np.linalg.norm(ft, axis=1)[late])) if np.any(late) else None
-    tilt, yaw, slip = foot_motion(s, log["qpos"])
-    log["foot_tilt_deg"], log["foot_yaw_deg"], log["foot_slip_mm"] = tilt, yaw, slip
-    m["foot_tilt_max_deg"] = _max(tilt)
-    m["foot_yaw_max_deg"] = _max(np.abs(yaw))
-    m["foot_slip_max_mm"] = _max(slip)
-    m["foot_rotation_max_deg"] = _max(base_attitude_deg(s, log["qpos"], "foot_free"))
-    cop = log["cop"] * 1e3  # the sole centre is the foot's origin, at the world origin at home
-    log["cop_mm"] = cop
-    after = t >= T_RAMP
-    m["cop_x_mm"], m["cop_y_mm"] = (float(cop[-1, 0]), float(cop[-1, 1])) if len(cop) else (None, None)
-    m["cop_x_abs_max_mm"] = _max(np.abs(cop[after, 0]))
-    margin = np.minimum(SOLE_LENGTH / 2 * 1e3 - np.abs(cop[:, 0]), SOLE_WIDTH / 2 * 1e3 - np.abs(cop[:, 1]))
-    m["cop_margin_min_mm"] = _min(margin[t >= SETTLE])
-    # peaks after MuJoCo's first contact resolution of the soles (SETTLE); its spike is reported apart
-    joints = [sl.start for n, sl in s.dof_slices.items() if sl.stop - sl.start == 1]
-    settled = t >= SETTLE
-    speeds = np.abs(log["v"][:, joints])
-    m["joint_speed_peak_rad_s"] = _max(speeds[settled])
-    m["joint_speed_peak_active_rad_s"] = _max(np.abs(log["v"][settled][:, list(s.actuated)]))
-    m["joint_speed_peak_settling_rad_s"] = _max(speeds[~settled])
-    m["tau_peak_Nm"] = _max(np.abs(log["tau"][settled]))
-    m["tau_peak_settling_Nm"] = _max(np.abs(log["tau"][~settled]))
-    ax = log["hand_x_axis"]
-    tilt_h = np.degrees(np.arccos(np.clip(ax @ -setup.plane.n, -1, 1)))
-    log["hand_axis_tilt_deg"] = tilt_h
-    m["hand_axis_tilt_max_deg"] = _max(tilt_h)  # the ball rolls: its axis turns; the pad stays flat
-    m["hand_contacts_min"] = int(np.min(log["hand_contacts"][late])) if np.any(late) else None
-    m["eq38_vs_eom_max_Nm"] = _max(log["eq38_vs_eom_Nm"])  # Eq. 38 vs the actuated EoM rows (law's ticks)
-
-
-def plot_fig14(run: Run, setup: Setup, out: Path) -> Path:
-    """Fig. 14-like panels: hand path (y-z), normal force, path error, CoP, joint speeds, torques."""
-    from matplotlib.figure import Figure
-
-    s, log, t = setup.system, run.log, run.t
-    fig = Figure(figsize=(13, 7.5), layout="constrained")
-    axs = fig.subplots(2, 3)
-    scen = run.metrics.get("scenario", "cleaning")
-    fig.suptitle(f"{scen} / {run.controller_name}: hand ({setup.hand}) 30 mm down the wall, {F_REF:g} N normal force (MuJoCo)")
-    ref = np.array([setup.line.sample(tt)[0] for tt in t])
-    ax = axs[0, 0]
-    ax.plot(ref[:, 1] * 1e3, ref[:, 2] * 1e3, "k--", lw=1, label="reference")
-    ax.plot(log["hand_pos"][:, 1] * 1e3, log["hand_pos"][:, 2] * 1e3, lw=1.2, label="MuJoCo")
-    ax.set_xlabel("hand y [mm]")
-    ax.set_ylabel("hand z [mm]")
-    ax.set_title("hand path in the wall plane")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(fontsize=8)
-    ax = axs[0, 1]
-    ax.plot(t, log["hand_force_ref_N"], "k--", lw=1, label="reference")
-    ax.plot(t, log["hand_normal_force_N"], lw=1, label="MuJoCo contact")
-    ax.plot(t, log["planned_f_n"], lw=1, alpha=0.7, label="controller f_n")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("normal force [N]")
-    ax.set_title("hand force on the wall (normal)")
-    ax.legend(fontsize=8)
-    ax = axs[0, 2]
-    ax.plot(t, log["path_error_mm"], lw=1)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("path error y-z [mm]")
-    ax.set_title("hand path error")
-    ax2 = axs[1, 0]
-    ax2.plot(t, log["cop_mm"][:, 0], lw=1, label="CoP x")
-    ax2.plot(t, log["cop_mm"][:, 1], lw=1, label="CoP y")
-    ax2.axhline(-SOLE_LENGTH / 2 * 1e3, color="k", lw=0.8, ls=":", label="sole edge (x)")
-    ax2.set_xlabel("time [s]")
-    ax2.set_ylabel("CoP - sole centre [mm]")
-    ax2.set_title("foot centre of pressure (MuJoCo)")
-    ax2.legend(fontsize=8)
-    names = [n for n, sl in s.dof_slices.items() if sl.stop - sl.start == 1]
-    joints = [s.dof_slices[n].start for n in names]
-    ax = axs[1, 1]
-    for n, j in zip(names, joints):
-        ax.plot(t, log["v"][:, j], lw=1, label=n)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("joint speed [rad/s]")
-    ax.set_title("joint speeds")
-    ax.legend(fontsize=7, ncol=2)
-    ax = axs[1, 2]
-    for k, n in enumerate(s.actuator_names):
-        ax.plot(t, log["tau"][:, k], lw=1, label=n)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("joint torque [N·m]")
-    ax.set_title("joint torques")
-    ax.legend(fontsize=7, ncol=2)
-    for a in axs.flat:
-        a.grid(True, alpha=0.3)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "fig14.png"
-    fig.savefig(path, dpi=110)
-    return path
-
-
 def _run(scenario: str, balance: bool, controller: str, duration: float | None, out: Path | None, progress: bool,
          hand: str = "ball", null_damping: float = NULL_DAMPING) -> Run:
     if controller not in CONTROLLERS:
@@ -409,12 +264,12 @@ def _run(scenario: str, balance: bool, controller: str, duration: float | None, 
                    progress=progress, controller_name=controller)
     run.metrics["scenario"] = scenario
     run.metrics.update(setup.metrics)
-    _metrics(run, setup)
+    metrics(run, setup, force_ramp(), TRANSIENT, T_RAMP, SETTLE, (SOLE_LENGTH, SOLE_WIDTH))
     if out is not None:
         out = Path(out)
         run.save(out)
         run.plot(out, signals=["q", "v", "tau", "residual", "timing", "closed_form_diff"])
-        plot_fig14(run, setup, out)
+        plot_fig14(run, setup, out, F_REF, SOLE_LENGTH)
     return run
 
 
@@ -447,7 +302,7 @@ def run_sphere_check(duration: float = 0.4, progress: bool = False) -> Run:
     run = simulate(system, ctrl, duration, progress=progress, controller_name="qp")
     q = np.array([system.joint_positions(x)[w2] for x in run.log["q"]])
     run.metrics["scenario"] = "cleaning-sphere-check"
-    run.metrics["w2_excursion_max_rad"] = _max(np.abs(q - q[0]))
+    run.metrics["w2_excursion_max_rad"] = finite_max(np.abs(q - q[0]))
     return run
 
 

@@ -33,6 +33,7 @@ from tasks.endlink_rns import EndLinkRNS
 from tasks.force import ContactForce
 from tasks.sliding_contact import Cylinder, SlidingContact
 
+from .endlink_report import metrics, plot_snapshots, segment_clearance, write_figures
 from .scenario import Scenario
 
 ROBOT = "endlink-planar"
@@ -236,13 +237,6 @@ def contact_force_world(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -
     return total
 
 
-def segment_clearance(a: np.ndarray, b: np.ndarray, c: np.ndarray, radius: float) -> float:
-    """Distance [m] from the segment a-b (x, z) to the disk of the given radius about c (negative: it crosses)."""
-    ab = b - a
-    s = float(np.clip((c - a) @ ab / (ab @ ab), 0.0, 1.0))
-    return float(np.linalg.norm(a + s * ab - c)) - radius
-
-
 LINK_RADII = (0.025, 0.022, 0.02)  # m, the capsule radii of links 1-3 in the robot file
 
 
@@ -280,39 +274,6 @@ def _logger(system: System, spec: PathSpec, path: Arc, force_ref: MinJerkLine):
     return on_tick
 
 
-def _metrics(run: Run, system: System) -> dict:
-    lg = run.log
-    act, pas = list(system.actuated), list(system.unactuated)
-    err = np.linalg.norm(lg["hand_pos"] - lg["hand_ref"], axis=1)
-    ferr = lg["normal_force"] - lg["normal_force_ref"]
-    qd = np.array([system.joint_positions(q) for q in lg["q"]])
-    dq = qd - qd[0]
-    m = {
-        "path_error_rms_mm": 1e3 * float(np.sqrt(np.mean(err**2))),
-        "path_error_max_mm": 1e3 * float(np.max(err)),
-        "force_error_rms_N": float(np.sqrt(np.mean(ferr**2))),
-        "force_error_max_N": float(np.max(np.abs(ferr))),
-        "joint_speed_peak_rad_s": float(np.max(np.abs(lg["v"][:, act]))),
-        "joint_excursion_max_rad": float(np.max(np.abs(dq[:, act]))),
-        "passive_speed_peak_rad_s": float(np.max(np.abs(lg["v"][:, pas]))),
-        "passive_excursion_max_rad": float(np.max(np.abs(dq[:, pas]))),
-        "tau_peak_Nm": float(np.max(np.abs(lg["tau"]))),
-        "reach_max": float(np.max(lg["p4_reach"])),
-        "jacobian_sigma_min_m": float(np.min(lg["jacobian_sigma_min"])),
-        "endlink_tilt_max_deg": float(np.max(lg["endlink_tilt_deg"])),
-        "contact_lost_ticks": int(np.sum((lg["normal_force"] <= 0.0) & (lg["normal_force_ref"] > 0.0))),
-        "link_clearance_min_mm": float(np.min(lg["link_clearance_mm"])),
-        "a1_excursion_rad": float(np.max(np.abs(dq[:, act[0]]))),
-    }
-    after = run.t >= T_RAMP + T_PATH + 0.1  # the hand is at rest on the path's end: what still moves is self-motion
-    m["joint_speed_after_path_rad_s"] = float(np.max(np.abs(lg["v"][after][:, act]))) if np.any(after) else None
-    if "eq38_vs_eom_Nm" in lg:
-        m["eq38_vs_eom_max_Nm"] = float(np.nanmax(lg["eq38_vs_eom_Nm"]))
-    if "Lambda_cond" in lg:
-        m["Lambda_cond_max"] = float(np.nanmax(lg["Lambda_cond"]))
-    return m
-
-
 def run_endlink(scenario: str, path_name: str, controller: str = "qp", duration: float | None = None,
                 out: Path | None = None, progress: bool = True, mu: float | None = None) -> Run:
     if controller not in CONTROLLERS:
@@ -326,7 +287,7 @@ def run_endlink(scenario: str, path_name: str, controller: str = "qp", duration:
     run = simulate(system, ctrl, duration, state=state, on_tick=_logger(system, spec, hand_path(spec), force_ramp()),
                    progress=progress, controller_name=controller)
     run.metrics["scenario"] = scenario
-    run.metrics.update(_metrics(run, system))
+    run.metrics.update(metrics(run, system, T_RAMP + T_PATH + 0.1))
     run.metrics.update({"path": path_name, "path_description": spec.description, "force_ref_N": F_REF, "mu": mu,
                         "kp_per_s2": KP, "kd_per_s": KD, "surface": f"cylinder r={spec.radius} m at (x, z)={spec.center}"
                         " replacing the robot file's wall (see sims/endlink.py)"})
@@ -334,115 +295,10 @@ def run_endlink(scenario: str, path_name: str, controller: str = "qp", duration:
         out = Path(out)
         run.save(out)
         run.plot(out)
-        write_figures(run, out, spec)
+        write_figures(run, out, lambda traces, path: plot_snapshots(
+            traces, path, spec, system, hand_path(spec), (T_RAMP, T_RAMP + T_PATH),
+            ["link1", "link2", "link3", LINK_A, HAND], SPHERE_RADIUS))
     return run
-
-
-# ---- plots ---------------------------------------------------------------------------------------
-def arm_points(system: System, q: np.ndarray) -> np.ndarray:
-    """(x, z) of shoulder, elbow, wrist, p4 and hand at q."""
-    d = system.dynamics(q, np.zeros(system.nv))
-    names = ["link1", "link2", "link3", "endlink", HAND]
-    return np.array([d.frame_placement(nm).translation[[0, 2]] for nm in names])
-
-
-@dataclass
-class Trace:
-    """What a snapshot panel needs from a run (a Run or a saved log.npz + metrics.json)."""
-
-    label: str
-    t: np.ndarray
-    q: np.ndarray
-    hand: np.ndarray
-    metrics: dict
-
-    @classmethod
-    def of(cls, run: Run) -> "Trace":
-        return cls(run.controller_name, run.t, run.log["q"], run.log["hand_pos"], run.metrics)
-
-    @classmethod
-    def load(cls, folder: Path) -> "Trace | None":
-        import json
-
-        folder = Path(folder)
-        if not (folder / "log.npz").is_file() or not (folder / "metrics.json").is_file():
-            return None
-        log = np.load(folder / "log.npz")
-        m = json.loads((folder / "metrics.json").read_text())
-        return cls(m.get("controller", folder.name), log["t"], log["q"], log["hand_pos"], m)
-
-
-def plot_snapshots(traces: list[Trace], path: Path, spec: PathSpec, system: System, times: int = 7) -> Path:
-    """Fig.-10-like snapshots: the arm's stick figure at several times along the path, one panel per run.
-
-    Blue arrows: the wanted hand velocity (direction) at the reference point; red: the wanted force the hand
-    presses on the surface (direction), at the contact.
-    """
-    from matplotlib import cm
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Circle
-
-    pts_all = [arm_points(system, tr.q[j]) for tr in traces for j in (0, len(tr.t) - 1)]
-    lo = np.min([p.min(axis=0) for p in pts_all] + [np.asarray(spec.center) - spec.radius, np.zeros(2)], axis=0) - 0.05
-    hi = np.max([p.max(axis=0) for p in pts_all] + [np.asarray(spec.center) + spec.radius], axis=0) + 0.05
-    width = 4.6
-    height = max(2.5, width * (hi[1] - lo[1]) / (hi[0] - lo[0])) + 1.6
-    fig = Figure(figsize=(width * len(traces), height), layout="constrained")
-    ref = hand_path(spec)
-    c = np.asarray(spec.center, float)
-    pr = np.array([ref.sample(t)[0][[0, 2]] for t in np.linspace(T_RAMP, T_RAMP + T_PATH, 100)])
-    for k, tr in enumerate(traces):
-        ax = fig.add_subplot(1, len(traces), k + 1)
-        ax.add_patch(Circle(tuple(c), spec.radius, facecolor="0.85", edgecolor="0.4", zorder=0, label="surface"))
-        ax.plot(pr[:, 0], pr[:, 1], "k--", lw=0.8, label="hand reference")
-        ax.plot(tr.hand[:, 0], tr.hand[:, 2], color="tab:green", lw=1.0, label="hand (MuJoCo)")
-        for i, t in enumerate(np.linspace(T_RAMP, min(tr.t[-1], T_RAMP + T_PATH), times)):
-            j = int(np.argmin(np.abs(tr.t - t)))
-            pts = arm_points(system, tr.q[j])
-            ax.plot(pts[:, 0], pts[:, 1], "-o", color=cm.viridis(i / max(times - 1, 1)), ms=3, lw=2,
-                    label=f"t = {tr.t[j]:.2f} s")
-            p, v, _ = ref.sample(tr.t[j])
-            if np.linalg.norm(v) > 1e-6:
-                d = 0.04 * v[[0, 2]] / np.linalg.norm(v)
-                ax.arrow(p[0], p[2], d[0], d[1], color="tab:blue", width=0.0015, head_width=0.008, zorder=5)
-            n = (pts[-1] - c) / np.linalg.norm(pts[-1] - c)
-            q0 = pts[-1] - SPHERE_RADIUS * n
-            ax.arrow(q0[0], q0[1], -0.025 * n[0], -0.025 * n[1], color="tab:red", width=0.0015, head_width=0.008, zorder=5)
-        ax.plot([0], [0], "ks", ms=7, label="shoulder (fixed base)")
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_aspect("equal")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("z [m]")
-        m = tr.metrics
-        ax.set_title(f"{m.get('scenario')} / {tr.label}: joint speed peak {m.get('joint_speed_peak_rad_s', float('nan')):.2f} "
-                     f"rad/s,\nexcursion {m.get('joint_excursion_max_rad', float('nan')):.2f} rad, "
-                     f"shoulder a1 moved {m.get('a1_excursion_rad', float('nan')):.3f} rad", fontsize=8)
-        ax.grid(True, alpha=0.3)
-    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=6, fontsize=6)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    return path
-
-
-def write_figures(run: Run, out: Path, spec: PathSpec) -> list[Path]:
-    """snapshots.png of this run, and fig10.png (qp beside osf) when the sibling run's folder exists.
-
-    ``rnsqp run NAME --controller C`` writes to out/NAME-C; with out/NAME-qp and out/NAME-osf both present
-    the comparison of Fig. 10 is drawn into each of them.
-    """
-    out = Path(out)
-    paths = [plot_snapshots([Trace.of(run)], out / "snapshots.png", spec, run.system)]
-    scenario = run.metrics.get("scenario")
-    if run.controller_name in ("qp", "osf") and out.name == f"{scenario}-{run.controller_name}":
-        other = "osf" if run.controller_name == "qp" else "qp"
-        sib = Trace.load(out.parent / f"{scenario}-{other}")
-        if sib is not None and sib.metrics.get("duration_s") == run.metrics.get("duration_s"):
-            pair = [Trace.of(run), sib] if run.controller_name == "qp" else [sib, Trace.of(run)]
-            for folder in (out, out.parent / f"{scenario}-{other}"):
-                paths.append(plot_snapshots(pair, folder / "fig10.png", spec, run.system))
-    return paths
 
 
 def run_endlink_osf(controller: str = "qp", duration: float | None = None, out: Path | None = None,

@@ -1,0 +1,167 @@
+"""S7 (sims/cleaning.py) from a run's log: the foot's motion, the metrics and the Fig.-14-like panels."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from rnsqp.runner import Run, base_attitude_deg
+from rnsqp.system import System
+
+
+def foot_motion(system: System, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per row of MuJoCo qpos: the foot's tilt (its z axis from the vertical, roll/pitch only) [deg], its yaw
+    relative to the first row [deg], and its horizontal slip from the first row [mm]."""
+    a = system.mj_model.jnt_qposadr[mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_JOINT, "foot_free")]
+    tilt, yaw = np.zeros(len(qpos)), np.zeros(len(qpos))
+    R = np.zeros(9)
+    for i, row in enumerate(qpos):
+        mujoco.mju_quat2Mat(R, row[a + 3 : a + 7] / np.linalg.norm(row[a + 3 : a + 7]))
+        tilt[i] = math.degrees(math.acos(min(1.0, R[8])))
+        yaw[i] = math.degrees(math.atan2(R[3], R[0]))
+    slip = np.linalg.norm(qpos[:, a : a + 2] - qpos[0, a : a + 2], axis=1) * 1e3
+    return tilt, yaw - yaw[0], slip
+
+
+def finite_rms(x) -> float | None:
+    """RMS of the finite entries (None: none finite); finite_min, finite_max likewise."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x**2))) if x.size else None
+
+
+def finite_min(x) -> float | None:
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return float(np.min(x)) if x.size else None
+
+
+def finite_max(x) -> float | None:
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return float(np.max(x)) if x.size else None
+
+
+def metrics(run: Run, setup, force_ref, transient: float, t_ramp: float, settle: float,
+            sole: tuple[float, float]) -> None:
+    """S7's metrics into ``run.metrics`` (docs/systems/S7-cleaning.md) and derived signals into ``run.log``.
+
+    ``setup``: the scenario's (``system``, ``line``, ``plane``); ``force_ref``: the normal force's reference;
+    force errors after ``transient`` [s], the CoP after the ramp ``t_ramp`` [s], peaks and margins after the
+    soles' first contact resolution ``settle`` [s]; ``sole``: the soles' (length, width) [m].
+    """
+    s, log, t = setup.system, run.log, run.t
+    ref = np.array([setup.line.sample(tt)[0] for tt in t]) if len(t) else np.zeros((0, 3))
+    p = log["hand_pos"]
+    m = run.metrics
+    err_yz = np.linalg.norm((p - ref)[:, 1:], axis=1) * 1e3
+    log["path_error_mm"] = err_yz
+    m["path_error_rms_mm"] = finite_rms(err_yz)
+    m["path_error_max_mm"] = finite_max(err_yz)
+    m["hand_travel_z_mm"] = float((p[0, 2] - p[-1, 2]) * 1e3) if len(p) else None
+    m["normal_deviation_max_mm"] = finite_max(np.abs(setup.plane.gap(p[0]) - np.array([setup.plane.gap(x) for x in p])) * 1e3)
+    fn = log["hand_force"] @ setup.plane.n  # the wall pushes the robot along n
+    log["hand_normal_force_N"] = fn
+    fref = np.array([force_ref.sample(tt)[0][0] for tt in t])
+    log["hand_force_ref_N"] = fref
+    late = t >= transient
+    m["force_error_rms_N"] = finite_rms((fn - fref)[late])
+    m["force_error_max_N"] = finite_max(np.abs(fn - fref)[late])
+    m["hand_force_mean_N"] = float(np.mean(fn[late])) if np.any(late) else None
+    ft = log["hand_force"] - fn[:, None] * setup.plane.n
+    m["hand_friction_mean_N"] = float(np.mean(np.linalg.norm(ft, axis=1)[late])) if np.any(late) else None
+    tilt, yaw, slip = foot_motion(s, log["qpos"])
+    log["foot_tilt_deg"], log["foot_yaw_deg"], log["foot_slip_mm"] = tilt, yaw, slip
+    m["foot_tilt_max_deg"] = finite_max(tilt)
+    m["foot_yaw_max_deg"] = finite_max(np.abs(yaw))
+    m["foot_slip_max_mm"] = finite_max(slip)
+    m["foot_rotation_max_deg"] = finite_max(base_attitude_deg(s, log["qpos"], "foot_free"))
+    cop = log["cop"] * 1e3  # the sole centre is the foot's origin, at the world origin at home
+    log["cop_mm"] = cop
+    after = t >= t_ramp
+    m["cop_x_mm"], m["cop_y_mm"] = (float(cop[-1, 0]), float(cop[-1, 1])) if len(cop) else (None, None)
+    m["cop_x_abs_max_mm"] = finite_max(np.abs(cop[after, 0]))
+    margin = np.minimum(sole[0] / 2 * 1e3 - np.abs(cop[:, 0]), sole[1] / 2 * 1e3 - np.abs(cop[:, 1]))
+    m["cop_margin_min_mm"] = finite_min(margin[t >= settle])
+    # peaks after MuJoCo's first contact resolution of the soles (settle); its spike is reported apart
+    joints = [sl.start for n, sl in s.dof_slices.items() if sl.stop - sl.start == 1]
+    settled = t >= settle
+    speeds = np.abs(log["v"][:, joints])
+    m["joint_speed_peak_rad_s"] = finite_max(speeds[settled])
+    m["joint_speed_peak_active_rad_s"] = finite_max(np.abs(log["v"][settled][:, list(s.actuated)]))
+    m["joint_speed_peak_settling_rad_s"] = finite_max(speeds[~settled])
+    m["tau_peak_Nm"] = finite_max(np.abs(log["tau"][settled]))
+    m["tau_peak_settling_Nm"] = finite_max(np.abs(log["tau"][~settled]))
+    ax = log["hand_x_axis"]
+    tilt_h = np.degrees(np.arccos(np.clip(ax @ -setup.plane.n, -1, 1)))
+    log["hand_axis_tilt_deg"] = tilt_h
+    m["hand_axis_tilt_max_deg"] = finite_max(tilt_h)  # the ball rolls: its axis turns; the pad stays flat
+    m["hand_contacts_min"] = int(np.min(log["hand_contacts"][late])) if np.any(late) else None
+    m["eq38_vs_eom_max_Nm"] = finite_max(log["eq38_vs_eom_Nm"])  # Eq. 38 vs the actuated EoM rows (law's ticks)
+
+
+def plot_fig14(run: Run, setup, out: Path, f_ref: float, sole_length: float) -> Path:
+    """Fig. 14-like panels: hand path (y-z), normal force (``f_ref`` [N]), path error, CoP (the sole's
+    ``sole_length`` [m]), joint speeds, torques; ``setup``: the scenario's (``system``, ``line``, ``hand``)."""
+    from matplotlib.figure import Figure
+
+    s, log, t = setup.system, run.log, run.t
+    fig = Figure(figsize=(13, 7.5), layout="constrained")
+    axs = fig.subplots(2, 3)
+    scen = run.metrics.get("scenario", "cleaning")
+    fig.suptitle(f"{scen} / {run.controller_name}: hand ({setup.hand}) 30 mm down the wall, {f_ref:g} N normal force (MuJoCo)")
+    ref = np.array([setup.line.sample(tt)[0] for tt in t])
+    ax = axs[0, 0]
+    ax.plot(ref[:, 1] * 1e3, ref[:, 2] * 1e3, "k--", lw=1, label="reference")
+    ax.plot(log["hand_pos"][:, 1] * 1e3, log["hand_pos"][:, 2] * 1e3, lw=1.2, label="MuJoCo")
+    ax.set_xlabel("hand y [mm]")
+    ax.set_ylabel("hand z [mm]")
+    ax.set_title("hand path in the wall plane")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(fontsize=8)
+    ax = axs[0, 1]
+    ax.plot(t, log["hand_force_ref_N"], "k--", lw=1, label="reference")
+    ax.plot(t, log["hand_normal_force_N"], lw=1, label="MuJoCo contact")
+    ax.plot(t, log["planned_f_n"], lw=1, alpha=0.7, label="controller f_n")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("normal force [N]")
+    ax.set_title("hand force on the wall (normal)")
+    ax.legend(fontsize=8)
+    ax = axs[0, 2]
+    ax.plot(t, log["path_error_mm"], lw=1)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("path error y-z [mm]")
+    ax.set_title("hand path error")
+    ax2 = axs[1, 0]
+    ax2.plot(t, log["cop_mm"][:, 0], lw=1, label="CoP x")
+    ax2.plot(t, log["cop_mm"][:, 1], lw=1, label="CoP y")
+    ax2.axhline(-sole_length / 2 * 1e3, color="k", lw=0.8, ls=":", label="sole edge (x)")
+    ax2.set_xlabel("time [s]")
+    ax2.set_ylabel("CoP - sole centre [mm]")
+    ax2.set_title("foot centre of pressure (MuJoCo)")
+    ax2.legend(fontsize=8)
+    names = [n for n, sl in s.dof_slices.items() if sl.stop - sl.start == 1]
+    joints = [s.dof_slices[n].start for n in names]
+    ax = axs[1, 1]
+    for n, j in zip(names, joints):
+        ax.plot(t, log["v"][:, j], lw=1, label=n)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("joint speed [rad/s]")
+    ax.set_title("joint speeds")
+    ax.legend(fontsize=7, ncol=2)
+    ax = axs[1, 2]
+    for k, n in enumerate(s.actuator_names):
+        ax.plot(t, log["tau"][:, k], lw=1, label=n)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("joint torque [N·m]")
+    ax.set_title("joint torques")
+    ax.legend(fontsize=7, ncol=2)
+    for a in axs.flat:
+        a.grid(True, alpha=0.3)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "fig14.png"
+    fig.savefig(path, dpi=110)
+    return path
