@@ -246,11 +246,14 @@ def _rows_probe(make_ctrl: Callable[[], Any]) -> Callable[[], Callable[[State], 
 
 def _s1_law(system: System):
     """The S1 law of sims/space.py (Eq. 41's form on the reactionless vector field) for ``closed_form=``."""
-    from .space import VectorField, _initial_direction, _rns_law, swing_profile
+    from rnsqp.laws.reactionless import ReactionlessLaw
+    from rnsqp.laws.vector_field import ReactionlessVectorField
+
+    from .space import KV, initial_direction, swing_profile
 
     p = system.partition("base")
-    initial = _initial_direction(system, p, system.name) if system.name == "space-arm7" else None
-    return _rns_law(p, VectorField(p, profile=swing_profile, initial=initial))
+    initial = initial_direction(system, p, system.name) if system.name == "space-arm7" else None
+    return ReactionlessLaw(p, ReactionlessVectorField(p, KV, swing_profile, initial=initial))
 
 
 def s1_case(name: str, system: System, settings: Settings) -> Case:

@@ -1,23 +1,11 @@
 """S1 — free-floating space robots in zero gravity (Nenchev 2013, Sect. 3), closed loop against MuJoCo.
 
-Three scenarios, each with the controllers ``qp`` (prioritised QP, the paper's law computed beside it),
-``closed-form`` (the paper's law sends the torques) and ``none`` (a plain controller, no RNS):
-
-* ``space-arm7``: 7-DOF arm, full spatial partition ``base`` (RNS dimension n-6 = 1). The joints follow
-  the reactionless vector field (Eq. 13): ``ddtheta_a = KV (b(t) n_bm(q) - dtheta)`` with ``n_bm`` the unit
-  kernel vector of M_bm (sign kept continuous tick to tick) and ``b(t)`` a joint-speed profile ramping to
-  ``SPEED``. Stack ``Reactionless(base) / JointAcceleration(ddtheta_a)``; closed form Eq. 41's form
-  ``M_bm^+ (-dM_bm/dt dtheta) + P_bm ddtheta_a`` (= Eq. 18 with zero imposed force).
-  ``none``: a joint velocity of the same speed profile along a fixed direction of the row space of M_bm
-  (the one that turns the base fastest), tracked by the same joint-velocity loop with no RNS level —
-  "non-reactionless joint motion of the same speed" (metrics["none_motion"]).
-* ``space-ets7``: ETS-VII-class 6-DOF arm, orientation-only partition ``attitude`` (RNS dimension n-3 = 3);
-  the same structure, the vector field being the kernel projection of the previous direction.
-* ``space-attitude``: 7-DOF arm, partition ``attitude``; the base starts 1 deg off its home attitude and
-  ``BaseAttitude(kp, kd)`` (the pseudoinverse component of Eq. 18) removes the error while the lower level
-  runs a null-space motion. ``none``: the same null-space motion with no attitude feedback.
-
-Units: SI; angles reported in degrees where the key says so.
+Scenarios ``space-arm7`` (7-DOF arm, full partition ``base``, RNS dimension 1), ``space-ets7`` (ETS-VII-class
+6-DOF arm, partition ``attitude``, RNS dimension 3): the joints follow the reactionless vector field (Eq. 13,
+:mod:`rnsqp.laws.vector_field`) under ``Reactionless``; closed form Eq. 41's form
+(:class:`rnsqp.laws.reactionless.ReactionlessLaw`). ``space-attitude``: a 1-deg base attitude error removed by
+Eq. 18 (:class:`~rnsqp.laws.reactionless.BaseAccelerationLaw`) during a null-space motion. Controllers ``qp``,
+``closed-form``, ``none`` (no RNS). Stacks, the ``none`` motions and measurements: docs/systems/S1-space.md.
 """
 
 from __future__ import annotations
@@ -32,9 +20,11 @@ import numpy as np
 import pinocchio as pin
 
 import rnsqp
-from rnsqp import closed_form as cf
 from rnsqp.controller import Controller
-from rnsqp.rns import coupling, coupling_bias, reactionless_vector_field
+from rnsqp.laws.reactionless import BaseAccelerationLaw, ReactionlessLaw
+from rnsqp.laws.references import SineSpeed, SmoothRamp
+from rnsqp.laws.vector_field import FixedDirectionField, ReactionlessVectorField
+from rnsqp.rns import coupling, reactionless_vector_field
 from rnsqp.runner import Run, base_attitude_deg, settling_time, simulate
 from rnsqp.system import State, System
 from tasks import BaseAttitude, JointAcceleration, Reactionless
@@ -57,97 +47,12 @@ ATT_ERROR_DEG = 1.0  # initial base attitude error of space-attitude
 ATT_AXIS = np.array([1.0, 2.0, -1.0]) / math.sqrt(6.0)  # axis of the initial attitude error (any axis)
 
 
-def speed_profile(t: float) -> float:
-    """Joint-speed norm b(t) [rad/s]: a C1 smoothstep from 0 to SPEED over RAMP seconds, then constant."""
-    s = min(max(t / RAMP, 0.0), 1.0)
-    return SPEED * s * s * (3.0 - 2.0 * s)
-
-
-@dataclass(frozen=True)
-class Swing:
-    """Signed joint speed b(t) = speed sin(2 pi t / period) [rad/s] along a path (back and forth)."""
-
-    speed: float
-    period: float
-
-    def __call__(self, t: float) -> float:
-        return self.speed * math.sin(2 * math.pi * t / self.period)
-
-
-swing_profile = Swing(SWING_SPEED, SWING_PERIOD)
+speed_profile = SmoothRamp(SPEED, RAMP)  # space-attitude's b(t): 0 to SPEED over RAMP seconds
+swing_profile = SineSpeed(SWING_SPEED, SWING_PERIOD)
 # space-ets7: the orientation RNS moves the whole arm (~0.2 m of tool path per rad of joint path), so a
 # slower swing suffices; at 2 rad/s the open-loop drift of the momentum constraint (nothing feeds the
 # velocity-level coupling momentum back) reached 1.5e-4 deg in 2 s, at 0.6 rad/s it is far smaller.
-ETS7_SWING = Swing(0.6, 2 * math.pi * 1.5 / (2 * 0.6))  # joint excursion 1.5 rad per half-period (7.85 s)
-
-
-class VectorField:
-    """``ddtheta_a = KV (b(t) n_bm - dtheta)``: the reactionless vector field of Eq. 13 as a velocity reference.
-
-    ``n_bm`` is recomputed each tick from M_bm of ``partition`` with its sign continuous with the previous
-    tick (for a kernel of dimension > 1, the kernel projection of the previous direction). The direction
-    is cached per simulated time so the QP task and the closed-form law of one tick see the same value.
-    """
-
-    def __init__(self, partition, kv: float = KV, profile: Callable[[float], float] = speed_profile,
-                 initial: np.ndarray | None = None):
-        self.partition, self.kv, self.profile, self.initial = partition, kv, profile, initial
-        self.active = list(partition.active)
-        self.reset()
-
-    def reset(self) -> None:
-        self.prev: np.ndarray | None = None if self.initial is None else np.asarray(self.initial, float)
-        self._t: float | None = None
-        self._n: np.ndarray | None = None
-
-    def direction(self, ctx) -> np.ndarray:
-        if self._t != ctx.t or self._n is None:
-            M_bm = ctx.cache.get(("rns_M_bm", self.partition.name))
-            if M_bm is None:
-                M_bm = coupling(ctx.dyn, self.partition, with_derivative=False).M_bm
-            n = reactionless_vector_field(M_bm, previous=self.prev)
-            self.prev, self._t, self._n = n, ctx.t, n
-        return self._n
-
-    def __call__(self, ctx) -> np.ndarray:
-        th = ctx.state.v[self.active]
-        return self.kv * (self.profile(ctx.t) * self.direction(ctx) - th)
-
-
-class FixedDirection:
-    """``ddtheta_a = KV (b(t) d - dtheta)`` along a fixed unit joint direction d (the ``none`` motion)."""
-
-    def __init__(self, active, d: np.ndarray, kv: float = KV, profile: Callable[[float], float] = swing_profile):
-        self.active, self.d, self.kv, self.profile = list(active), np.asarray(d, float), kv, profile
-
-    def __call__(self, ctx) -> np.ndarray:
-        return self.kv * (self.profile(ctx.t) * self.d - ctx.state.v[self.active])
-
-
-def fastest_turning_direction(system: System, state: State, partition) -> np.ndarray:
-    """Unit joint velocity (row space of M_bm) that turns the base fastest at zero momentum, at ``state``.
-
-    Top right-singular vector of ``dtheta -> omega_b = -[M_b^-1 M_bm]_angular dtheta`` (free-flyer rows).
-    """
-    dyn = system.dynamics(state.q, state.v)
-    act = list(partition.active)
-    to_omega = -np.linalg.solve(dyn.M[:6, :6], dyn.M[:6, act])[3:6]
-    return np.linalg.svd(to_omega)[2][0]
-
-
-class _Resetting:
-    """A Controller whose callables are reset with it (the runner calls ``reset`` before the run)."""
-
-    def __init__(self, ctrl: Controller, *resettable):
-        self.ctrl, self.resettable = ctrl, resettable
-        self.system = ctrl.system
-
-    def reset(self) -> None:
-        for r in self.resettable:
-            r.reset()
-
-    def step(self, state):
-        return self.ctrl.step(state)
+ETS7_SWING = SineSpeed(0.6, 2 * math.pi * 1.5 / (2 * 0.6))  # joint excursion 1.5 rad per half-period (7.85 s)
 
 
 # ---- the scenarios -----------------------------------------------------------------------------
@@ -160,17 +65,6 @@ class _Setup:
     tool: int = -1
 
 
-def _rns_law(partition, field_: Callable):
-    """Eq. 41's form (Eq. 18 with zero imposed force): ``M_bm^+ (-dM_bm/dt dtheta) + P_bm ddtheta_a``."""
-    act = list(partition.active)
-
-    def law(ctx):
-        c = coupling(ctx.dyn, partition)
-        return cf.eq41_reactionless_acceleration(c.M_bm, c.Mdot_bm, ctx.state.v[act], field_(ctx))
-
-    return law
-
-
 def _reactionless_setup(robot: str, partition_name: str, controller: str) -> _Setup:
     system = rnsqp.load(robot)
     p = system.partition(partition_name)
@@ -181,25 +75,25 @@ def _reactionless_setup(robot: str, partition_name: str, controller: str) -> _Se
     if controller == "none":
         # the plain joint motion closest to the reactionless one: the joint with the largest share of the
         # initial reactionless direction n_bm (j7 on space-arm7, ~99%) alone, same signed speed profile
-        n0 = VectorField(p, profile=swing, initial=_initial_direction(system, p, robot))
         dyn = system.dynamics(state.q, state.v)
-        n = reactionless_vector_field(coupling(dyn, p, with_derivative=False).M_bm, previous=n0.prev)
+        n = reactionless_vector_field(coupling(dyn, p, with_derivative=False).M_bm,
+                                      previous=initial_direction(system, p, robot))
         k = int(np.argmax(np.abs(n)))
         d = np.zeros(p.n_active)
         d[k] = np.sign(n[k])
-        ctrl = Controller(system, JointAcceleration(FixedDirection(p.active, d, profile=swing), name="joint_velocity"))
+        ctrl = Controller(system, JointAcceleration(FixedDirectionField(p.active, d, KV, swing), name="joint_velocity"))
         joint = system.joint_names[[i for i, sl in enumerate(system.dof_slices.values()) if sl.start == p.active[k]][0]]
         metrics["none_motion"] = (f"plain joint-velocity loop on joint {joint} alone (the largest component, "
                                   f"{abs(n[k]):.3f}, of the initial reactionless direction), same speed profile, no RNS level")
         return _Setup(system, ctrl, state, metrics)
     # start toward the side with the most joint range: on space-arm7 that is j7 decreasing (from 0.6 rad)
-    vf = VectorField(p, profile=swing, initial=_initial_direction(system, p, robot))
+    vf = ReactionlessVectorField(p, KV, swing, initial=initial_direction(system, p, robot))
     stack = Reactionless(p) / JointAcceleration(vf, name="ddtheta_a")
-    ctrl = Controller(system, stack, closed_form=_rns_law(p, vf), mode=controller)
-    return _Setup(system, _Resetting(ctrl, vf), state, metrics)
+    ctrl = Controller(system, stack, closed_form=ReactionlessLaw(p, vf), mode=controller)
+    return _Setup(system, ctrl, state, metrics)
 
 
-def _initial_direction(system: System, p, robot: str) -> np.ndarray | None:
+def initial_direction(system: System, p, robot: str) -> np.ndarray | None:
     """Sign hint for n_bm at t = 0: on space-arm7, j7 decreasing (3.6 rad of range that way from 0.6 rad)."""
     if robot != "space-arm7":
         return None
@@ -290,7 +184,7 @@ def run_space_attitude(controller: str = "qp", duration: float | None = None, ou
     p = system.partition("attitude")
     act = list(p.active)
     state, R_home = rotated_home(system, ATT_ERROR_DEG, ATT_AXIS)
-    vf = VectorField(p)
+    vf = ReactionlessVectorField(p, KV, speed_profile)
     metrics = {"partition": "attitude", "rns_dim_full": system.nu - 6, "rns_dim_orientation": system.nu - 3,
                "attitude_kp_per_s2": ATT_KP, "attitude_kd_per_s": ATT_KD, "speed_rad_s": SPEED}
     if controller == "none":
@@ -298,12 +192,7 @@ def run_space_attitude(controller: str = "qp", duration: float | None = None, ou
         metrics["none_motion"] = "the same null-space motion with no attitude feedback"
     else:
         task = BaseAttitude(target=R_home, kp=ATT_KP, kd=ATT_KD)
-
-        def law(ctx):  # Eq. 18: ddtheta = M_bm^+ (F_ext - M_b dV_b - C_b) + P_bm ddtheta_a, F_ext = 0
-            c = coupling(ctx.dyn, p)
-            dV_b = task.rows(ctx).b  # the wanted base angular acceleration
-            return cf.eq18_joint_acceleration(c.M_bm, c.M_b, np.zeros(3), dV_b, coupling_bias(ctx.dyn, p), vf(ctx))
-
+        law = BaseAccelerationLaw(p, task, vf)  # Eq. 18, F_ext = 0, dV_b from the attitude PD
         ctrl = Controller(system, task / JointAcceleration(vf, name="ddtheta_a"), closed_form=law, mode=controller)
     f = system.bridge.free[0]
 
@@ -311,7 +200,7 @@ def run_space_attitude(controller: str = "qp", duration: float | None = None, ou
         R = (f.placement * pin.XYZQUATToSE3(st.q[f.qadr : f.qadr + 7])).rotation
         return {"attitude_error_deg": math.degrees(np.linalg.norm(pin.log3(R_home.T @ R)))}
 
-    setup = _Setup(system, _Resetting(ctrl, vf), state, metrics)
+    setup = _Setup(system, ctrl, state, metrics)
     run = simulate(system, setup.controller, duration, state=state, on_tick=on_tick, progress=progress,
                    controller_name=controller)
     err = run.log["attitude_error_deg"]
