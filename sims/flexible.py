@@ -1,60 +1,11 @@
 """S2 and S3 — damping injection on a flexible base (Nenchev 2013, Sects. 4.1–4.2, Eqs. 20–27), closed loop in MuJoCo.
 
-Two scenarios, each with the controllers ``qp`` (prioritised QP, the closed form computed beside it),
-``closed-form`` (the closed form sends the torques) and ``none`` (no damping injection):
-
-* ``flexible-base`` (S2, robot ``flexible-base``, partition ``base``: 6 elastic base rows bx by bz brx bry brz,
-  7 arm joints, gravity on). The base is released, at rest, from its first (rocking) mode shape scaled to
-  1 deg of tilt about y (:func:`flexible_base_deflection`: bry 1 deg, bx +1.9 mm, brz -0.10 deg); the arm
-  starts at home, at rest. ``qp``/``closed-form``: the arm injects damping (Eqs. 22–23) while its
-  remaining freedom holds the posture. ``none``: the arm is held by the same posture PD, no injection.
-* ``macro-mini`` (S3, robot ``macro-mini``, partition ``macro``: 3 passive elastic macro joints q1..q3, 9 mini
-  joints, zero gravity). Every macro joint starts deflected by MM_DEFLECTION_MRAD; the mini arm makes a
-  reactionless motion (a swing along a kernel direction of M_Mm, tracked through the RNS) throughout.
-  ``qp``/``closed-form``: the mini arm damps the macro vibration (Eq. 27). ``none``: the same swing with
-  zero imposed force (``Reactionless``), no injection.
-
-Stacks (strict priority ``/``) and closed forms:
-
-    flexible-base:  CenteredInertialDamping(base, G_b, rank 4, equilibrium E, centering) / Posture
-                    ddtheta = M_r^+ (G_b V_Y - dM/dt dtheta) + P_r ddtheta_a + M_r^+ F_c      (Eq. 23)
-    macro-mini:     CenteredInertialDamping(macro, G_M, centering) / Posture(swing)
-                    ddq_m = M_Mm^+ (G_M dq_M - dM_Mm/dt dq_m) + P_Mm ddq_ma + M_Mm^+ F_c      (Eq. 27)
-
-with ``ddtheta_a`` the posture's PD acceleration (the lower level), and :mod:`tasks.centered_damping`'s three
-additions, all measured necessary here: (1) flexible-base's 6x7 coupling inertia is ill-conditioned
-(singular values 4.48 2.11 0.99 0.19 0.0093 0.0035 at home; of M_bm + M_b E: 4.99 2.35 0.99 0.19 0.0093
-0.0035): only the rows of the 4 strongest left singular directions
-are imposed (M_r = rank-4 truncation; the two weak directions are the base's sway/yaw, which this arm can
-hardly push: 0.0093 and 0.0035 kg·m per rad/s²); (2) gravity: the base's static equilibrium moves with the arm,
-``X_eq = E (theta - theta_home)``, so the damped quantity is the deflection from it, ``Y = X_b - E dtheta``, and
-the coupling inertia is ``M_bm + M_b E`` (Eq. 21 written in Y; with this the base closes as Eq. 24 in Y exactly
-to first order); (3) centering: Eq. 22 integrates to a coupling momentum ``G (X_b - X_b0)`` that the arm keeps
-forever, so a slow posture PD (0.24 Hz here, 0.06 Hz on macro-mini) also acts in the row space.
-Measured without them (flexible-base, this G_b and deflection; MuJoCo): Eq. 23 as printed (all 6 rows) hits
-joint limits from 0.65 s (62 rad/s at 1 s); rank 4 alone: the arm's weight shift runs away (base tilt -5.3 deg
-at 2.5 s, limits from 1.7 s); rank 4 and E, no centering: the arm drifts with the kept momentum, limits from 3.05 s.
-macro-mini with Eq. 27 as printed (no centering; its 3x9 M_Mm is well conditioned, 272/154/97, and there is
-no gravity): the macro vibration is damped as well (|q_M| 0.03 mrad at 8 s), but the mini arm keeps the absorbed
-momentum and drifts ~0.2 rad/s, 1.2 rad from home at 8 s and growing.
-
-Deflection (flexible-base; the issue says "1 cm / 1 deg"): 1 deg of tilt along the rocking mode (bx follows
-at 1.9 mm). Translation excites the sway modes (2.15/2.17 Hz), whose shapes lie mostly in the two weak
-directions of M_bm: this arm cannot damp them (Eq. 24 with this G_b: zeta 0.041/0.036 vs 0.035 open). Measured
-(MuJoCo, qp) with ``run_flexible_base(initial=...)``: bx 1 cm + bry 1 deg: zeta 0.395 (Eq. 24: 0.382), settling
-4.67 s (the sway rings on); bry 1 deg alone: zeta 0.361, settling 2.59 s; the rocking shape: see metrics.
-
-Damping ratio (flexible-base): predicted from Eq. 24, ``M_b dV + (D_b + G_b) V + K_b dX = 0`` with M_b the base
-CRB inertia at home (``coupling(...).M_b``), D_b the file's dampers, K_b the base rows' stiffness at home
-(springs plus the gravity stiffness dg_b/dX_b, which lowers the rocking stiffness from 700 to 631 N·m/rad);
-eigenvalue of the pencil whose eigenvector matches the measured mode's shape. Measured: modal coordinate
-``eta_k = phi_k^T M_b Y(t)`` of the dominant undamped mode (largest initial modal energy; phi_k mass-normalised
-from (M_b, K_b), independent of G_b) fitted over a window by ``A e^(-s t) cos(w_d t + p) + c0 + c1 t + c2 t^2``
-(nonlinear least squares in s, w_d; the polynomial absorbs the slow centering drift); ``zeta = s / |s + i w_d|``.
-Window: from release until the envelope of |eta_k| has fallen below 5% of its start, at least 3 periods of
-the undamped mode.
-
-Units: SI; base deflections in cm and deg, macro deflections in mrad where the key says so.
+``flexible-base`` (S2): the base is released from 1 deg of its rocking mode; the arm injects damping (Eq. 23,
+:class:`rnsqp.laws.damping.DampingInjectionLaw`) through ``CenteredInertialDamping`` (rank 4, moving
+equilibrium, centering) / ``Posture``. ``macro-mini`` (S3): the mini arm damps the macro joints' vibration
+(Eq. 27) during a reactionless swing. Controllers ``qp``, ``closed-form``, ``none`` (no injection). Eq. 24's
+prediction and the damping-ratio fit: :mod:`rnsqp.laws.modes`. Design, measurements and why each addition to
+Eq. 23 is needed: docs/systems/S2-flexible-base.md and docs/systems/S3-macro-mini.md.
 """
 
 from __future__ import annotations
@@ -65,14 +16,14 @@ from pathlib import Path
 from typing import Callable, Mapping
 
 import numpy as np
-import pinocchio as pin
-import scipy.linalg as sla
-from scipy.optimize import least_squares
 
 import rnsqp
-from rnsqp import closed_form as cf
 from rnsqp.controller import Controller
-from rnsqp.rns import coupling, kernel_basis, pinv
+from rnsqp.laws.damping import DampingInjectionLaw
+from rnsqp.laws.modes import (BaseModel, base_model, eq24_modes, fit_damped_oscillation, fit_window, matched_mode,
+                              modal_gain)
+from rnsqp.laws.references import SineSquaredSwing
+from rnsqp.rns import coupling, kernel_basis
 from rnsqp.runner import Run, decay_amplitude, settling_time, simulate
 from rnsqp.system import State, System
 from tasks import Posture, Reactionless
@@ -111,149 +62,6 @@ MM_CENTERING = (MM_CENTER_W**2, 2.0 * MM_CENTER_ZETA * MM_CENTER_W)
 MM_SWING_RAD = 0.3  # peak-to-peak joint-space amplitude of the reactionless swing (along a unit kernel vector)
 MM_SWING_PERIOD_S = 4.0
 MM_AMPLITUDE_AT_S = 10.0  # issue: amplitude at 10 s over the initial
-
-
-# ---- the linearised flexible base ----------------------------------------------------------------
-@dataclass(frozen=True)
-class BaseModel:
-    """The base rows linearised at home: ``M_b dV + D_b V + K_b dX = -F_bm`` and the gravity shift E.
-
-    ``K_b`` = spring stiffness + gravity stiffness ``dg_b/dX_b``; ``E = -K_b^-1 dg_b/dtheta`` moves the static
-    equilibrium with the arm (zero without gravity). ``omega`` [rad/s], ``Phi`` (columns mass-normalised,
-    ``Phi^T M_b Phi = I``): the undamped modes of (M_b, K_b) with the arm locked. ``M_bm``: the coupling
-    inertia at home (Eq. 7).
-    """
-
-    M_b: np.ndarray
-    M_bm: np.ndarray
-    K_b: np.ndarray
-    D_b: np.ndarray
-    E: np.ndarray
-    omega: np.ndarray
-    Phi: np.ndarray
-
-    @property
-    def frequencies_hz(self) -> np.ndarray:
-        return self.omega / (2 * math.pi)
-
-
-def _gravity_jacobian(system: System, q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
-    """d g / d q at q by central differences of Pinocchio's generalized gravity (no free joint)."""
-    model, data = system.model, system.model.createData()
-    J = np.zeros((system.nv, system.nv))
-    for j in range(system.nv):
-        qp, qm = q.copy(), q.copy()
-        qp[j] += eps
-        qm[j] -= eps
-        J[:, j] = (pin.computeGeneralizedGravity(model, data, qp) - pin.computeGeneralizedGravity(model, data, qm)) / (2 * eps)
-    return J
-
-
-def base_model(system: System, partition) -> BaseModel:
-    """Linearise the partition's base rows at the home keyframe (see :class:`BaseModel`)."""
-    st = system.keyframe()
-    if system.nq != system.nv:
-        raise ValueError(f"robot {system.name!r}: base_model needs a robot without free joints")
-    b, a = list(partition.base), list(partition.active)
-    c = coupling(system.dynamics(st.q, st.v), partition, with_derivative=False)
-    dg = _gravity_jacobian(system, st.q)
-    K = np.diag(system.stiffness[b]) + dg[np.ix_(b, b)]
-    K = 0.5 * (K + K.T)
-    E = -np.linalg.solve(K, dg[np.ix_(b, a)])
-    w2, Phi = sla.eigh(K, c.M_b)
-    return BaseModel(M_b=c.M_b, M_bm=c.M_bm, K_b=K, D_b=np.diag(system.damping[b]), E=E, omega=np.sqrt(w2), Phi=Phi)
-
-
-def modal_gain(model: BaseModel, delta_zeta, subspace: np.ndarray | None = None) -> np.ndarray:
-    """G = M_b Phi diag(2 dzeta_k omega_k) Phi^T M_b (adds dzeta_k to mode k), optionally ``P G P``.
-
-    ``subspace``: orthonormal columns (n x r); the gain is restricted to their span (P = U U^T) so that it only
-    asks for forces the arm can impose well.
-    """
-    dz = np.asarray(delta_zeta, dtype=float)
-    G = model.M_b @ model.Phi @ np.diag(2.0 * dz * model.omega) @ model.Phi.T @ model.M_b
-    if subspace is not None:
-        P = subspace @ subspace.T
-        G = P @ G @ P
-    return 0.5 * (G + G.T)
-
-
-def eq24_modes(model: BaseModel, G: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eq. 24, ``M_b dV + (D_b + G) V + K_b dX = 0``: natural frequencies [Hz], damping ratios, mode shapes.
-
-    From the eigenvalues ``lambda`` of the first-order form (one of each conjugate pair, ascending
-    |lambda|): ``f = |lambda| / 2 pi``, ``zeta = -Re(lambda) / |lambda|``; shapes are the displacement parts.
-    """
-    n = model.M_b.shape[0]
-    A = np.block([[np.zeros((n, n)), np.eye(n)],
-                  [-np.linalg.solve(model.M_b, model.K_b), -np.linalg.solve(model.M_b, model.D_b + G)]])
-    lam, V = np.linalg.eig(A)
-    keep = lam.imag > 0
-    lam, V = lam[keep], V[:n, keep]
-    order = np.argsort(np.abs(lam))
-    lam, V = lam[order], V[:, order]
-    return np.abs(lam) / (2 * math.pi), -lam.real / np.abs(lam), V
-
-
-def matched_mode(model: BaseModel, shapes: np.ndarray, k: int) -> int:
-    """Index of the (complex) shape closest to undamped mode k (mass-weighted modal assurance criterion)."""
-    f = model.M_b @ model.Phi[:, k]
-    mac = [abs(np.vdot(f, shapes[:, j])) ** 2 / np.vdot(shapes[:, j], model.M_b @ shapes[:, j]).real
-           for j in range(shapes.shape[1])]
-    return int(np.argmax(mac))
-
-
-# ---- damping-ratio measurement ------------------------------------------------------------------
-def fit_damped_oscillation(t: np.ndarray, y: np.ndarray) -> dict:
-    """Fit ``A e^(-s t) cos(w_d t + p) + c0 + c1 t + c2 t^2`` to y(t); returns zeta, frequency, residual.
-
-    Variable projection: the 5 linear coefficients are solved by least squares for each (s, w_d), which
-    scipy's ``least_squares`` optimises from several starts (zero-crossing estimate of w_d, s from 0.3 to
-    6 /s). ``zeta = s / sqrt(s^2 + w_d^2)``, ``frequency_hz = sqrt(s^2 + w_d^2) / 2 pi`` (undamped natural
-    frequency of the fitted pole), ``rms_rel`` = residual rms over max |y|.
-    """
-    t = np.asarray(t, dtype=float)
-    y = np.asarray(y, dtype=float)
-    if t.size < 20:
-        raise ValueError("fit_damped_oscillation needs at least 20 samples")
-    span = t[-1] - t[0]
-    tau = (t - t[0]) / span
-
-    def basis(s, wd):
-        e = np.exp(-s * (t - t[0]))
-        return np.stack([e * np.cos(wd * (t - t[0])), e * np.sin(wd * (t - t[0])), np.ones_like(t), tau, tau**2], axis=1)
-
-    def residual(p):
-        B = basis(*p)
-        coef, *_ = np.linalg.lstsq(B, y, rcond=None)
-        return B @ coef - y
-
-    yc = y - np.polyval(np.polyfit(tau, y, 2), tau)
-    zc = np.flatnonzero(np.diff(np.sign(yc)) != 0)
-    wd0 = math.pi / float(np.median(np.diff(t[zc]))) if zc.size > 2 else 2 * math.pi / span
-    best = None
-    for s0 in (0.3, 1.0, 3.0, 6.0):
-        for wf in (0.8, 1.0, 1.25):
-            r = least_squares(residual, [s0, wd0 * wf], bounds=([0.0, 0.1], [200.0, 500.0]))
-            if best is None or r.cost < best.cost:
-                best = r
-    s, wd = best.x
-    wn = math.hypot(s, wd)
-    return {"zeta": s / wn, "frequency_hz": wn / (2 * math.pi),
-            "rms_rel": float(np.sqrt(np.mean(best.fun**2)) / max(np.max(np.abs(y)), 1e-300))}
-
-
-def fit_window(t: np.ndarray, y: np.ndarray, period: float, band: float = 0.05, min_periods: float = 3.0) -> float:
-    """End of the fit window [s]: the envelope of |y| (running max over one period, looking ahead) first
-    falls below ``band`` of its start, but not before ``min_periods`` periods; clipped to the record."""
-    t = np.asarray(t, dtype=float)
-    a = np.abs(np.asarray(y, dtype=float))
-    dt = float(np.median(np.diff(t)))
-    n = max(1, int(round(period / dt)))
-    env = np.array([a[i : i + n].max() for i in range(0, a.size)])
-    below = np.flatnonzero(env < band * env[0])
-    end = t[below[0]] if below.size else t[-1]
-    return float(min(max(end, t[0] + min_periods * period), t[-1]))
 
 
 # ---- flexible-base: design and run ----------------------------------------------------------------
@@ -299,23 +107,6 @@ def _check_active_is_actuated(system: System, partition) -> None:
         raise ValueError(f"robot {system.name!r}: the closed forms here need active joints == actuated joints in order")
 
 
-def eq23_law(task: CenteredInertialDamping, posture: Posture, G: np.ndarray, macro: bool = False) -> Callable:
-    """Eq. 23 (Eq. 27 with ``macro``) on the task's terms, ddtheta_a = the posture's PD acceleration.
-
-    ``ddtheta = M_r^+ (G V - dM/dt dtheta) + P_r ddtheta_a + M_r^+ F_c`` (the last term: the centering
-    force, see tasks/centered_damping.py). Returns the active joints' accelerations (actuator order).
-    """
-    law_fn = cf.eq27_macro_damping_acceleration if macro else cf.eq23_damping_acceleration
-
-    def law(ctx):
-        d = task.terms(ctx)
-        th = ctx.state.v[list(task.partition.active)]
-        a = posture.rows(ctx).b  # the lower level's wanted acceleration over the same joints
-        return law_fn(d.M_r, d.Mdot, G, d.V, th, a) + pinv(d.M_r) @ d.F_c
-
-    return law
-
-
 @dataclass
 class _Setup:
     system: System
@@ -351,7 +142,7 @@ def _flexible_setup(controller: str, initial=None) -> tuple[_Setup, FlexibleBase
         metrics["none_motion"] = "arm held at home by the posture PD alone, no damping injection"
         return _Setup(system, p, ctrl, state, None, metrics), des
     task = CenteredInertialDamping(p, des.G_b, rank=FB_RANK, equilibrium=des.model.E, centering=FB_CENTERING)
-    ctrl = Controller(system, task / posture, closed_form=eq23_law(task, posture, des.G_b), mode=controller)
+    ctrl = Controller(system, task / posture, closed_form=DampingInjectionLaw(task, posture, des.G_b), mode=controller)
     metrics.update({"rank": FB_RANK, "centering_kp_per_s2": FB_CENTERING[0], "centering_kd_per_s": FB_CENTERING[1],
                     "delta_zeta_nominal": FB_DELTA_ZETA, "damped_modes": list(FB_DAMPED_MODES)})
     return _Setup(system, p, ctrl, state, task, metrics), des
@@ -459,22 +250,6 @@ def _eq24_springs_only(system: System, p, model: BaseModel, G: np.ndarray, mode:
 
 
 # ---- macro-mini: design and run --------------------------------------------------------------------
-@dataclass(frozen=True)
-class Swing:
-    """``q_ref(t) = q0 + A sin^2(pi t / T) d``: a smooth back-and-forth joint motion (starts at rest)."""
-
-    q0: np.ndarray
-    direction: np.ndarray
-    amplitude: float
-    period: float
-
-    def sample(self, t: float):
-        w = 2 * math.pi / self.period
-        s = 0.5 * self.amplitude
-        return (self.q0 + s * (1 - math.cos(w * t)) * self.direction, s * w * math.sin(w * t) * self.direction,
-                s * w * w * math.cos(w * t) * self.direction)
-
-
 def swing_direction(system: System, partition) -> np.ndarray:
     """Unit vector of ker M_Mm at home: the projection of (1, ..., 1) onto the RNS (any kernel vector would do)."""
     st = system.keyframe()
@@ -497,7 +272,7 @@ def _macro_setup(controller: str) -> tuple[_Setup, BaseModel]:
     q0[list(p.base)] += 1e-3 * MM_DEFLECTION_MRAD
     state = State(q=q0, v=np.zeros(system.nv))
     th_home = system.joint_positions(st.q)[list(p.active)]
-    swing = Swing(th_home, swing_direction(system, p), MM_SWING_RAD, MM_SWING_PERIOD_S)
+    swing = SineSquaredSwing(th_home, swing_direction(system, p), MM_SWING_RAD, MM_SWING_PERIOD_S)
     posture = Posture(target=swing, kp=POSTURE_KP, kd=POSTURE_KD, name="swing")
     metrics = {"partition": "macro", "swing_amplitude_rad": MM_SWING_RAD, "swing_period_s": MM_SWING_PERIOD_S,
                "swing_direction": swing.direction.tolist(), "posture_kp_per_s2": POSTURE_KP, "posture_kd_per_s": POSTURE_KD}
@@ -507,7 +282,7 @@ def _macro_setup(controller: str) -> tuple[_Setup, BaseModel]:
         return _Setup(system, p, ctrl, state, None, metrics), model
     G = macro_mini_gain(model)
     task = CenteredInertialDamping(p, G, centering=MM_CENTERING)
-    ctrl = Controller(system, task / posture, closed_form=eq23_law(task, posture, G, macro=True), mode=controller)
+    ctrl = Controller(system, task / posture, closed_form=DampingInjectionLaw(task, posture, G, macro=True), mode=controller)
     metrics.update({"centering_kp_per_s2": MM_CENTERING[0], "centering_kd_per_s": MM_CENTERING[1],
                     "delta_zeta_nominal": list(MM_DELTA_ZETA)})
     return _Setup(system, p, ctrl, state, task, metrics), model

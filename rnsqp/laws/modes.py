@@ -1,0 +1,190 @@
+"""The flexible base's modes (Eq. 24), the damping gains that place them, and a damping-ratio fit.
+
+With the joints imposing ``F_bm = G V_b`` (Eq. 22), the base rows close as Eq. 24,
+
+    M_b dV_b + (D_b + G) V_b + K_b dX_b = 0,
+
+linearised at the home keyframe (:func:`base_model`; ``K_b`` includes the gravity stiffness). Here: the
+undamped modes of (M_b, K_b), a modal damping gain (:func:`modal_gain`), Eq. 24's frequencies and damping
+ratios (:func:`eq24_modes`), the per-axis gain of a diagonal base (:func:`axis_damping_gain`), and the
+measurement of a damping ratio from a modal coordinate's free decay (:func:`fit_damped_oscillation`).
+Units: SI (kg, kg·m², N/m, N·m/rad, N·s/m, N·m·s/rad); frequencies in Hz where the name says so.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg as sla
+from scipy.optimize import least_squares
+
+from ..rns import coupling
+
+
+# ---- the linearised base and Eq. 24 ------------------------------------------------------------
+@dataclass(frozen=True)
+class BaseModel:
+    """The base rows linearised at home: ``M_b dV + D_b V + K_b dX = -F_bm`` and the gravity shift E.
+
+    ``K_b`` = spring stiffness + gravity stiffness ``dg_b/dX_b``; ``E = -K_b^-1 dg_b/dtheta`` moves the static
+    equilibrium with the arm (zero without gravity). ``omega`` [rad/s], ``Phi`` (columns mass-normalised,
+    ``Phi^T M_b Phi = I``): the undamped modes of (M_b, K_b) with the arm locked. ``M_bm``: the coupling
+    inertia at home (Eq. 7).
+    """
+
+    M_b: np.ndarray
+    M_bm: np.ndarray
+    K_b: np.ndarray
+    D_b: np.ndarray
+    E: np.ndarray
+    omega: np.ndarray
+    Phi: np.ndarray
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        return self.omega / (2 * math.pi)
+
+
+def gravity_jacobian(system, q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+    """d g / d q at q by central differences of Pinocchio's generalized gravity (no free joint)."""
+    model, data = system.model, system.model.createData()
+    J = np.zeros((system.nv, system.nv))
+    for j in range(system.nv):
+        qp, qm = q.copy(), q.copy()
+        qp[j] += eps
+        qm[j] -= eps
+        J[:, j] = (pin.computeGeneralizedGravity(model, data, qp) - pin.computeGeneralizedGravity(model, data, qm)) / (2 * eps)
+    return J
+
+
+def base_model(system, partition) -> BaseModel:
+    """Linearise the partition's base rows at the home keyframe (see :class:`BaseModel`)."""
+    st = system.keyframe()
+    if system.nq != system.nv:
+        raise ValueError(f"robot {system.name!r}: base_model needs a robot without free joints")
+    b, a = list(partition.base), list(partition.active)
+    c = coupling(system.dynamics(st.q, st.v), partition, with_derivative=False)
+    dg = gravity_jacobian(system, st.q)
+    K = np.diag(system.stiffness[b]) + dg[np.ix_(b, b)]
+    K = 0.5 * (K + K.T)
+    E = -np.linalg.solve(K, dg[np.ix_(b, a)])
+    w2, Phi = sla.eigh(K, c.M_b)
+    return BaseModel(M_b=c.M_b, M_bm=c.M_bm, K_b=K, D_b=np.diag(system.damping[b]), E=E, omega=np.sqrt(w2), Phi=Phi)
+
+
+def modal_gain(model: BaseModel, delta_zeta, subspace: np.ndarray | None = None) -> np.ndarray:
+    """G = M_b Phi diag(2 dzeta_k omega_k) Phi^T M_b (adds dzeta_k to mode k), optionally ``P G P``.
+
+    ``subspace``: orthonormal columns (n x r); the gain is restricted to their span (P = U U^T) so that it only
+    asks for forces the arm can impose well.
+    """
+    dz = np.asarray(delta_zeta, dtype=float)
+    G = model.M_b @ model.Phi @ np.diag(2.0 * dz * model.omega) @ model.Phi.T @ model.M_b
+    if subspace is not None:
+        P = subspace @ subspace.T
+        G = P @ G @ P
+    return 0.5 * (G + G.T)
+
+
+def eq24_modes(model: BaseModel, G: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. 24, ``M_b dV + (D_b + G) V + K_b dX = 0``: natural frequencies [Hz], damping ratios, mode shapes.
+
+    From the eigenvalues ``lambda`` of the first-order form (one of each conjugate pair, ascending
+    |lambda|): ``f = |lambda| / 2 pi``, ``zeta = -Re(lambda) / |lambda|``; shapes are the displacement parts.
+    """
+    n = model.M_b.shape[0]
+    A = np.block([[np.zeros((n, n)), np.eye(n)],
+                  [-np.linalg.solve(model.M_b, model.K_b), -np.linalg.solve(model.M_b, model.D_b + G)]])
+    lam, V = np.linalg.eig(A)
+    keep = lam.imag > 0
+    lam, V = lam[keep], V[:n, keep]
+    order = np.argsort(np.abs(lam))
+    lam, V = lam[order], V[:, order]
+    return np.abs(lam) / (2 * math.pi), -lam.real / np.abs(lam), V
+
+
+def matched_mode(model: BaseModel, shapes: np.ndarray, k: int) -> int:
+    """Index of the (complex) shape closest to undamped mode k (mass-weighted modal assurance criterion)."""
+    f = model.M_b @ model.Phi[:, k]
+    mac = [abs(np.vdot(f, shapes[:, j])) ** 2 / np.vdot(shapes[:, j], model.M_b @ shapes[:, j]).real
+           for j in range(shapes.shape[1])]
+    return int(np.argmax(mac))
+
+
+
+def axis_damping_gain(system, joints: Sequence[str], zeta: float) -> np.ndarray:
+    """G (diagonal, N·m·s/rad per hinge) that gives each base axis the damping ratio ``zeta`` (Eq. 24 per axis).
+
+    For a base whose inertia at home is diagonal over ``joints`` (each axis its own mode):
+    ``zeta = (D + G) / (2 sqrt(K M))``, so ``G = 2 zeta sqrt(K M) - D`` with K, D the file's springs and dampers.
+    """
+    b = [system.dof_slices[j].start for j in joints]
+    st = system.keyframe()
+    M = system.dynamics(st.q, st.v).M[np.ix_(b, b)]
+    K, D = system.stiffness[b], system.damping[b]
+    return np.diag(2.0 * zeta * np.sqrt(K * np.diag(M)) - D)
+
+
+def axis_damping_ratio(system, joints: Sequence[str]) -> np.ndarray:
+    """Damping ratio of each base axis at home without injection, ``D / (2 sqrt(K M))``."""
+    b = [system.dof_slices[j].start for j in joints]
+    st = system.keyframe()
+    M = np.diag(system.dynamics(st.q, st.v).M[np.ix_(b, b)])
+    return system.damping[b] / (2.0 * np.sqrt(system.stiffness[b] * M))
+
+
+# ---- measuring a damping ratio --------------------------------------------------------------------
+def fit_damped_oscillation(t: np.ndarray, y: np.ndarray) -> dict:
+    """Fit ``A e^(-s t) cos(w_d t + p) + c0 + c1 t + c2 t^2`` to y(t); returns zeta, frequency, residual.
+
+    Variable projection: the 5 linear coefficients are solved by least squares for each (s, w_d), which
+    scipy's ``least_squares`` optimises from several starts (zero-crossing estimate of w_d, s from 0.3 to
+    6 /s). ``zeta = s / sqrt(s^2 + w_d^2)``, ``frequency_hz = sqrt(s^2 + w_d^2) / 2 pi`` (undamped natural
+    frequency of the fitted pole), ``rms_rel`` = residual rms over max |y|.
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if t.size < 20:
+        raise ValueError("fit_damped_oscillation needs at least 20 samples")
+    span = t[-1] - t[0]
+    tau = (t - t[0]) / span
+
+    def basis(s, wd):
+        e = np.exp(-s * (t - t[0]))
+        return np.stack([e * np.cos(wd * (t - t[0])), e * np.sin(wd * (t - t[0])), np.ones_like(t), tau, tau**2], axis=1)
+
+    def residual(p):
+        B = basis(*p)
+        coef, *_ = np.linalg.lstsq(B, y, rcond=None)
+        return B @ coef - y
+
+    yc = y - np.polyval(np.polyfit(tau, y, 2), tau)
+    zc = np.flatnonzero(np.diff(np.sign(yc)) != 0)
+    wd0 = math.pi / float(np.median(np.diff(t[zc]))) if zc.size > 2 else 2 * math.pi / span
+    best = None
+    for s0 in (0.3, 1.0, 3.0, 6.0):
+        for wf in (0.8, 1.0, 1.25):
+            r = least_squares(residual, [s0, wd0 * wf], bounds=([0.0, 0.1], [200.0, 500.0]))
+            if best is None or r.cost < best.cost:
+                best = r
+    s, wd = best.x
+    wn = math.hypot(s, wd)
+    return {"zeta": s / wn, "frequency_hz": wn / (2 * math.pi),
+            "rms_rel": float(np.sqrt(np.mean(best.fun**2)) / max(np.max(np.abs(y)), 1e-300))}
+
+
+def fit_window(t: np.ndarray, y: np.ndarray, period: float, band: float = 0.05, min_periods: float = 3.0) -> float:
+    """End of the fit window [s]: the envelope of |y| (running max over one period, looking ahead) first
+    falls below ``band`` of its start, but not before ``min_periods`` periods; clipped to the record."""
+    t = np.asarray(t, dtype=float)
+    a = np.abs(np.asarray(y, dtype=float))
+    dt = float(np.median(np.diff(t)))
+    n = max(1, int(round(period / dt)))
+    env = np.array([a[i : i + n].max() for i in range(0, a.size)])
+    below = np.flatnonzero(env < band * env[0])
+    end = t[below[0]] if below.size else t[-1]
+    return float(min(max(end, t[0] + min_periods * period), t[-1]))
