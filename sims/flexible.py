@@ -20,7 +20,7 @@ import numpy as np
 import rnsqp
 from rnsqp.controller import Controller
 from rnsqp.laws.damping import DampingInjectionLaw
-from rnsqp.laws.modes import (BaseModel, base_model, eq24_modes, fit_damped_oscillation, fit_window, matched_mode,
+from rnsqp.laws.modes import (BaseModel, base_model, dominant_mode, eq24_mode, eq24_modes, measured_damping_ratio,
                               modal_gain)
 from rnsqp.laws.references import SineSquaredSwing
 from rnsqp.rns import coupling, kernel_basis
@@ -36,27 +36,16 @@ CONTROLLERS = ("qp", "closed-form", "none")
 # ---- flexible-base (S2) ------------------------------------------------------------------------
 FB_TILT_DEG = 1.0  # initial tilt of the base about y along its first mode shape
 FB_RANK = 4  # rows imposed: the 4 strongest left singular directions of M_bm + M_b E (gap s4/s5 ~ 20)
-# Added modal damping on the two rocking modes (1.35 Hz, nearly degenerate: about x and about y), before
-# the rank-4 restriction. Eq. 24 then predicts 0.38 (the y-rocking mode that is excited) and 0.31: in
-# the 0.3-0.7 range, and the impulse the arm absorbs, G_b X0 ~ 0.8 N·m·s, moves its joints < 0.1 rad.
-FB_DELTA_ZETA = 0.24
-FB_DAMPED_MODES = (0, 1)
-# Centering: a slow posture PD in the row space (0.24 Hz, well below the 1.35 Hz rocking, zeta_c 0.85);
-# its force at the rocking frequency is ~(kp + i w kd)/w^2 = 4% (in phase) of the damping force. Faster
-# centering returns the arm (and its gravity load on the base) sooner but perturbs Eq. 24 more:
-# linear-model scan, kd/w ~ 0.3 moves the rocking zeta by ~10%.
-FB_CENTER_W, FB_CENTER_ZETA = 1.5, 0.85  # rad/s, -
+FB_DELTA_ZETA, FB_DAMPED_MODES = 0.24, (0, 1)  # added modal damping on the two rocking modes (docs: why)
+FB_CENTER_W, FB_CENTER_ZETA = 1.5, 0.85  # rad/s, -: the slow centering PD (0.24 Hz, below the 1.35 Hz rocking)
 FB_CENTERING = (FB_CENTER_W**2, 2.0 * FB_CENTER_ZETA * FB_CENTER_W)  # (kp 1/s^2, kd 1/s)
 POSTURE_KP, POSTURE_KD = 25.0, 10.0  # 1/s^2, 1/s: the arm's posture PD (lower level; `none` holds the arm with it)
 FB_SETTLE_BAND = 0.05  # 5% band (issue)
-# Deflection norm: slides in cm, hinges in deg, so that "1 cm / 1 deg" both count as 1.
-FB_SCALE = np.array([0.01, 0.01, 0.01, math.radians(1.0), math.radians(1.0), math.radians(1.0)])
+FB_SCALE = np.array([0.01, 0.01, 0.01, math.radians(1.0), math.radians(1.0), math.radians(1.0)])  # 1 cm ~ 1 deg
 
 # ---- macro-mini (S3) ---------------------------------------------------------------------------
 MM_DEFLECTION_MRAD = 2.0  # initial deflection of each macro joint
-# Added modal damping per macro mode (0.30, 0.37, 0.78 Hz): most on the slowest, which dominates the
-# amplitude at 10 s. The absorbed impulse G_M X0 makes the mini arm swing out ~0.5 rad under centering.
-MM_DELTA_ZETA = (0.25, 0.20, 0.15)
+MM_DELTA_ZETA = (0.25, 0.20, 0.15)  # added modal damping per macro mode (0.30, 0.37, 0.78 Hz)
 MM_CENTER_W, MM_CENTER_ZETA = 0.4, 0.85  # rad/s (0.06 Hz, below the 1.89 rad/s slowest macro mode), -
 MM_CENTERING = (MM_CENTER_W**2, 2.0 * MM_CENTER_ZETA * MM_CENTER_W)
 MM_SWING_RAD = 0.3  # peak-to-peak joint-space amplitude of the reactionless swing (along a unit kernel vector)
@@ -75,9 +64,11 @@ class FlexibleBaseDesign:
     coupling_singular_values: np.ndarray  # of M_bm at home
     X0: np.ndarray  # initial deflection (base coordinates, m and rad)
     mode: int  # dominant undamped mode of X0 (the one measured)
-    eq24_frequency_hz: np.ndarray
-    eq24_zeta: np.ndarray
-    eq24_index: int  # the Eq. 24 mode matched to `mode`
+
+    @property
+    def eq24(self) -> tuple[float, float, np.ndarray]:
+        """Eq. 24's (frequency [Hz], damping ratio) of the measured mode with G_b, and every mode's ratio."""
+        return eq24_mode(self.model, self.G_b, self.mode)
 
 
 def flexible_base_deflection(model: BaseModel, tilt_deg: float = FB_TILT_DEG) -> np.ndarray:
@@ -89,17 +80,13 @@ def flexible_base_deflection(model: BaseModel, tilt_deg: float = FB_TILT_DEG) ->
 
 def flexible_base_design(system: System, partition) -> FlexibleBaseDesign:
     model = base_model(system, partition)
-    Mt = model.M_bm + model.M_b @ model.E
-    U = np.linalg.svd(Mt)[0][:, :FB_RANK]
+    U = np.linalg.svd(model.M_bm + model.M_b @ model.E)[0][:, :FB_RANK]
     dz = np.zeros(len(model.omega))
     dz[list(FB_DAMPED_MODES)] = FB_DELTA_ZETA
     G = modal_gain(model, dz, subspace=U)
     X0 = flexible_base_deflection(model)
-    energy = model.omega**2 * (model.Phi.T @ model.M_b @ X0) ** 2
-    mode = int(np.argmax(energy))
-    f24, z24, shapes = eq24_modes(model, G)
     return FlexibleBaseDesign(model=model, G_b=G, U_r=U, coupling_singular_values=np.linalg.svd(model.M_bm, compute_uv=False),
-                              X0=X0, mode=mode, eq24_frequency_hz=f24, eq24_zeta=z24, eq24_index=matched_mode(model, shapes, mode))
+                              X0=X0, mode=dominant_mode(model, X0))
 
 
 def _check_active_is_actuated(system: System, partition) -> None:
@@ -129,8 +116,7 @@ def _flexible_setup(controller: str, initial=None) -> tuple[_Setup, FlexibleBase
     des = flexible_base_design(system, p)
     if initial is not None:  # another initial deflection (m, rad); the measured mode follows its modal energy
         des.X0 = np.asarray(initial, dtype=float).reshape(p.n_base)
-        des.mode = int(np.argmax(des.model.omega**2 * (des.model.Phi.T @ des.model.M_b @ des.X0) ** 2))
-        des.eq24_index = matched_mode(des.model, eq24_modes(des.model, des.G_b)[2], des.mode)
+        des.mode = dominant_mode(des.model, des.X0)
     st = system.keyframe()
     q0 = st.q.copy()
     q0[list(p.base)] += des.X0  # home is the static equilibrium (springref); the deflection is from it
@@ -188,8 +174,7 @@ def _flexible_metrics(run: Run, setup: _Setup, des: FlexibleBaseDesign, controll
     e, eY = np.linalg.norm(X / FB_SCALE, axis=1), np.linalg.norm(Y / FB_SCALE, axis=1)
     run.log["deflection_norm"] = e
     G = des.G_b if controller != "none" else np.zeros_like(des.G_b)
-    f24, z24, shapes = eq24_modes(model, G)
-    j = matched_mode(model, shapes, des.mode)
+    f24, z24, z_all = eq24_mode(model, G, des.mode)
     m.update({
         "base_deflection_initial_cm_deg": (des.X0 / FB_SCALE).tolist(),
         "deflection": (f"first (rocking) mode shape scaled to {FB_TILT_DEG:g} deg of tilt about y, from the static equilibrium"
@@ -199,29 +184,18 @@ def _flexible_metrics(run: Run, setup: _Setup, des: FlexibleBaseDesign, controll
         "G_b": G.tolist(),
         "K_b": model.K_b.tolist(),
         "damped_mode_index": des.mode,
-        "damping_ratio_predicted": float(z24[j]),
-        "damping_ratio_predicted_frequency_hz": float(f24[j]),
-        "damping_ratio_predicted_all_modes": z24.tolist(),
-        "damping_ratio_predicted_springs_only_K": _eq24_springs_only(system, p, model, G, des.mode),
+        "damping_ratio_predicted": z24,
+        "damping_ratio_predicted_frequency_hz": f24,
+        "damping_ratio_predicted_all_modes": z_all.tolist(),
+        "damping_ratio_predicted_springs_only_K": eq24_mode(model, G, des.mode, K_b=np.diag(system.stiffness[b]))[1],
         "damping_measurement": ("fit of A e^-st cos(w_d t + p) + quadratic to the modal coordinate phi_k^T M_b Y(t), "
                                 "Y = base deflection from the static equilibrium of the current arm posture"),
     })
-    # measured damping ratio of the dominant mode
-    eta = Y @ model.M_b @ model.Phi[:, des.mode]
-    period = 2 * math.pi / model.omega[des.mode]
-    ok = np.isfinite(eta)
-    t = run.t[ok]
-    if t.size > 20 and t[-1] - t[0] >= 2.0 * period:
-        end = fit_window(t, eta[ok], period)
-        sel = t <= end
-        fit = fit_damped_oscillation(t[sel], eta[ok][sel])
-        m["damping_ratio_measured"] = fit["zeta"]
-        m["damping_ratio_measured_frequency_hz"] = fit["frequency_hz"]
-        m["damping_fit_window_s"] = end
-        m["damping_fit_rms_rel"] = fit["rms_rel"]
-        m["damping_ratio_error_rel"] = fit["zeta"] / float(z24[j]) - 1.0
-    else:
-        m["damping_ratio_measured"] = None
+    fit = measured_damping_ratio(run.t, Y, model, des.mode)  # the dominant mode's free decay
+    m["damping_ratio_measured"] = None if fit is None else fit["zeta"]
+    if fit is not None:
+        m.update({"damping_ratio_measured_frequency_hz": fit["frequency_hz"], "damping_fit_window_s": fit["window_s"],
+                  "damping_fit_rms_rel": fit["rms_rel"], "damping_ratio_error_rel": fit["zeta"] / z24 - 1.0})
     # settling: last time outside 5% of the initial deflection (norm, to the home equilibrium)
     settled = bool(e[-1] <= FB_SETTLE_BAND * e[0])
     m["settling_time_s"] = settling_time(run.t, e, FB_SETTLE_BAND, final=0.0) if settled else None
@@ -238,15 +212,6 @@ def _flexible_metrics(run: Run, setup: _Setup, des: FlexibleBaseDesign, controll
     if "coupling_sv" in run.log:
         sv = run.log["coupling_sv"]
         m["coupling_sv_gap_min"] = float(np.nanmin(sv[:, FB_RANK - 1] / sv[:, FB_RANK]))  # s_r / s_(r+1) over the run
-
-
-def _eq24_springs_only(system: System, p, model: BaseModel, G: np.ndarray, mode: int) -> float:
-    """Eq. 24's prediction with K_b = the springs alone (no gravity stiffness), for comparison."""
-    b = list(p.base)
-    K = np.diag(system.stiffness[b])
-    alt = BaseModel(model.M_b, model.M_bm, K, model.D_b, model.E, model.omega, model.Phi)
-    f, z, shapes = eq24_modes(alt, G)
-    return float(z[matched_mode(model, shapes, mode)])
 
 
 # ---- macro-mini: design and run --------------------------------------------------------------------
@@ -309,7 +274,7 @@ def _macro_metrics(run: Run, setup: _Setup, model: BaseModel, controller: str) -
     nrm = 1e3 * np.linalg.norm(qM, axis=1)
     run.log["macro_deflection_norm_mrad"] = nrm
     G = macro_mini_gain(model) if controller != "none" else np.zeros((len(b), len(b)))
-    f24, z24, _ = eq24_modes(model, G)
+    z24 = eq24_modes(model, G)[1]
     period = 2 * math.pi / model.omega.min()  # the slowest macro mode (3.3 s)
     m.update({
         "macro_modes_hz": model.frequencies_hz.tolist(),

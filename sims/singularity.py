@@ -20,17 +20,17 @@ and the joint-limit rows can bound the QP: :func:`sweep` reports what it does.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from scipy.optimize import minimize
 
 import rnsqp
-from rnsqp import closed_form as cf
 from rnsqp.controller import Controller
-from rnsqp.rns import coupling, coupling_bias, pinv
+from rnsqp.laws.reactionless import PseudoinverseLaw
+from rnsqp.laws.singularities import find_singular as _find_singular
+from rnsqp.laws.singularities import q_index, relative_sigma_min
+from rnsqp.rns import coupling_bias
 from rnsqp.system import State, System
 from tasks import BaseAttitude, ImposedForce
 from tasks.damping import InertialDamping
@@ -82,44 +82,9 @@ CASES: tuple[Case, ...] = (
 )
 
 
-def _q_index(system: System, dofs) -> np.ndarray:
-    """Configuration indices of scalar dofs (after any free joint's quaternion)."""
-    return np.array([d + system._q_offset(d) for d in dofs], dtype=int)
-
-
-def relative_sigma_min(system: System, partition, q: np.ndarray) -> tuple[float, float]:
-    """(sigma_min / sigma_max, sigma_min) of M_bm at q [units of M_bm: kg·m or kg·m²]."""
-    M = coupling(system.dynamics(q, np.zeros(system.nv)), partition, with_derivative=False).M_bm
-    s = np.linalg.svd(M, compute_uv=False)
-    return float(s[-1] / s[0]), float(s[-1])
-
-
 def find_singular(system: System, partition, starts: int = 3, seed: int = 0) -> np.ndarray:
-    """A configuration where M_bm is rank deficient: minimise sigma_min/sigma_max over the active joints.
-
-    Nelder–Mead from home and from ``starts - 1`` seeded perturbations of it; the best is returned.
-    """
-    home = system.keyframe("home").q
-    qi = _q_index(system, partition.active)
-    lo = system.model.lowerPositionLimit[qi] + RANGE_MARGIN
-    hi = system.model.upperPositionLimit[qi] - RANGE_MARGIN
-    rng = np.random.default_rng(seed)
-
-    def f(x):
-        q = home.copy()
-        q[qi] = x
-        return relative_sigma_min(system, partition, q)[0]
-
-    best = None
-    for k in range(starts):
-        x0 = home[qi] if k == 0 else np.clip(home[qi] + rng.normal(0.0, 0.5, qi.size), lo, hi)
-        res = minimize(f, x0, method="Nelder-Mead", bounds=list(zip(lo, hi)),
-                       options={"maxiter": 4000, "xatol": 1e-10, "fatol": 1e-15})
-        if best is None or res.fun < best.fun:
-            best = res
-    q = home.copy()
-    q[qi] = best.x
-    return q
+    """:func:`rnsqp.laws.singularities.find_singular` with this study's margin from the joint limits."""
+    return _find_singular(system, partition, starts, seed, RANGE_MARGIN)
 
 
 def _base_velocity(system: System, partition, q: np.ndarray, v: np.ndarray, case: Case) -> np.ndarray:
@@ -143,7 +108,7 @@ def path_states(system: System, partition, q_star: np.ndarray, case: Case, speed
     samples at ``(k + 1/2) speed dt`` so the closest is half a step from q*.
     """
     home = system.keyframe("home").q
-    qi = _q_index(system, partition.active)
+    qi = q_index(system, partition.active)
     d = q_star[qi] - home[qi]
     d = d / np.linalg.norm(d)
     h = speed * dt
@@ -184,13 +149,7 @@ def make_stack(system: System, case: Case, damping: float = 0.0):
         def rhs(ctx, c):  # Eqs. 17, 23: F_ref - dM_bm/dt dtheta
             return task.imposed_force_reference(ctx) - c.Mdot_bm @ ctx.state.v[act]
 
-    def law(ctx):
-        c = coupling(ctx.dyn, p)
-        out = np.full(system.nv, np.nan)
-        out[system.actuated] = 0.0  # actuated joints outside the partition: minimum norm, as the QP
-        out[act] = cf.rns_acceleration(c.M_bm, rhs(ctx, c), inverse=pinv(c.M_bm, UNDAMPED_RTOL))
-        return out
-
+    law = PseudoinverseLaw(system, p, rhs, UNDAMPED_RTOL)  # zero on actuated joints outside the partition, as the QP
     return task, law
 
 

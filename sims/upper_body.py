@@ -1,59 +1,11 @@
 """S4 — humanoid upper body on a flexible base (Nenchev 2013, Sect. 4.3, Eqs. 28–30), closed loop in MuJoCo.
 
-Robot ``upper-body`` (Rollin' Justin class, gravity on): a 150 kg platform on two elastic hinges
-(``base_pitch`` ~2.9 Hz, ``base_roll`` ~3.5 Hz, damping ratio 0.05; the home key is the static
-equilibrium), torso t1..t3, right arm r1..r7, left arm l1..l7. The right hand moves REACH_M forward along a
-minimum-jerk line in REACH_TIME_S, from a start posture 20 cm behind its home position to the home
-position (see :func:`start_state`: a forward reach from home ends at the edge of the workspace); the
-start is the static equilibrium of that posture. The other joints react according to the controller:
-
-* scenario ``upper-body`` (partition ``compensate-left``, degree of redundancy 7 - 2 = 5): the left arm
-  compensates the right arm's reaction on the base and injects damping (Eq. 30); the torso is held.
-* scenario ``upper-body-torso`` (``compensate-left-torso``, 10 - 2 = 8): torso and left arm compensate.
-* controller ``none`` (both scenarios, the same run): the same right-hand reach with torso and left arm
-  held by a stiff posture PD: no compensation, the base takes the whole reaction.
-* controller ``qp-balance``: ``qp`` whose RNS input ddq_ca also holds the static load (see Gravity).
-
-Stack of ``qp`` / ``closed-form`` / ``qp-balance`` (strict priority ``/``; ``+`` within a level):
-
-    1. EndLinkMotion(right_hand, MinJerkLine, position)  [+ Posture(torso), upper-body only]
-    2. CompensatingSubsystem(partition, task_joints = [torso +] right arm, G_c, nonlinear="coriolis")
-    3. NullSpacePosture.of_frame(right_hand, right arm)     (I - J_r^+ J_r) ddq_ra   [+ StaticBalance]
-    4. NullSpacePosture.of_coupling(partition)              P_bc ddq_ca of Eq. 30
-
-and of ``none``: 1. hand + Posture(torso + left arm); 2. the right-arm null-space posture.
-
-Closed form (:func:`eq30_law`): Eq. 30, ``ddq_c = M_bc^+ (G_c V_b - M_br ddq_r - N) + P_bc ddq_ca``, with
-the task arm's ``ddq_r`` from the resolved-acceleration law of its hand, ``ddq_r = J_r^+ (a_hand - J_b dV_b
-- J_h ddq_h - J_c ddq_c) + (I - J_r^+ J_r) ddq_ra``: the same hand rows as level 1 (PD on the min-jerk
-reference, drift dJ/dt v, world Jacobian J), the base acceleration that Eq. 29 predicts once Eq. 30 holds,
-``M_b dV_b = -h_b - (G_c V_b - N)``, and the held torso's PD acceleration ddq_h. In ``upper-body-torso``
-the torso is in the compensating set and carries the right shoulder (J_c != 0): ddq_r and ddq_c are solved
-together (a 7 x 7 linear solve). ``ddq_ca`` is the compensating posture's PD acceleration (``qp-balance``:
-corrected inside ker M_bc to meet the StaticBalance rows, the same least-squares problem as levels 3–4).
-Why this is the *fair* comparison: it is the one point that meets every row of the QP stack (hand 3 +
-torso 3 + Eq. 30's 2 + ker J_r 4 + ker M_bc 5 = 17 free accelerations in ``upper-body``; 3 + 2 + 4 + 8 =
-17 in ``upper-body-torso``), so with no inequality binding the QP must return it to round-off, and
-``qp_vs_closed_form_max`` counts every tick (the robot file has no joint or torque limits: nothing binds).
-Plain postures at levels 3–4 would be another problem (the torso, which carries the hand, would serve the
-right-arm posture; the compensating posture would see the right arm's reaction): tasks/nullspace_posture.py.
-
-Gravity (``nonlinear="coriolis"``): N in Eq. 30 is the Coriolis/centrifugal part of the base rows only.
-The static gravity moment changes as the arms move (their centres of mass move); cancelling a *static*
-moment with joint *accelerations* would need an acceleration that never ends, so in ``qp`` the springs take
-the static load and Eq. 30 cancels the dynamic reaction. The base then closes as
-``M_b dV_b + (D_b + G_c) V_b + K_b dX_b + Δg_b(q) = 0`` (Eq. 24 with a slowly changing gravity load): it
-follows the quasi-static sag of the current posture. Metrics report the raw deflection (from the start)
-and the deflection about the quasi-static equilibrium of the measured posture (computed with MuJoCo:
-base angles where the springs balance gravity, :class:`QuasiStatic`) — the dynamic part Eq. 30 acts on.
-Two measured consequences: (1) Eq. 30's damping term integrates to a coupling momentum of the joints
-``~ G_c (X_b - X_b0)``, so while the base sits off its start (a static sag) the compensating arm keeps
-creeping (0.1–0.3 rad/s here) and the sag drifts slowly after the reach; (2) reactionless motion imposes
-no inertial force but does move the centre of mass, so the RNS input can carry the static load:
-``qp-balance`` spends it on :class:`~tasks.static_balance.StaticBalance` (frozen-base CoM x, y held), and
-the base keeps its start equilibrium — at the price of larger compensating excursions.
-
-Units: SI; angles in degrees where the key says so.
+Robot ``upper-body`` (a platform on two elastic hinges, torso, two 7-DOF arms): the right hand reaches REACH_M
+forward along a minimum-jerk line. Scenario ``upper-body``: the left arm compensates the reaction on the base
+and injects damping (Eq. 30, :class:`rnsqp.laws.compensation.CompensationLaw`), torso held; ``upper-body-torso``:
+torso and left arm compensate. Controllers ``qp``, ``closed-form``, ``none`` (no compensation), ``qp-balance``
+(the RNS input also holds the static load). Stacks, the closed form, gravity and measurements:
+docs/systems/S4-upper-body.md.
 """
 
 from __future__ import annotations
@@ -66,9 +18,11 @@ import mujoco
 import numpy as np
 
 import rnsqp
-from rnsqp import closed_form as cf
 from rnsqp.controller import Controller
-from rnsqp.rns import coupling_inertia_of, pinv, reactionless_projector
+from rnsqp.laws.compensation import CompensationLaw
+from rnsqp.laws.equilibrium import QuasiStatic
+from rnsqp.laws.modes import axis_damping_gain, axis_damping_ratio
+from rnsqp.rns import pinv
 from rnsqp.runner import Run, simulate
 from rnsqp.system import State, System
 from rnsqp.trajectory import MinJerkLine
@@ -95,128 +49,6 @@ HOLD_KP, HOLD_KD = 400.0, 40.0  # torso hold (upper-body) and torso + left arm h
 NS_KP, NS_KD = 10.0, 2.0 * math.sqrt(10.0)  # null-space postures (right-arm redundancy, Eq. 30's ddq_ca)
 BAL_KP, BAL_KD = 100.0, 20.0  # 1/s^2, 1/s: static balance (CoM x, y with the base frozen), critically damped
 ZETA_TARGET = 0.3  # damping ratio of each base mode with Eq. 30's G_c injected (file: 0.05)
-
-
-# ---- model helpers -----------------------------------------------------------------------------
-def damping_gain(system: System, zeta: float = ZETA_TARGET) -> np.ndarray:
-    """G_c (2 x 2 diagonal, N·m·s/rad) that raises each base mode's damping ratio to ``zeta`` (Eq. 24).
-
-    Eq. 24's closed loop ``M_b dV_b + (D_b + G_c) V_b + K_b dX_b = 0`` per axis at home (M_b diagonal
-    to 1e-19 here): ``zeta = (D + G) / (2 sqrt(K M))`` so ``G = 2 zeta sqrt(K M) - D``.
-    """
-    b = [system.dof_slices[j].start for j in BASE]
-    st = system.keyframe()
-    M = system.dynamics(st.q, st.v).M[np.ix_(b, b)]
-    K, D = system.stiffness[b], system.damping[b]
-    return np.diag(2.0 * zeta * np.sqrt(K * np.diag(M)) - D)
-
-
-def damping_ratio_open(system: System) -> np.ndarray:
-    """Damping ratio of each base mode at home without injection, ``D / (2 sqrt(K M))``."""
-    b = [system.dof_slices[j].start for j in BASE]
-    st = system.keyframe()
-    M = np.diag(system.dynamics(st.q, st.v).M[np.ix_(b, b)])
-    return system.damping[b] / (2.0 * np.sqrt(system.stiffness[b] * M))
-
-
-class QuasiStatic:
-    """Base angles [rad] at which the springs balance gravity for given joint angles (MuJoCo's model).
-
-    Newton on the base rows of ``qfrc_passive - qfrc_bias`` at zero velocity (springs minus gravity),
-    with the 2 x 2 Jacobian taken once at home by central differences; converges to 1e-12 rad in 2–3
-    steps for the milliradian sags here.
-    """
-
-    def __init__(self, system: System):
-        self.m = system.mj_model
-        self.d = mujoco.MjData(self.m)
-        self.qadr = [int(self.m.jnt_qposadr[mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_JOINT, j)]) for j in BASE]
-        self.vadr = [int(self.m.jnt_dofadr[mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_JOINT, j)]) for j in BASE]
-        home = system.bridge.qpos_from_q(system.keyframe().q)
-        self.Jinv = np.linalg.inv(self._jacobian(home))
-
-    def _residual(self, qpos: np.ndarray) -> np.ndarray:
-        d = self.d
-        d.qpos[:] = qpos
-        d.qvel[:] = 0.0
-        mujoco.mj_forward(self.m, d)
-        return (d.qfrc_passive - d.qfrc_bias)[self.vadr]
-
-    def _jacobian(self, qpos: np.ndarray, eps: float = 1e-6) -> np.ndarray:
-        J = np.zeros((2, 2))
-        for k, a in enumerate(self.qadr):
-            qp, qm = qpos.copy(), qpos.copy()
-            qp[a] += eps
-            qm[a] -= eps
-            J[:, k] = (self._residual(qp) - self._residual(qm)) / (2 * eps)
-        return J
-
-    def __call__(self, qpos: np.ndarray, iters: int = 6, tol: float = 1e-12) -> np.ndarray:
-        q = np.array(qpos, dtype=float)
-        for _ in range(iters):
-            step = -self.Jinv @ self._residual(q)
-            q[self.qadr] += step
-            if np.max(np.abs(step)) < tol:
-                break
-        return q[self.qadr].copy()
-
-
-# ---- the closed-form law -----------------------------------------------------------------------
-def eq30_law(system: System, partition, hand: EndLinkMotion, hold: Posture | None, comp: CompensatingSubsystem,
-             right_posture: NullSpacePosture, comp_posture: NullSpacePosture, balance: StaticBalance | None):
-    """Eq. 30 with the task arm's acceleration from its hand law and ddq_ca from the static balance (module doc).
-
-    Returns a law ``ctx -> nv-vector`` (NaN on the base rows, which the physics completes).
-    """
-    nv = system.nv
-    b = list(partition.base)
-    c = list(partition.active)
-    r = [system.dof_slices[j].start for j in RIGHT]
-    h = [] if hold is None else list(hold.idx)  # held joints (torso in upper-body): prescribed, not compensating
-    R = tuple(h + r)  # Eq. 30's "r": every joint whose acceleration is prescribed before the compensation
-
-    def law(ctx):
-        dyn, v = ctx.dyn, ctx.state.v
-        V_b = v[b]
-        N = comp.base_nonlinear(ctx)
-        rhs = comp.G @ V_b - N  # Eq. 30's wanted base-row force of (task + compensating) joints
-        dV_b = np.linalg.solve(dyn.M[np.ix_(b, b)], -dyn.h[b] - rhs)  # Eq. 29 once Eq. 30 holds
-        rows = hand.rows(ctx)  # J dv = a_hand (PD + feedforward - drift): the QP's level-1 rows
-        J, a_hand = rows.A[:, :nv], rows.b
-        a_h = hold.rows(ctx).b if hold is not None else np.zeros(0)
-        a_rp = Posture.rows(right_posture, ctx).b  # the plain PD accelerations that the projectors act on
-        a_ca = Posture.rows(comp_posture, ctx).b
-        J_r, J_c = J[:, r], J[:, c]
-        Jr_pinv = pinv(J_r)
-        M_bc, _ = coupling_inertia_of(dyn, partition, tuple(c))
-        M_bR, _ = coupling_inertia_of(dyn, partition, R)
-        M_bh, M_br = M_bR[:, : len(h)], M_bR[:, len(h) :]
-        Mbc_pinv, P_bc = pinv(M_bc), reactionless_projector(M_bc)
-        # task arm: ddq_r = u0 - X ddq_c; Eq. 30: ddq_c = w0 - Y ddq_r + P_bc xi (xi = ddq_ca)
-        a_task = a_hand - J[:, b] @ dV_b - (J[:, h] @ a_h if h else 0.0)
-        u0 = Jr_pinv @ a_task + reactionless_projector(J_r) @ a_rp
-        X = Jr_pinv @ J_c  # zero unless the compensating set carries the hand (the torso in upper-body-torso)
-        Y = Mbc_pinv @ M_br
-        w0 = Mbc_pinv @ (rhs - M_bh @ a_h)
-        S = np.linalg.inv(np.eye(len(r)) - X @ Y)
-        r0, Rx = S @ (u0 - X @ w0), -S @ X @ P_bc  # ddq_r = r0 + Rx xi
-        c0, Cx = w0 - Y @ r0, P_bc - Y @ Rx  # ddq_c = c0 + Cx xi
-        xi = P_bc @ a_ca  # Eq. 30's RNS input: the compensating posture ...
-        if balance is not None:  # ... corrected, inside ker M_bc, to hold the static load (StaticBalance rows)
-            g = balance.rows(ctx)
-            Jg = g.A[:, :nv]
-            A = Jg[:, r] @ Rx + Jg[:, c] @ Cx
-            resid = g.b - (Jg[:, h] @ a_h if h else 0.0) - Jg[:, r] @ r0 - Jg[:, c] @ c0 - A @ xi
-            xi = xi + pinv(A) @ resid
-        ddq_r = r0 + Rx @ xi
-        ddq_c = cf.eq30_compensating_acceleration(M_bc, M_bR, np.concatenate([a_h, ddq_r]), N, comp.G, V_b, xi)
-        out = np.full(nv, np.nan)
-        out[h] = a_h
-        out[r] = ddq_r
-        out[c] = ddq_c
-        return out
-
-    return law
 
 
 # ---- the scenarios -----------------------------------------------------------------------------
@@ -257,7 +89,7 @@ def start_state(system: System) -> State:
         q[r] += Jp @ e + 0.5 * (np.eye(len(r)) - Jp @ J) @ (home.q[r] - q[r])
     else:
         raise RuntimeError(f"start_state: hand IK did not converge (error {np.linalg.norm(e):.2e} m)")
-    qs = QuasiStatic(system)
+    qs = QuasiStatic(system, BASE)
     qpos = system.bridge.qpos_from_q(q)
     b = [system.dof_slices[j].start for j in BASE]
     q[b] = qs(qpos)  # base angles [rad] (hinges: Pinocchio q = MuJoCo qpos, no ref offsets in this file)
@@ -279,7 +111,7 @@ def build(scenario: str, controller: str) -> _Setup:
     p = system.partition(pname)
     state = start_state(system)
     ref = hand_reference(system, state)
-    G = damping_gain(system)
+    G = axis_damping_gain(system, BASE, ZETA_TARGET)
     q0 = system.joint_positions(state.q)
 
     def at_start(joints):  # posture targets: the start posture (the arms are at rest there)
@@ -294,7 +126,7 @@ def build(scenario: str, controller: str) -> _Setup:
         "degree_of_redundancy_all": system.partition("all").rns_dimension,  # 17 - 2 = 15
         "reach_m": REACH_M, "reach_time_s": REACH_TIME_S, "reach_direction": REACH_DIR.tolist(),
         "G_c_Nms_per_rad": np.diag(G).tolist(), "damping_ratio_target": ZETA_TARGET,
-        "damping_ratio_open": damping_ratio_open(system).tolist(),
+        "damping_ratio_open": axis_damping_ratio(system, BASE).tolist(),
     }
     if controller == "none":
         hold = Posture(at_start(TORSO + LEFT), kp=HOLD_KP, kd=HOLD_KD, joints=TORSO + LEFT, name="hold_torso_left")
@@ -319,10 +151,16 @@ def build(scenario: str, controller: str) -> _Setup:
     stack = level1 / comp / level3 / comp_posture
     for t in stack.tasks:  # the law reads the tasks' bound indices and rows (Controller binds them again)
         t.bind(system)
-    law = eq30_law(system, p, hand, hold, comp, right_posture, comp_posture, balance)
+    r = [system.dof_slices[j].start for j in RIGHT]
+    law = CompensationLaw(system, p, r, hand, comp, _pd(right_posture), _pd(comp_posture), hold=hold, balance=balance)
     metrics["static_balance"] = balance is not None
     ctrl = Controller(system, stack, mode="closed-form" if controller == "closed-form" else "qp", closed_form=law)
     return _Setup(system, ctrl, ref, state, metrics)
+
+
+def _pd(posture: Posture):
+    """The plain PD acceleration of a (null-space) posture: what Eq. 30's projectors act on."""
+    return lambda ctx: Posture.rows(posture, ctx).b
 
 
 def _mj_indices(system: System):
@@ -356,7 +194,7 @@ def _metrics(run: Run, system: System, ref: MinJerkLine, qadr) -> None:
     """
     qpos = run.log["qpos"]
     base = qpos[:, qadr]
-    qs = QuasiStatic(system)
+    qs = QuasiStatic(system, BASE)
     eq = np.array([qs(x) for x in qpos])  # equilibrium base angles of each measured posture [rad]
     defl = np.degrees(base - base[0])
     sag = np.degrees(eq - base[0])

@@ -32,7 +32,7 @@ def test_flexible_base_design_is_meaningful_and_the_equilibrium_shift_agrees_wit
     P = des.U_r @ des.U_r.T
     assert np.abs(des.G_b - P @ des.G_b @ P).max() < 1e-9 * np.abs(des.G_b).max()
     assert np.linalg.eigvalsh(des.G_b).min() > -1e-9 * np.abs(des.G_b).max()
-    assert 0.3 <= des.eq24_zeta[des.eq24_index] <= 0.7
+    assert 0.3 <= des.eq24[1] <= 0.7
     # E = -K^-1 dg_b/dtheta is MuJoCo's equilibrium shift: with the arm moved 0.05 rad (random), the base
     # rows' static force (springs minus gravity, MuJoCo) at X_eq = E dtheta is second order in dtheta, so
     # >10x smaller than with the base left at home (measured 59x)

@@ -10,6 +10,7 @@ import pytest
 
 import rnsqp
 from rnsqp.controller import Controller
+from rnsqp.laws.equilibrium import QuasiStatic
 from sims import upper_body as ub
 from tasks import Posture
 from tasks.nullspace_posture import NullSpacePosture
@@ -55,7 +56,7 @@ def test_start_state_is_a_static_equilibrium_20cm_behind_home():
     residual = (data.qfrc_passive - data.qfrc_bias)[b]
     # Newton to 1e-12 rad on a 2e4 N·m/rad spring: residual ~1e-8 N·m; gravity load itself is ~60 N·m
     assert np.max(np.abs(residual)) < 1e-6
-    home = ub.QuasiStatic(s)(s.bridge.qpos_from_q(s.keyframe().q))
+    home = QuasiStatic(s, ub.BASE)(s.bridge.qpos_from_q(s.keyframe().q))
     assert np.max(np.abs(home)) < 1e-9  # the robot file's springref makes home the equilibrium
 
 

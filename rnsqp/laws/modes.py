@@ -14,7 +14,7 @@ Units: SI (kg, kg·m², N/m, N·m/rad, N·s/m, N·m·s/rad); frequencies in Hz w
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
@@ -116,6 +116,21 @@ def matched_mode(model: BaseModel, shapes: np.ndarray, k: int) -> int:
 
 
 
+def dominant_mode(model: BaseModel, X0: np.ndarray) -> int:
+    """The undamped mode with the largest initial modal energy ``omega_k^2 (phi_k^T M_b X0)^2`` for a release from X0."""
+    return int(np.argmax(model.omega**2 * (model.Phi.T @ model.M_b @ X0) ** 2))
+
+
+def eq24_mode(model: BaseModel, G: np.ndarray, mode: int, K_b: np.ndarray | None = None) -> tuple[float, float, np.ndarray]:
+    """Eq. 24's (frequency [Hz], damping ratio) of the mode matched to undamped mode ``mode``, and all ratios.
+
+    ``K_b``: another stiffness to predict with (e.g. the springs alone), the match still to ``model``'s modes.
+    """
+    f, z, shapes = eq24_modes(model if K_b is None else replace(model, K_b=K_b), G)
+    j = matched_mode(model, shapes, mode)
+    return float(f[j]), float(z[j]), z
+
+
 def axis_damping_gain(system, joints: Sequence[str], zeta: float) -> np.ndarray:
     """G (diagonal, N·m·s/rad per hinge) that gives each base axis the damping ratio ``zeta`` (Eq. 24 per axis).
 
@@ -188,3 +203,22 @@ def fit_window(t: np.ndarray, y: np.ndarray, period: float, band: float = 0.05, 
     below = np.flatnonzero(env < band * env[0])
     end = t[below[0]] if below.size else t[-1]
     return float(min(max(end, t[0] + min_periods * period), t[-1]))
+
+
+def measured_damping_ratio(t: np.ndarray, Y: np.ndarray, model: BaseModel, mode: int) -> dict | None:
+    """Damping ratio of undamped mode ``mode`` measured from base deflections Y(t) (rows: samples, m and rad).
+
+    Modal coordinate ``eta = phi_k^T M_b Y``, fitted (:func:`fit_damped_oscillation`) over :func:`fit_window`
+    (the envelope's fall to 5 %, at least 3 periods). Returns ``zeta``, ``frequency_hz``, ``window_s``,
+    ``rms_rel``; None when the record is shorter than two periods (or than 20 finite samples).
+    """
+    eta = Y @ model.M_b @ model.Phi[:, mode]
+    period = 2 * math.pi / model.omega[mode]
+    ok = np.isfinite(eta)
+    t = np.asarray(t)[ok]
+    if not (t.size > 20 and t[-1] - t[0] >= 2.0 * period):
+        return None
+    end = fit_window(t, eta[ok], period)
+    sel = t <= end
+    fit = fit_damped_oscillation(t[sel], eta[ok][sel])
+    return {"zeta": fit["zeta"], "frequency_hz": fit["frequency_hz"], "window_s": end, "rms_rel": fit["rms_rel"]}
