@@ -13,7 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Mapping
+from types import SimpleNamespace
+from typing import Mapping
 
 import numpy as np
 
@@ -23,7 +24,7 @@ from rnsqp.laws.damping import DampingInjectionLaw
 from rnsqp.laws.modes import (BaseModel, base_model, dominant_mode, eq24_mode, eq24_modes, measured_damping_ratio,
                               modal_gain)
 from rnsqp.laws.references import SineSquaredSwing
-from rnsqp.rns import coupling, kernel_basis
+from rnsqp.rns import coupling, reactionless_vector_field
 from rnsqp.runner import Run, decay_amplitude, settling_time, simulate
 from rnsqp.system import State, System
 from tasks import Posture, Reactionless
@@ -135,11 +136,9 @@ def _flexible_setup(controller: str, initial=None) -> tuple[_Setup, FlexibleBase
 
 
 def _sv_logger(task: CenteredInertialDamping | None):
-    def on_tick(t, state, command, data):
-        sv = task.last_singular_values if task is not None else None
-        return {"coupling_sv": sv.copy()} if sv is not None else {}
-
-    return on_tick
+    """Log the coupling's singular values of each tick (the rank-r gap)."""
+    return lambda t, state, command, data: ({} if task is None or task.last_singular_values is None
+                                            else {"coupling_sv": task.last_singular_values.copy()})
 
 
 def run_flexible_base(controller: str = "qp", duration: float | None = None, out: Path | None = None,
@@ -198,16 +197,14 @@ def _flexible_metrics(run: Run, setup: _Setup, des: FlexibleBaseDesign, controll
                   "damping_fit_rms_rel": fit["rms_rel"], "damping_ratio_error_rel": fit["zeta"] / z24 - 1.0})
     # settling: last time outside 5% of the initial deflection (norm, to the home equilibrium)
     settled = bool(e[-1] <= FB_SETTLE_BAND * e[0])
-    m["settling_time_s"] = settling_time(run.t, e, FB_SETTLE_BAND, final=0.0) if settled else None
-    m["settled"] = settled
-    m["settling_band"] = FB_SETTLE_BAND
+    m.update(settling_time_s=settling_time(run.t, e, FB_SETTLE_BAND, final=0.0) if settled else None, settled=settled,
+             settling_band=FB_SETTLE_BAND)
     m["vibration_settling_time_s"] = (settling_time(run.t, eY, FB_SETTLE_BAND, final=0.0)
                                       if eY[-1] <= FB_SETTLE_BAND * eY[0] else None)
     m["base_deflection_final_norm"] = float(e[-1])
     m["base_tilt_extreme_deg"] = float(np.degrees(np.min(X[:, 4])))
-    v = run.log["v"][:, a]
     m["arm_excursion_max_rad"] = float(np.nanmax(np.abs(th - th_home)))
-    m["arm_joint_speed_peak_rad_s"] = float(np.nanmax(np.abs(v)))
+    m["arm_joint_speed_peak_rad_s"] = float(np.nanmax(np.abs(run.log["v"][:, a])))
     m["arm_torque_peak_Nm"] = float(np.nanmax(np.abs(run.log["tau"])))
     if "coupling_sv" in run.log:
         sv = run.log["coupling_sv"]
@@ -218,12 +215,12 @@ def _flexible_metrics(run: Run, setup: _Setup, des: FlexibleBaseDesign, controll
 def swing_direction(system: System, partition) -> np.ndarray:
     """Unit vector of ker M_Mm at home: the projection of (1, ..., 1) onto the RNS (any kernel vector would do)."""
     st = system.keyframe()
-    K = kernel_basis(coupling(system.dynamics(st.q, st.v), partition, with_derivative=False).M_bm)
-    d = K @ (K.T @ np.ones(partition.n_active))
-    return d / np.linalg.norm(d)
+    M_Mm = coupling(system.dynamics(st.q, st.v), partition, with_derivative=False).M_bm
+    return reactionless_vector_field(M_Mm, preferred=np.ones(partition.n_active))
 
 
 def macro_mini_gain(model: BaseModel) -> np.ndarray:
+    """G_M adding MM_DELTA_ZETA to each macro mode."""
     return modal_gain(model, MM_DELTA_ZETA)
 
 
@@ -293,14 +290,12 @@ def _macro_metrics(run: Run, setup: _Setup, model: BaseModel, controller: str) -
     # settled: inside the band over the last period of the slowest mode (a norm can touch zero mid-swing)
     last = run.t >= run.t[-1] - period
     settled = bool(run.t[-1] >= period and np.all(nrm[last] <= FB_SETTLE_BAND * nrm[0]))
-    m["settling_time_s"] = settling_time(run.t, nrm, FB_SETTLE_BAND, final=0.0) if settled else None
-    m["settled"] = settled
-    m["settling_band"] = FB_SETTLE_BAND
-    th = run.log["q"][:, a]
+    m.update(settling_time_s=settling_time(run.t, nrm, FB_SETTLE_BAND, final=0.0) if settled else None, settled=settled,
+             settling_band=FB_SETTLE_BAND)
     th_home = system.joint_positions(system.keyframe().q)[a]
     m["mini_joint_speed_peak_rad_s"] = float(np.nanmax(np.abs(run.log["v"][:, a])))
     m["mini_torque_peak_Nm"] = float(np.nanmax(np.abs(run.log["tau"])))
-    m["mini_excursion_max_rad"] = float(np.nanmax(np.abs(th - th_home)))
+    m["mini_excursion_max_rad"] = float(np.nanmax(np.abs(run.log["q"][:, a] - th_home)))
     res = run.log.get("residual/swing")
     if res is not None:
         m["swing_residual_median"] = float(np.nanmedian(res))
@@ -351,13 +346,7 @@ def plot_comparison(scenario: str, runs: Mapping[str, object], path: str | Path)
     return path
 
 
-@dataclass
-class _SavedRun:
-    t: np.ndarray
-    log: dict
-
-
-def load_logs(scenario: str, parent: str | Path) -> dict[str, _SavedRun]:
+def load_logs(scenario: str, parent: str | Path) -> dict[str, SimpleNamespace]:
     """The saved runs ``parent/<scenario>-<controller>/log.npz`` that exist (controller -> t, log)."""
     out = {}
     for c in CONTROLLERS:
@@ -365,7 +354,7 @@ def load_logs(scenario: str, parent: str | Path) -> dict[str, _SavedRun]:
         if f.is_file():
             with np.load(f) as z:
                 log = {k: z[k] for k in z.files}
-            out[c] = _SavedRun(log["t"], log)
+            out[c] = SimpleNamespace(t=log["t"], log=log)
     return out
 
 
@@ -388,17 +377,10 @@ DURATIONS = {"flexible-base": 15.0, "macro-mini": 12.0}  # s: none settles in ~1
 QUICK_DURATIONS = {"flexible-base": 2.0, "macro-mini": 2.0}
 
 TARGETS = {
-    "flexible-base": {
-        "damping_ratio_predicted": "Eq. 24 with the chosen G_b (dominant mode)",
-        "damping_ratio_measured": "within 10% of predicted",
-        "settling_time_s": "5% band; >= 5x shorter than none",
-    },
-    "macro-mini": {
-        "macro_amplitude_ratio_10s": "<= 10% of the none value",
-        "settling_time_s": "5% band (reported)",
-        "mini_joint_speed_peak_rad_s": "reported",
-        "mini_torque_peak_Nm": "reported",
-    },
+    "flexible-base": {"damping_ratio_predicted": "Eq. 24 with the chosen G_b (dominant mode)",
+                      "damping_ratio_measured": "within 10% of predicted", "settling_time_s": "5% band; >= 5x shorter than none"},
+    "macro-mini": {"macro_amplitude_ratio_10s": "<= 10% of the none value", "settling_time_s": "5% band (reported)",
+                   "mini_joint_speed_peak_rad_s": "reported", "mini_torque_peak_Nm": "reported"},
 }
 
 SCENARIOS = [
