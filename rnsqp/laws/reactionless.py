@@ -22,12 +22,8 @@ from .. import closed_form as cf
 from ..rns import coupling_bias, pinv
 
 
-class ReactionlessLaw:
-    """Eq. 41's form on ``partition``: ``M_bm^+ (-dM_bm/dt dtheta) + P_bm ddtheta_a(ctx)``.
-
-    ``ddtheta_a``: ``ctx -> (n_active,)`` RNS input [rad/s²] (e.g. a reactionless vector field). Returns the
-    active joints' accelerations; the partition's active joints must be the actuated ones, in order.
-    """
+class _WithRNSInput:
+    """A law on ``partition`` with an RNS input ``ddtheta_a(ctx)``; ``reset()`` resets that input if it can."""
 
     def __init__(self, partition, ddtheta_a: Callable):
         self.partition, self.ddtheta_a = partition, ddtheta_a
@@ -38,12 +34,20 @@ class ReactionlessLaw:
         if callable(r):
             r()
 
+
+class ReactionlessLaw(_WithRNSInput):
+    """Eq. 41's form on ``partition``: ``M_bm^+ (-dM_bm/dt dtheta) + P_bm ddtheta_a(ctx)``.
+
+    ``ddtheta_a``: ``ctx -> (n_active,)`` RNS input [rad/s²] (e.g. a reactionless vector field). Returns the
+    active joints' accelerations; the partition's active joints must be the actuated ones, in order.
+    """
+
     def __call__(self, ctx) -> np.ndarray:
         c = ctx.coupling(self.partition)
         return cf.eq41_reactionless_acceleration(c.M_bm, c.Mdot_bm, ctx.state.v[self.active], self.ddtheta_a(ctx))
 
 
-class BaseAccelerationLaw:
+class BaseAccelerationLaw(_WithRNSInput):
     """Eq. 18 on ``partition``: ``M_bm^+ (F_ext - M_b dV_b - C_b) + P_bm ddtheta_a``.
 
     ``base_task``: anything with ``rows(ctx).b`` = the wanted base acceleration dV_b in the partition's base
@@ -53,16 +57,12 @@ class BaseAccelerationLaw:
     """
 
     def __init__(self, partition, base_task, ddtheta_a: Callable, F_ext: np.ndarray | None = None):
-        self.partition, self.base_task, self.ddtheta_a = partition, base_task, ddtheta_a
+        super().__init__(partition, ddtheta_a)
+        self.base_task = base_task
         self.F_ext = np.zeros(partition.n_base) if F_ext is None else np.asarray(F_ext, float)
         if self.F_ext.shape != (partition.n_base,):
             raise ValueError(f"BaseAccelerationLaw: F_ext has shape {self.F_ext.shape}, expected ({partition.n_base},) "
                              f"(base rows of partition {partition.name!r})")
-
-    def reset(self) -> None:
-        r = getattr(self.ddtheta_a, "reset", None)
-        if callable(r):
-            r()
 
     def __call__(self, ctx) -> np.ndarray:
         c = ctx.coupling(self.partition)
