@@ -63,14 +63,9 @@ class _Setup:
 
 def start_state(system: System) -> State:
     """The reach's start: right hand REACH_M behind its home position, everything else at home, at rest,
-    the base at the static equilibrium of that posture (so nothing moves before the reach).
-
-    Why not start at home: home has the right hand 0.69 m from the shoulder of a 0.9 m arm; a 20 cm
-    forward reach from there ends at 0.89 m, at the edge of the workspace (the right arm's smallest
-    Jacobian singular value falls towards 0, and in ``upper-body-torso`` the compensating torso yaw pulls
-    the shoulder back and the run diverged at 0.78 s). Starting 20 cm back makes the reach end at the
-    home hand position (0.51 -> 0.69 m from the shoulder). The right arm's start posture is found by
-    Gauss–Newton on the hand position with a null-space pull to the home posture (converged to 1e-12 m).
+    the base at the static equilibrium of that posture (so nothing moves before the reach; why not home:
+    docs/systems/S4-upper-body.md). The right arm's posture: Gauss–Newton on the hand position with a
+    null-space pull to home (converged to 1e-12 m).
     """
     if system.nq != system.nv:
         raise ValueError(f"robot {system.name!r}: start_state assumes one coordinate per dof")
