@@ -90,11 +90,6 @@ def flexible_base_design(system: System, partition) -> FlexibleBaseDesign:
                               X0=X0, mode=dominant_mode(model, X0))
 
 
-def _check_active_is_actuated(system: System, partition) -> None:
-    if list(partition.active) != list(system.actuated):
-        raise ValueError(f"robot {system.name!r}: the closed forms here need active joints == actuated joints in order")
-
-
 @dataclass
 class _Setup:
     system: System
@@ -113,7 +108,6 @@ def _check_controller(scenario: str, controller: str) -> None:
 def _flexible_setup(controller: str, initial=None) -> tuple[_Setup, FlexibleBaseDesign]:
     system = rnsqp.load("flexible-base")
     p = system.partition("base")
-    _check_active_is_actuated(system, p)
     des = flexible_base_design(system, p)
     if initial is not None:  # another initial deflection (m, rad); the measured mode follows its modal energy
         des.X0 = np.asarray(initial, dtype=float).reshape(p.n_base)
@@ -227,7 +221,6 @@ def macro_mini_gain(model: BaseModel) -> np.ndarray:
 def _macro_setup(controller: str) -> tuple[_Setup, BaseModel]:
     system = rnsqp.load("macro-mini")
     p = system.partition("macro")
-    _check_active_is_actuated(system, p)
     model = base_model(system, p)
     st = system.keyframe()
     q0 = st.q.copy()

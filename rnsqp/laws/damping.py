@@ -31,8 +31,14 @@ class DampingInjectionLaw:
     def __init__(self, task, lower, G: np.ndarray, macro: bool = False):
         self.task, self.lower, self.G = task, lower, np.asarray(G, float)
         self._law = cf.eq27_macro_damping_acceleration if macro else cf.eq23_damping_acceleration
+        self._checked = False
 
     def __call__(self, ctx) -> np.ndarray:
+        if not self._checked:  # the returned vector is in actuator order
+            if list(self.task.partition.active) != list(ctx.system.actuated):
+                raise ValueError(f"robot {ctx.system.name!r}: DampingInjectionLaw needs the partition's active joints "
+                                 f"== the actuated joints, in order (partition {self.task.partition.name!r})")
+            self._checked = True
         d = self.task.terms(ctx)
         th = ctx.state.v[list(self.task.partition.active)]
         a = self.lower.rows(ctx).b  # the lower level's wanted acceleration over the same joints
