@@ -25,7 +25,20 @@ from .partition import Partition, PartitionError, parse_partition
 _PARTITION_PREFIX = "rnsqp:partition:"
 _VELOCITY_PREFIX = "rnsqp:velocity_limit:"  # MJCF <custom><numeric name="rnsqp:velocity_limit:JOINT" data="V"/>
 _ACC_PREFIX = "rnsqp:acc_limit:"  # MJCF <custom><numeric name="rnsqp:acc_limit:JOINT" data="A"/>
-ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
+
+
+def _robots_dir() -> Path:
+    """The robot files: ``rnsqp/robots`` in an installed distribution (package data), else the source tree's
+    top-level ``robots/`` (an editable install or a checkout)."""
+    here = Path(__file__).resolve().parent
+    for cand in (here / "robots", here.parent / "robots"):
+        if cand.is_dir():
+            return cand
+    raise FileNotFoundError(f"no robots folder next to {here} (installed: {here / 'robots'}; source tree: "
+                            f"{here.parent / 'robots'})")
+
+
+ROBOTS_DIR = _robots_dir()
 
 
 class ModelError(ValueError):
