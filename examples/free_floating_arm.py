@@ -15,6 +15,7 @@ import numpy as np
 
 import rnsqp
 from rnsqp.rns import reactionless_vector_field
+from rnsqp.sim.metrics import base_attitude_deg
 from tasks import JointAcceleration, Reactionless
 
 SPEED, KV = 0.5, 40.0  # rad/s joint-speed norm; 1/s joint-velocity loop gain
@@ -43,7 +44,7 @@ def base_turn_deg(reactionless: bool, duration: float) -> float:
         shoulder = np.eye(p.n_active)[0]
         stack = JointAcceleration(joint_velocity_loop(p, shoulder), name="shoulder_only")
     run = rnsqp.simulate(robot, rnsqp.Controller(robot, stack), duration=duration, progress=False)
-    return float(np.nanmax(rnsqp.runner.base_attitude_deg(robot, run.log["qpos"])))
+    return float(np.nanmax(base_attitude_deg(robot, run.log["qpos"])))
 
 
 def main(duration: float = 1.0) -> dict:

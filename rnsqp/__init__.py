@@ -11,7 +11,9 @@ if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
 from .controller import Command, Controller
 from .dynamics import Dynamics
 from .partition import Partition, PartitionError
-from .runner import Disturbance, Run, simulate
+from .sim.disturbance import Disturbance
+from .sim.loop import simulate
+from .sim.record import Run
 from .stack import Level, Stack
 from .system import ModelError, State, System, list_robots, load
 from .task import Task, TaskError, TaskRows, TickContext

@@ -1,14 +1,27 @@
-"""Reference trajectories: ``sample(t) -> (value, rate, acceleration)`` (TSID-style reference objects)."""
+"""Reference trajectories: ``sample(t) -> (value, rate, acceleration)`` (TSID-style reference objects),
+and the time laws they share: :func:`min_jerk` and :func:`smoothstep` over normalised time s in [0, 1]."""
 
 from __future__ import annotations
 
 import numpy as np
 
 
-def _min_jerk(s: float) -> tuple[float, float, float]:
-    """Minimum-jerk time scaling on [0, 1]: position, rate and acceleration in normalised time."""
+def min_jerk(s: float) -> tuple[float, float, float]:
+    """Minimum-jerk time scaling ``10 s³ − 15 s⁴ + 6 s⁵`` with its first and second derivatives in s.
+
+    ``s`` is normalised time (t − t0) / T, clipped to [0, 1]; the rate and acceleration in real time are
+    the returned derivatives over T and T² (zero them outside [t0, t0 + T]: at the clip they are not)."""
     s = min(max(s, 0.0), 1.0)
     return 10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4, 60 * s - 180 * s**2 + 120 * s**3
+
+
+def smoothstep(s: float, height: float = 1.0) -> float:
+    """C¹ ramp ``height · (3 s² − 2 s³)`` from 0 at s <= 0 to ``height`` at s >= 1 (s clipped to [0, 1]).
+
+    Evaluated as ``height * s * s * (3 - 2 s)``, left to right, so that a ramp from a to b is exactly
+    ``a + smoothstep(s, b - a)`` in floating point whatever ``height`` is."""
+    s = min(max(s, 0.0), 1.0)
+    return height * s * s * (3.0 - 2.0 * s)
 
 
 class MinJerkLine:
@@ -21,7 +34,7 @@ class MinJerkLine:
         self.duration, self.t0 = duration, t0
 
     def sample(self, t: float):
-        s, ds, dds = _min_jerk((t - self.t0) / self.duration)
+        s, ds, dds = min_jerk((t - self.t0) / self.duration)
         if t < self.t0 or t > self.t0 + self.duration:
             ds = dds = 0.0
         d = self.p1 - self.p0
@@ -37,7 +50,7 @@ class Arc:
         self.phi0, self.phi1, self.duration, self.t0 = phi0, phi1, duration, t0
 
     def sample(self, t: float):
-        s, ds, dds = _min_jerk((t - self.t0) / self.duration)
+        s, ds, dds = min_jerk((t - self.t0) / self.duration)
         if t < self.t0 or t > self.t0 + self.duration:
             ds = dds = 0.0
         dphi = self.phi1 - self.phi0

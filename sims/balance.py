@@ -115,8 +115,12 @@ import rnsqp
 from rnsqp import closed_form as cf
 from rnsqp.controller import Controller
 from rnsqp.rns import coupling, pinv, reactionless_projector
-from rnsqp.runner import Disturbance, Run, simulate
+from rnsqp.sim.disturbance import Disturbance
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.probes import centre_of_pressure, normal_loads
+from rnsqp.sim.record import Run
 from rnsqp.system import State, System
+from rnsqp.trajectory import smoothstep
 from tasks import EndLinkMotion, PlanarContact, Posture, Reactionless
 from tasks.imposed_force_feedback import ImposedForceFeedback
 
@@ -351,8 +355,7 @@ class FootBalance:
         mg = self.mass * G
         if self.shift is not None:
             t0, a, b = self.shift
-            s = min(max((ctx.t - t0) / SHIFT_S, 0.0), 1.0)
-            self.u_rest = a + (b - a) * s * s * (3.0 - 2.0 * s)
+            self.u_rest = a + smoothstep((ctx.t - t0) / SHIFT_S, b - a)
         u_ref = min(max(self.u_rest - self.lean * self.mu / mg, self.lean_lo), self.lean_hi)
         F = -self.mu - self.mass * z * KP_COM * (u - u_ref) - KD_L * L
         half = self.plant.half - COP_MARGIN
@@ -463,8 +466,7 @@ class _Lift:
         self.start, self.goal, self.t0 = self.height(t), goal, t
 
     def height(self, t: float) -> float:
-        s = min(max((t - self.t0) / self.duration, 0.0), 1.0)
-        return self.start + (self.goal - self.start) * s * s * (3.0 - 2.0 * s)
+        return self.start + smoothstep((t - self.t0) / self.duration, self.goal - self.start)
 
 
 class BalanceController:
@@ -629,7 +631,6 @@ class Monitor:
         self.floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self.sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, s.site) for s in plant.soles]
         self.weight = total_mass(system) * G
-        self.f6 = np.zeros(6)
         self.tilt_max = 0.0
         self.margin_min = self.margin_min_raw = math.inf
         self.window: deque = deque(maxlen=max(1, int(round(COP_FILTER_S / system.mj_model.opt.timestep))))
@@ -639,19 +640,10 @@ class Monitor:
 
     def sole_forces(self, data) -> tuple[np.ndarray, np.ndarray]:
         """Normal force [N] per sole and the CoP of all sole contacts [world, m] (NaN if none)."""
-        fn = np.zeros(len(self.geoms))
-        moment = np.zeros(3)
-        for i in range(data.ncon):
-            c = data.contact[i]
-            for k, g in enumerate(self.geoms):
-                if (c.geom1 == g and c.geom2 == self.floor) or (c.geom2 == g and c.geom1 == self.floor):
-                    mujoco.mj_contactForce(self.system.mj_model, data, i, self.f6)
-                    f = self.f6[0]  # normal component (contact frame: normal first), >= 0
-                    fn[k] += f
-                    moment += f * c.pos
-        total = fn.sum()
+        sole_of = {g: k for k, g in enumerate(self.geoms)}
+        fn, moment = normal_loads(self.system.mj_model, data, self.floor, sole_of, len(self.geoms))
         self.last_moment = moment
-        return fn, (moment / total if total > 1e-9 else np.full(3, np.nan))
+        return fn, centre_of_pressure(moment, fn.sum())
 
     def support_margin(self, data, fn: np.ndarray, cop: np.ndarray) -> float:
         """Distance [m] of the CoP to the edge of the bounding rectangle of the soles in contact (>0 inside)."""
@@ -678,7 +670,7 @@ class Monitor:
         self.window.append((self.last_moment.copy(), float(fn.sum())))
         M = sum(w[0] for w in self.window)
         F = sum(w[1] for w in self.window)
-        cop_f = M / F if F > 1e-9 else np.full(3, np.nan)
+        cop_f = centre_of_pressure(M, F)
         margin = self.support_margin(data, fn, cop_f)
         tilt = math.degrees(abs(state.q[self.ctrl.tilt_q]))
         self.tilt_max = max(self.tilt_max, tilt)

@@ -95,8 +95,6 @@ same accelerations and forces).
 from __future__ import annotations
 
 import math
-import re
-import tempfile
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -109,7 +107,11 @@ from rnsqp.controller import Controller
 from rnsqp.endlink import EndLinkModel
 from rnsqp.qp import null_basis
 from rnsqp.rns import kernel_basis, pinv, reactionless_projector
-from rnsqp.runner import Run, base_attitude_deg, simulate
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.metrics import base_attitude_deg
+from rnsqp.sim.probes import contacts_world
+from rnsqp.sim.record import Run
+from rnsqp.sim.variant import model_variant
 from rnsqp.system import System, load, robot_path
 from rnsqp.trajectory import MinJerkLine
 from tasks.contact import PlanarContact
@@ -154,9 +156,6 @@ SOLVER = "daqp"
 
 
 # ---- the model: the robot file with another hand ----------------------------------------------------
-_SPHERE = re.compile(r'<geom name="hand_sphere"[^>]*/>')
-
-
 def _ball_xml() -> str:
     return (f'<geom name="hand_ball" type="sphere" size="{BALL_RADIUS}" pos="0 0 0" contype="2" conaffinity="2" '
             'condim="3" friction="0.3 0.005 0.0001" solref="0.005 1" rgba="0.9 0.2 0.2 0.6" />\n'
@@ -179,13 +178,7 @@ def _model_file(hand: str) -> Path:
     """A generated copy of robots/cleaning.xml with the hand sphere replaced (see module doc)."""
     if hand not in HANDS:
         raise ValueError(f"hand must be one of {HANDS}, got {hand!r}")
-    src = robot_path(ROBOT).read_text()
-    text, count = _SPHERE.subn(_ball_xml() if hand == "ball" else _pad_xml(), src)
-    if count != 1:
-        raise RuntimeError(f"{robot_path(ROBOT)}: expected one <geom name=\"hand_sphere\" .../> to replace, found {count}")
-    path = Path(tempfile.mkdtemp(prefix="rnsqp-cleaning-")) / f"cleaning-{hand}.xml"
-    path.write_text(text)
-    return path
+    return model_variant(robot_path(ROBOT), {"hand_sphere": _ball_xml() if hand == "ball" else _pad_xml()})
 
 
 def scenario_system(hand: str = "ball") -> System:
@@ -485,23 +478,10 @@ class _Probe:
         self.hand_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == hand_body and m.geom_contype[g]}
         foot_body = name(mujoco.mjtObj.mjOBJ_BODY, "foot")
         self.sole_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == foot_body and m.geom_contype[g]}
-        self._f6 = np.zeros(6)
 
     def contacts(self, data, other: int, mine: set[int]):
         """(points, world forces on the robot) of the contacts between geom ``other`` and the geoms ``mine``."""
-        pts, fs = [], []
-        for i in range(data.ncon):
-            c = data.contact[i]
-            if c.geom1 == other and c.geom2 in mine:
-                sign = 1.0  # mj_contactForce: the force on geom2, along +normal (geom1 -> geom2)
-            elif c.geom2 == other and c.geom1 in mine:
-                sign = -1.0
-            else:
-                continue
-            mujoco.mj_contactForce(self.m, data, i, self._f6)
-            fs.append(sign * (c.frame.reshape(3, 3).T @ self._f6[:3]))
-            pts.append(c.pos.copy())
-        return np.array(pts).reshape(-1, 3), np.array(fs).reshape(-1, 3)
+        return contacts_world(self.m, data, mine, other)
 
     def __call__(self, data) -> dict:
         _, fh = self.contacts(data, self.wall, self.hand_geoms)

@@ -64,11 +64,7 @@ when the qp and osf runs of a scenario are both in ``out/``, ``fig10.png`` (Fig.
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-import re
-import tempfile
 import time
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -79,9 +75,12 @@ import numpy as np
 
 from rnsqp import closed_form as cf
 from rnsqp.controller import Controller
-from rnsqp.runner import Run, simulate
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.probes import contact_force_world
+from rnsqp.sim.record import Run, read_run
+from rnsqp.sim.variant import model_variant
 from rnsqp.system import State, System, robot_path
-from rnsqp.trajectory import Arc
+from rnsqp.trajectory import Arc, min_jerk
 from tasks._endlink_terms import cross, skew
 from tasks.endlink_reactionless import EndLinkReactionless
 from tasks.endlink_rns import EndLinkRNS
@@ -157,7 +156,6 @@ PATHS = {
 @lru_cache(maxsize=None)
 def _model_file(center: tuple[float, float], radius: float, mu: float) -> Path:
     """A generated copy of the robot file with the wall replaced by the path's cylinder (friction ``mu``)."""
-    src = robot_path(ROBOT).read_text()
     # priority 1: the surface's condim and friction rule the sphere-surface contact (MuJoCo otherwise takes the
     # larger of the two geoms'); frictionless: condim 1 (a condim-3 pyramid with mu = 0 is degenerate: its four
     # edges coincide with the normal and the contact then sits at zero penetration, where it flickers on and off)
@@ -165,18 +163,7 @@ def _model_file(center: tuple[float, float], radius: float, mu: float) -> Path:
     geom = (f'<geom name="surface" type="cylinder" size="{radius} 0.2" pos="{center[0]} 0 {center[1]}" zaxis="0 1 0" '
             f'contype="1" conaffinity="1" condim="{condim}" priority="1" friction="{mu} 0 0" solref="0.005 1" '
             'rgba="0.6 0.5 0.4 0.6"/>')
-    text, count = re.subn(r'<geom name="wall".*?/>', geom, src, flags=re.S)
-    if count != 1:
-        raise RuntimeError(f"{robot_path(ROBOT)}: expected one <geom name=\"wall\" .../> to replace, found {count}")
-    # one file per content in the temp folder (reused by later runs; written atomically)
-    folder = Path(tempfile.gettempdir()) / "rnsqp-endlink"
-    folder.mkdir(exist_ok=True)
-    path = folder / f"{ROBOT}-{hashlib.sha1(text.encode()).hexdigest()[:12]}.xml"
-    if not path.is_file():
-        tmp = folder / f"{path.name}.{os.getpid()}.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, path)
-    return path
+    return model_variant(robot_path(ROBOT), {"wall": geom})
 
 
 def scenario_system(spec: PathSpec, mu: float | None = None) -> System:
@@ -197,8 +184,7 @@ class ForceRamp:
         self.force, self.t_ramp = force, t_ramp
 
     def sample(self, t: float):
-        x = min(max(t / self.t_ramp, 0.0), 1.0)
-        s, ds, dds = 10 * x**3 - 15 * x**4 + 6 * x**5, 30 * x**2 - 60 * x**3 + 30 * x**4, 60 * x - 180 * x**2 + 120 * x**3
+        s, ds, dds = min_jerk(t / self.t_ramp)
         if not 0.0 <= t <= self.t_ramp:
             ds = dds = 0.0
         return (np.array([self.force * s]), np.array([self.force * ds / self.t_ramp]),
@@ -448,20 +434,6 @@ def _hand_geom(system: System) -> int:
     return gid
 
 
-def contact_force_world(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> np.ndarray:
-    """Sum of MuJoCo's contact forces on ``geom`` in world axes [N] (mj_contactForce, rotated by the frame)."""
-    total = np.zeros(3)
-    f6 = np.zeros(6)
-    for i in range(data.ncon):
-        con = data.contact[i]
-        if geom not in (con.geom1, con.geom2):
-            continue
-        mujoco.mj_contactForce(model, data, i, f6)
-        f = con.frame.reshape(3, 3).T @ f6[:3]  # contact frame rows: normal (geom1 -> geom2), tangents
-        total += f if con.geom2 == geom else -f  # the force acts on geom2 along +normal
-    return total
-
-
 def segment_clearance(a: np.ndarray, b: np.ndarray, c: np.ndarray, radius: float) -> float:
     """Distance [m] from the segment a-b (x, z) to the disk of the given radius about c (negative: it crosses)."""
     ab = b - a
@@ -588,14 +560,9 @@ class Trace:
 
     @classmethod
     def load(cls, folder: Path) -> "Trace | None":
-        import json
-
-        folder = Path(folder)
-        if not (folder / "log.npz").is_file() or not (folder / "metrics.json").is_file():
-            return None
-        log = np.load(folder / "log.npz")
-        m = json.loads((folder / "metrics.json").read_text())
-        return cls(m.get("controller", folder.name), log["t"], log["q"], log["hand_pos"], m)
+        saved = read_run(folder, ("t", "q", "hand_pos"))
+        return None if saved is None else cls(saved.controller_name, saved.t, saved.log["q"], saved.log["hand_pos"],
+                                              saved.metrics)
 
 
 def plot_snapshots(traces: list[Trace], path: Path, spec: PathSpec, system: System, times: int = 7) -> Path:

@@ -73,7 +73,9 @@ import rnsqp
 from rnsqp import closed_form as cf
 from rnsqp.controller import Controller
 from rnsqp.rns import coupling, kernel_basis, pinv
-from rnsqp.runner import Run, decay_amplitude, settling_time, simulate
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.metrics import decay_amplitude, settling_time
+from rnsqp.sim.record import Run, sibling_runs
 from rnsqp.system import State, System
 from tasks import Posture, Reactionless
 from tasks.centered_damping import CenteredInertialDamping
@@ -578,7 +580,7 @@ _STYLES = {"qp": {"lw": 2.2}, "closed-form": {"lw": 1.0, "ls": "--"}, "none": {"
 def plot_comparison(scenario: str, runs: Mapping[str, object], path: str | Path) -> Path:
     """One PNG comparing controllers: the deflection norm (with the 5% band) and one coordinate vs time.
 
-    ``runs``: controller name -> a :class:`Run` or anything with ``t`` and ``log`` (e.g. :func:`load_logs`).
+    ``runs``: controller name -> a :class:`Run` or anything with ``t`` and ``log`` (e.g. :func:`rnsqp.sim.record.sibling_runs`).
     """
     from matplotlib.figure import Figure
 
@@ -611,24 +613,6 @@ def plot_comparison(scenario: str, runs: Mapping[str, object], path: str | Path)
     return path
 
 
-@dataclass
-class _SavedRun:
-    t: np.ndarray
-    log: dict
-
-
-def load_logs(scenario: str, parent: str | Path) -> dict[str, _SavedRun]:
-    """The saved runs ``parent/<scenario>-<controller>/log.npz`` that exist (controller -> t, log)."""
-    out = {}
-    for c in CONTROLLERS:
-        f = Path(parent) / f"{scenario}-{c}" / "log.npz"
-        if f.is_file():
-            with np.load(f) as z:
-                log = {k: z[k] for k in z.files}
-            out[c] = _SavedRun(log["t"], log)
-    return out
-
-
 def _finish(run: Run, scenario: str, setup: _Setup, out: Path | None) -> Run:
     run.metrics["scenario"] = scenario
     run.metrics.update(setup.metrics)
@@ -637,7 +621,7 @@ def _finish(run: Run, scenario: str, setup: _Setup, out: Path | None) -> Run:
         run.save(out)
         run.plot(out)
         # comparison with the sibling runs of the other controllers, when they exist (out/<scenario>-<c>/)
-        runs = {c: r for c, r in load_logs(scenario, out.parent).items() if c != run.controller_name}
+        runs = {c: r for c, r in sibling_runs(out, scenario, CONTROLLERS).items() if c != run.controller_name}
         runs[run.controller_name] = run
         plot_comparison(scenario, dict(sorted(runs.items(), key=lambda kv: CONTROLLERS.index(kv[0]))),
                         out / "comparison.png")

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rnsqp.sim.record import json_safe
+
 from .claims import CLAIMS
 from .registry import SCENARIOS
 
@@ -32,22 +34,6 @@ def scenario_duration(name: str, quick: bool) -> float | None:
         return None
     claim = CLAIMS.get(name)
     return claim.quick_s if claim is not None and claim.quick_s is not None else scen.quick_duration_s
-
-
-def _json_clean(x):
-    if isinstance(x, dict):
-        return {str(k): _json_clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_clean(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        return float(x) if np.isfinite(x) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    if isinstance(x, np.ndarray):
-        return _json_clean(x.tolist())
-    return x
 
 
 def compact_log(run, keys: list[str]) -> dict[str, np.ndarray]:
@@ -121,7 +107,7 @@ def run_one(name: str, controller: str, out: Path, quick: bool = True, duration:
     signals = [s for s in ("tau", "residual") if s in run.log or any(k.startswith(s + "/") for k in run.log)]
     if signals and render:
         run.plot(out, signals=signals)
-    (out / "metrics.json").write_text(json.dumps(_json_clean(metrics), indent=2, allow_nan=False) + "\n")
+    (out / "metrics.json").write_text(json.dumps(json_safe(metrics), indent=2, allow_nan=False) + "\n")
     return metrics
 
 

@@ -10,7 +10,7 @@ from typing import Callable
 class Scenario:
     """One closed-loop scenario.
 
-    ``run(controller="qp", duration=None, out=None, progress=True) -> rnsqp.runner.Run``; ``duration``
+    ``run(controller="qp", duration=None, out=None, progress=True) -> rnsqp.sim.record.Run``; ``duration``
     None is the full-length run (``duration_s``), ``quick_duration_s`` is used by ``rnsqp report --quick``.
     ``targets``: metric key -> the issue's target as text (for the report table).
     """

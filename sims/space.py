@@ -35,8 +35,11 @@ import rnsqp
 from rnsqp import closed_form as cf
 from rnsqp.controller import Controller
 from rnsqp.rns import coupling, coupling_bias, reactionless_vector_field
-from rnsqp.runner import Run, base_attitude_deg, settling_time, simulate
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.metrics import base_attitude_deg, settling_time
+from rnsqp.sim.record import Run
 from rnsqp.system import State, System
+from rnsqp.trajectory import smoothstep
 from tasks import BaseAttitude, JointAcceleration, Reactionless
 
 from .scenario import Scenario
@@ -59,8 +62,7 @@ ATT_AXIS = np.array([1.0, 2.0, -1.0]) / math.sqrt(6.0)  # axis of the initial at
 
 def speed_profile(t: float) -> float:
     """Joint-speed norm b(t) [rad/s]: a C1 smoothstep from 0 to SPEED over RAMP seconds, then constant."""
-    s = min(max(t / RAMP, 0.0), 1.0)
-    return SPEED * s * s * (3.0 - 2.0 * s)
+    return smoothstep(t / RAMP, SPEED)
 
 
 @dataclass(frozen=True)

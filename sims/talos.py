@@ -83,7 +83,10 @@ import numpy as np
 
 import rnsqp
 from rnsqp.controller import Controller
-from rnsqp.runner import Disturbance, Run, simulate
+from rnsqp.sim.disturbance import Disturbance
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.probes import centre_of_pressure, normal_loads
+from rnsqp.sim.record import Run
 from rnsqp.system import State, System
 from tasks import CenterOfMass, EndLinkMotion, PlanarContact, Posture
 from tasks.imposed_force_feedback import ImposedForceFeedback
@@ -380,7 +383,6 @@ class Monitor:
         self.geom_foot = {g: k for g in range(m.ngeom) for k, b in enumerate(feet) if m.geom_bodyid[g] == b}
         self.soles = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, s) for s in SOLES]
         self.corners = np.array([[sx * 0.5 * length, sy * 0.5 * width, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
-        self.f6 = np.zeros(6)
         self.window: deque = deque(maxlen=max(1, int(round(COP_FILTER_S / m.opt.timestep))))
         self.tilt_max = 0.0
         self.margin_min = math.inf
@@ -389,19 +391,10 @@ class Monitor:
         self.com_drift_max = 0.0
 
     def __call__(self, t, state, command, data) -> dict:
-        m = self.system.mj_model
-        fn, moment = np.zeros(2), np.zeros(3)
-        for i in range(data.ncon):
-            c = data.contact[i]
-            k = self.geom_foot.get(c.geom2 if c.geom1 == self.floor else c.geom1 if c.geom2 == self.floor else -1)
-            if k is None:
-                continue
-            mujoco.mj_contactForce(m, data, i, self.f6)
-            fn[k] += self.f6[0]  # normal component (contact frame: normal first)
-            moment += self.f6[0] * c.pos
+        fn, moment = normal_loads(self.system.mj_model, data, self.floor, self.geom_foot, 2)
         self.window.append((moment, float(fn.sum())))
         M, F = sum(w[0] for w in self.window), sum(w[1] for w in self.window)
-        cop = M / F if F > 1e-9 else np.full(3, np.nan)
+        cop = centre_of_pressure(M, F)
         tilts = [math.degrees(math.acos(min(1.0, float(data.xmat[b][8])))) for b in self.soles]  # R_zz
         tilt = max(tilts)
         self.tilt_max = max(self.tilt_max, tilt)

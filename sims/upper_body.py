@@ -69,7 +69,8 @@ import rnsqp
 from rnsqp import closed_form as cf
 from rnsqp.controller import Controller
 from rnsqp.rns import coupling_inertia_of, pinv, reactionless_projector
-from rnsqp.runner import Run, simulate
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.record import Run, sibling_runs
 from rnsqp.system import State, System
 from rnsqp.trajectory import MinJerkLine
 from tasks import CompensatingSubsystem, EndLinkMotion, Posture
@@ -403,13 +404,8 @@ def plot_comparison(out: Path, scenario: str) -> list[Path]:
     from matplotlib.figure import Figure
 
     out = Path(out)
-    logs = {}
-    for c in CONTROLLERS:
-        f = out.parent / f"{scenario}-{c}" / "log.npz"
-        if f.is_file():
-            with np.load(f) as z:
-                if "base_deflection_deg" in z:
-                    logs[c] = {k: z[k] for k in ("t", "base_deflection_deg", "base_static_sag_deg", "hand_pos", "hand_ref")}
+    keys = ("t", "base_deflection_deg", "base_static_sag_deg", "hand_pos", "hand_ref")
+    logs = {c: r.log for c, r in sibling_runs(out, scenario, CONTROLLERS, keys).items()}
     if not logs:
         return []
     colors = {"qp": "C0", "closed-form": "C2", "none": "C3", "qp-balance": "C1"}

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import rnsqp
-from rnsqp.runner import simulate
+from rnsqp.sim.loop import simulate
 from tasks import Posture
 
 

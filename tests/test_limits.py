@@ -1,5 +1,5 @@
 """Joint limits that hold in MuJoCo (rnsqp.formulation.joint_limit_bounds) and the runner's probe of
-forces the controller did not plan (rnsqp.probe)."""
+forces the controller did not plan (rnsqp.sim.probes)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,8 @@ import pytest
 import rnsqp
 from rnsqp import urdf
 from rnsqp.formulation import LIMIT_MARGIN, viable_acceleration_bounds
-from rnsqp.runner import base_attitude_deg, simulate
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.metrics import base_attitude_deg
 from tasks import EndLinkMotion, Posture, Reactionless
 
 CROSS_TOL = 1e-3  # rad (m for prismatic joints): the issue's bound on any crossing of a range end

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import rnsqp
-from rnsqp.runner import simulate
+from rnsqp.sim.loop import simulate
 from tasks import EndLinkMotion, Posture, Reactionless
 
 _PAGE = os.sysconf("SC_PAGE_SIZE")

@@ -1,4 +1,4 @@
-"""The closed-loop MuJoCo runner (rnsqp.runner) on a 1-DOF pendulum written here, and its metric helpers.
+"""The closed-loop MuJoCo runner (rnsqp.sim: loop, record, tally, metrics) on a 1-DOF pendulum written here, and its metric helpers.
 
 Pendulum: a hinge about +y at 1 m height, a 1 kg point-like link with its CoM 0.5 m below the hinge
 (I_yy = 0.01 kg m^2 about the CoM, so I = 0.01 + 1 * 0.5^2 = 0.26 kg m^2 about the hinge), a unit-gear
@@ -17,7 +17,10 @@ import pinocchio as pin
 import pytest
 
 import rnsqp
-from rnsqp.runner import CORE_METRICS, Disturbance, base_attitude_deg, decay_amplitude, settling_time, simulate
+from rnsqp.sim.disturbance import Disturbance
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.metrics import base_attitude_deg, decay_amplitude, settling_time
+from rnsqp.sim.tally import CORE_METRICS
 
 PENDULUM = """
 <mujoco model="pendulum">

@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
-from rnsqp.runner import simulate
+from rnsqp.sim.loop import simulate
 
 warnings.filterwarnings("ignore", message=".*dropped the URDF joint friction.*")
 talos = pytest.importorskip("sims.talos")

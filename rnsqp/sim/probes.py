@@ -1,7 +1,12 @@
-"""What MuJoCo applied that the controller did not plan: joint-limit forces and unplanned contacts.
+"""MuJoCo measurements: what the physics applied, read from ``MjData`` (the judge's side of a run).
 
-After every physics step the runner asks :class:`ConstraintProbe` which of MuJoCo's constraint rows carry
-force (``data.efc_force != 0``):
+Contact forces (:func:`contacts_world`, :func:`contact_force_world`, :func:`normal_loads`,
+:func:`centre_of_pressure`): from ``mj_contactForce``, whose force is the one on ``geom2`` in the contact
+frame (rows of ``contact.frame``: the normal from geom1 to geom2, then two tangents); rotated here to world
+axes [N], at the contact point ``contact.pos`` [m, world].
+
+Unplanned constraint forces (:class:`ConstraintProbe`): after every physics step the loop asks which of
+MuJoCo's constraint rows carry force (``data.efc_force != 0``):
 
 * a row of type ``mjCNSTR_LIMIT_JOINT`` is a joint-limit force. The controller never plans one (its
   joint-limit rows keep the joints inside the range, where MuJoCo's limit is inactive), so every such
@@ -12,14 +17,19 @@ force (``data.efc_force != 0``):
   e.g. Talos's ``left_sole_link``, a fixed child of the ankle link whose mesh touches the floor). It names
   the two bodies.
 
-Both feed the runner's per-tick log (``unplanned_limit``, ``unplanned_contact``) and metrics
+Both feed the loop's per-tick log (``unplanned_limit``, ``unplanned_contact``) and metrics
 (``unplanned_limit_ticks``, ``unplanned_contact_ticks``, and the names with their tick counts).
 """
 
 from __future__ import annotations
 
+from typing import Collection, Mapping
+
 import mujoco
 import numpy as np
+
+__all__ = ["ConstraintProbe", "centre_of_pressure", "contact_force_world", "contacts_world", "frame_body",
+           "normal_loads", "rigid_group"]
 
 _CONTACT_TYPES = (mujoco.mjtConstraint.mjCNSTR_CONTACT_FRICTIONLESS, mujoco.mjtConstraint.mjCNSTR_CONTACT_PYRAMIDAL,
                   mujoco.mjtConstraint.mjCNSTR_CONTACT_ELLIPTIC)
@@ -86,3 +96,67 @@ class ConstraintProbe:
                 contacts.append(f"{mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b1) or b1}|"
                                 f"{mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b2) or b2}")
         return limits, contacts
+
+
+# ---- contact forces ----------------------------------------------------------------------------------
+def contacts_world(model: mujoco.MjModel, data: mujoco.MjData, geoms: int | Collection[int],
+                   other: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(points (k, 3) [m, world], forces (k, 3) [N, world axes]) of the k contacts between a geom of ``geoms``
+    and the geom ``other`` (any geom when None), in MuJoCo's contact order; each force is the one on the
+    ``geoms`` side."""
+    mine = {geoms} if isinstance(geoms, (int, np.integer)) else set(geoms)
+    f6 = np.zeros(6)
+    pts, fs = [], []
+    for i in range(data.ncon):
+        c = data.contact[i]
+        if c.geom2 in mine and (other is None or c.geom1 == other):
+            sign = 1.0  # mj_contactForce: the force on geom2, along +normal (geom1 -> geom2)
+        elif c.geom1 in mine and (other is None or c.geom2 == other):
+            sign = -1.0
+        else:
+            continue
+        mujoco.mj_contactForce(model, data, i, f6)
+        fs.append(sign * (c.frame.reshape(3, 3).T @ f6[:3]))
+        pts.append(c.pos.copy())
+    return np.array(pts).reshape(-1, 3), np.array(fs).reshape(-1, 3)
+
+
+def contact_force_world(model: mujoco.MjModel, data: mujoco.MjData, geoms: int | Collection[int],
+                        other: int | None = None) -> np.ndarray:
+    """Net contact force [N, world axes] on ``geoms`` (from ``other``, or from every geom when None)."""
+    total = np.zeros(3)
+    for f in contacts_world(model, data, geoms, other)[1]:
+        total += f
+    return total
+
+
+def normal_loads(model: mujoco.MjModel, data: mujoco.MjData, surface: int, group_of: Mapping[int, int],
+                 groups: int) -> tuple[np.ndarray, np.ndarray]:
+    """Normal contact forces between the geom ``surface`` (e.g. the floor) and grouped geoms (e.g. soles).
+
+    ``group_of``: geom id -> group index in ``range(groups)``. Returns (``f_n`` per group [N], >= 0, and the
+    first moment ``sum f_n p`` over those contacts [N·m, world, about the origin]): the centre of pressure
+    is :func:`centre_of_pressure` of the moment and ``f_n.sum()``.
+    """
+    fn, moment = np.zeros(groups), np.zeros(3)
+    f6 = np.zeros(6)
+    for i in range(data.ncon):
+        c = data.contact[i]
+        if c.geom1 == surface:
+            k = group_of.get(c.geom2)
+        elif c.geom2 == surface:
+            k = group_of.get(c.geom1)
+        else:
+            continue
+        if k is None:
+            continue
+        mujoco.mj_contactForce(model, data, i, f6)
+        f = f6[0]  # normal component (contact frame: normal first)
+        fn[k] += f
+        moment += f * c.pos
+    return fn, moment
+
+
+def centre_of_pressure(moment: np.ndarray, normal_force: float, min_force: float = 1e-9) -> np.ndarray:
+    """CoP [m, world] = ``moment / normal_force`` (:func:`normal_loads`); NaN (3) below ``min_force`` [N]."""
+    return moment / normal_force if normal_force > min_force else np.full(3, np.nan)

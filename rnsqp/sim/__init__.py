@@ -1,0 +1,14 @@
+"""Running a controller against MuJoCo and recording what MuJoCo measured, one concern per module:
+
+- :mod:`rnsqp.sim.loop`: :func:`~rnsqp.sim.loop.simulate`, the closed loop (rate, zero-order hold, NaN ticks);
+- :mod:`rnsqp.sim.disturbance`: external wrenches on bodies, written into ``MjData`` before every step;
+- :mod:`rnsqp.sim.probes`: MuJoCo measurements (contact forces in world axes, normal loads and CoP,
+  unplanned joint-limit forces and contacts);
+- :mod:`rnsqp.sim.tally`: the per-tick counters and the closed-form certificate behind a run's metrics;
+- :mod:`rnsqp.sim.ticklog`: the tick log, in memory or streamed to disk;
+- :mod:`rnsqp.sim.record`: :class:`~rnsqp.sim.record.Run` (save, load, plot) and runs read back from disk;
+- :mod:`rnsqp.sim.metrics`: signal metrics over a log (base attitude, settling, period, decay);
+- :mod:`rnsqp.sim.variant`: a model file with named elements replaced (a scenario's scene).
+
+``rnsqp.simulate``, ``rnsqp.Run`` and ``rnsqp.Disturbance`` are the same objects. Units: SI.
+"""
