@@ -18,8 +18,8 @@ def min_jerk(s: float) -> tuple[float, float, float]:
 def smoothstep(s: float, height: float = 1.0) -> float:
     """C¹ ramp ``height · (3 s² − 2 s³)`` from 0 at s <= 0 to ``height`` at s >= 1 (s clipped to [0, 1]).
 
-    Evaluated as ``height * s * s * (3 - 2 s)``, left to right, so that a ramp from a to b is exactly
-    ``a + smoothstep(s, b - a)`` in floating point whatever ``height`` is."""
+    Evaluated as ``height * s * s * (3 - 2 s)``, left to right: a ramp from a to b written
+    ``a + smoothstep(s, b - a)`` is, to the bit, ``a + (b - a) * s * s * (3 - 2 s)``."""
     s = min(max(s, 0.0), 1.0)
     return height * s * s * (3.0 - 2.0 * s)
 
