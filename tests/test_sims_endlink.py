@@ -15,6 +15,7 @@ import pytest
 import rnsqp
 from rnsqp import closed_form as cf
 from rnsqp.controller import Controller
+from rnsqp.sim.probes import contact_force_world
 from sims import endlink as S
 from tasks.sliding_contact import Cylinder, Plane
 
@@ -95,7 +96,7 @@ def test_base_force_multiplier_equals_mujocos_base_joint_force(inner):
     data.ctrl[:] = system.torque_to_ctrl(ctrl.step(st).tau)
     mujoco.mj_forward(m, data)
     mujoco.mj_rnePostConstraint(m, data)
-    f = S.contact_force_world(m, data, S._hand_geom(system))
+    f = contact_force_world(m, data, S._hand_geom(system))
     assert n @ f > 1.0
     A, b = setup.motion.terms(ctrl.context(st)).base_force_rows()
     F_B = A @ np.r_[data.qacc, n @ f] + b
