@@ -16,11 +16,11 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from .dynamics import Dynamics
+from .stack import Level, Stack, as_stack
 from .system import State, System
 
 if TYPE_CHECKING:
     from .rns import Coupling
-    from .stack import Level, Stack
 
 
 class TaskError(ValueError):
@@ -146,15 +146,21 @@ class Task:
     def rows(self, ctx: TickContext) -> TaskRows:
         raise NotImplementedError
 
+    def reset(self) -> None:
+        """Before a new run (``Controller.reset``): reset the task's stateful references, i.e. every attribute
+        that has a ``reset()`` (a trajectory, a vector field, an observer). Override for other state."""
+        done: set[int] = set()
+        for v in vars(self).values():
+            r = getattr(v, "reset", None)
+            if callable(r) and not isinstance(v, type) and id(v) not in done:
+                done.add(id(v))  # one object held under two names is reset once
+                r()
+
     # ---- composing stacks: `/` strict priority, `+` weighted sum, `w * task` weight -----------
     def __truediv__(self, other) -> "Stack":
-        from .stack import as_stack
-
         return as_stack(self) / other
 
     def __add__(self, other) -> "Level":
-        from .stack import Level
-
         return Level([self]) + other
 
     def __rmul__(self, w: float) -> "Task":
