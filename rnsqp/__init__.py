@@ -12,7 +12,9 @@ from .controller import Command, Controller, LawResult, Phase
 from .dynamics import Dynamics
 from .hooks import JointImpedance
 from .partition import Partition, PartitionError
-from .runner import Disturbance, Run, simulate
+from .sim.disturbance import Disturbance
+from .sim.loop import simulate
+from .sim.record import Run
 from .stack import Level, Stack
 from .system import ModelError, State, System, list_robots, load
 from .task import Task, TaskError, TaskRows, TickContext

@@ -8,7 +8,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from rnsqp.runner import Run, base_attitude_deg
+from rnsqp.sim.metrics import base_attitude_deg
+from rnsqp.sim.record import Run
 from rnsqp.system import System
 
 

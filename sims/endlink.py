@@ -9,11 +9,7 @@ The surface, the timeline, the controllers, the measurements and the metric keys
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-import re
-import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -25,7 +21,10 @@ from rnsqp.controller import Controller
 from rnsqp.endlink import cross
 from rnsqp.laws.endlink import Eq37Law
 from rnsqp.laws.osc import OperationalSpaceController
-from rnsqp.runner import Run, simulate
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.probes import contact_force_world
+from rnsqp.sim.record import Run
+from rnsqp.sim.variant import model_variant
 from rnsqp.system import State, System, robot_path
 from rnsqp.trajectory import Arc, MinJerkLine
 from tasks.endlink_reactionless import EndLinkReactionless
@@ -103,7 +102,6 @@ PATHS = {
 @lru_cache(maxsize=None)
 def _model_file(center: tuple[float, float], radius: float, mu: float) -> Path:
     """A generated copy of the robot file with the wall replaced by the path's cylinder (friction ``mu``)."""
-    src = robot_path(ROBOT).read_text()
     # priority 1: the surface's condim and friction rule the sphere-surface contact (MuJoCo otherwise takes the
     # larger of the two geoms'); frictionless: condim 1 (a condim-3 pyramid with mu = 0 is degenerate: its four
     # edges coincide with the normal and the contact then sits at zero penetration, where it flickers on and off)
@@ -111,18 +109,7 @@ def _model_file(center: tuple[float, float], radius: float, mu: float) -> Path:
     geom = (f'<geom name="surface" type="cylinder" size="{radius} 0.2" pos="{center[0]} 0 {center[1]}" zaxis="0 1 0" '
             f'contype="1" conaffinity="1" condim="{condim}" priority="1" friction="{mu} 0 0" solref="0.005 1" '
             'rgba="0.6 0.5 0.4 0.6"/>')
-    text, count = re.subn(r'<geom name="wall".*?/>', geom, src, flags=re.S)
-    if count != 1:
-        raise RuntimeError(f"{robot_path(ROBOT)}: expected one <geom name=\"wall\" .../> to replace, found {count}")
-    # one file per content in the temp folder (reused by later runs; written atomically)
-    folder = Path(tempfile.gettempdir()) / "rnsqp-endlink"
-    folder.mkdir(exist_ok=True)
-    path = folder / f"{ROBOT}-{hashlib.sha1(text.encode()).hexdigest()[:12]}.xml"
-    if not path.is_file():
-        tmp = folder / f"{path.name}.{os.getpid()}.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, path)
-    return path
+    return model_variant(robot_path(ROBOT), {"wall": geom})
 
 
 def scenario_system(spec: PathSpec, mu: float | None = None) -> System:
@@ -221,20 +208,6 @@ def _hand_geom(system: System) -> int:
     if gid < 0:
         raise KeyError(f"robot {system.name!r} has no geom {SPHERE!r}")
     return gid
-
-
-def contact_force_world(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> np.ndarray:
-    """Sum of MuJoCo's contact forces on ``geom`` in world axes [N] (mj_contactForce, rotated by the frame)."""
-    total = np.zeros(3)
-    f6 = np.zeros(6)
-    for i in range(data.ncon):
-        con = data.contact[i]
-        if geom not in (con.geom1, con.geom2):
-            continue
-        mujoco.mj_contactForce(model, data, i, f6)
-        f = con.frame.reshape(3, 3).T @ f6[:3]  # contact frame rows: normal (geom1 -> geom2), tangents
-        total += f if con.geom2 == geom else -f  # the force acts on geom2 along +normal
-    return total
 
 
 LINK_RADII = (0.025, 0.022, 0.02)  # m, the capsule radii of links 1-3 in the robot file

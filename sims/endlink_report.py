@@ -8,7 +8,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from rnsqp.runner import Run
+from rnsqp.sim.record import Run, read_run
 from rnsqp.system import System
 
 
@@ -76,14 +76,9 @@ class Trace:
 
     @classmethod
     def load(cls, folder: Path) -> "Trace | None":
-        import json
-
-        folder = Path(folder)
-        if not (folder / "log.npz").is_file() or not (folder / "metrics.json").is_file():
-            return None
-        log = np.load(folder / "log.npz")
-        m = json.loads((folder / "metrics.json").read_text())
-        return cls(m.get("controller", folder.name), log["t"], log["q"], log["hand_pos"], m)
+        saved = read_run(folder, ("t", "q", "hand_pos"))
+        return None if saved is None else cls(saved.controller_name, saved.t, saved.log["q"], saved.log["hand_pos"],
+                                              saved.metrics)
 
 
 def plot_snapshots(traces: list[Trace], path: Path, spec, system: System, ref, window: tuple[float, float],

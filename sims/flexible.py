@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Mapping
 
 import numpy as np
@@ -25,7 +24,9 @@ from rnsqp.laws.modes import (BaseModel, base_model, dominant_mode, eq24_mode, e
                               modal_gain)
 from rnsqp.laws.references import SineSquaredSwing
 from rnsqp.rns import coupling, reactionless_vector_field
-from rnsqp.runner import Run, decay_amplitude, settling_time, simulate
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.metrics import decay_amplitude, settling_time
+from rnsqp.sim.record import Run, sibling_runs
 from rnsqp.system import State, System
 from tasks import Posture, Reactionless
 from tasks.centered_damping import CenteredInertialDamping
@@ -147,7 +148,7 @@ def run_flexible_base(controller: str = "qp", duration: float | None = None, out
     _check_controller(scenario, controller)
     duration = DURATIONS[scenario] if duration is None else duration
     setup, des = _flexible_setup(controller, initial)
-    system, p = setup.system, setup.partition
+    system = setup.system
     run = simulate(system, setup.controller, duration, state=setup.state, on_tick=_sv_logger(setup.task),
                    progress=progress, controller_name=controller)
     _flexible_metrics(run, setup, des, controller)
@@ -306,7 +307,7 @@ _STYLES = {"qp": {"lw": 2.2}, "closed-form": {"lw": 1.0, "ls": "--"}, "none": {"
 def plot_comparison(scenario: str, runs: Mapping[str, object], path: str | Path) -> Path:
     """One PNG comparing controllers: the deflection norm (with the 5% band) and one coordinate vs time.
 
-    ``runs``: controller name -> a :class:`Run` or anything with ``t`` and ``log`` (e.g. :func:`load_logs`).
+    ``runs``: controller name -> a :class:`Run` or anything with ``t`` and ``log`` (e.g. :func:`rnsqp.sim.record.sibling_runs`).
     """
     from matplotlib.figure import Figure
 
@@ -339,18 +340,6 @@ def plot_comparison(scenario: str, runs: Mapping[str, object], path: str | Path)
     return path
 
 
-def load_logs(scenario: str, parent: str | Path) -> dict[str, SimpleNamespace]:
-    """The saved runs ``parent/<scenario>-<controller>/log.npz`` that exist (controller -> t, log)."""
-    out = {}
-    for c in CONTROLLERS:
-        f = Path(parent) / f"{scenario}-{c}" / "log.npz"
-        if f.is_file():
-            with np.load(f) as z:
-                log = {k: z[k] for k in z.files}
-            out[c] = SimpleNamespace(t=log["t"], log=log)
-    return out
-
-
 def _finish(run: Run, scenario: str, setup: _Setup, out: Path | None) -> Run:
     run.metrics["scenario"] = scenario
     run.metrics.update(setup.metrics)
@@ -359,7 +348,7 @@ def _finish(run: Run, scenario: str, setup: _Setup, out: Path | None) -> Run:
         run.save(out)
         run.plot(out)
         # comparison with the sibling runs of the other controllers, when they exist (out/<scenario>-<c>/)
-        runs = {c: r for c, r in load_logs(scenario, out.parent).items() if c != run.controller_name}
+        runs = {c: r for c, r in sibling_runs(out, scenario, CONTROLLERS).items() if c != run.controller_name}
         runs[run.controller_name] = run
         plot_comparison(scenario, dict(sorted(runs.items(), key=lambda kv: CONTROLLERS.index(kv[0]))),
                         out / "comparison.png")

@@ -25,7 +25,9 @@ from rnsqp.laws.reactionless import BaseAccelerationLaw, ReactionlessLaw
 from rnsqp.laws.references import SineSpeed, SmoothRamp
 from rnsqp.laws.vector_field import FixedDirectionField, ReactionlessVectorField
 from rnsqp.rns import coupling, reactionless_vector_field
-from rnsqp.runner import Run, base_attitude_deg, settling_time, simulate
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.metrics import base_attitude_deg, settling_time
+from rnsqp.sim.record import Run
 from rnsqp.system import State, System
 from tasks import BaseAttitude, JointAcceleration, Reactionless
 
@@ -182,7 +184,6 @@ def run_space_attitude(controller: str = "qp", duration: float | None = None, ou
     duration = DURATIONS[scenario] if duration is None else duration
     system = rnsqp.load("space-arm7")
     p = system.partition("attitude")
-    act = list(p.active)
     state, R_home = rotated_home(system, ATT_ERROR_DEG, ATT_AXIS)
     vf = ReactionlessVectorField(p, KV, speed_profile)
     metrics = {"partition": "attitude", "rns_dim_full": system.nu - 6, "rns_dim_orientation": system.nu - 3,

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..trajectory import smoothstep
+
 
 @dataclass(frozen=True)
 class SmoothRamp:
@@ -25,8 +27,7 @@ class SmoothRamp:
             raise ValueError(f"SmoothRamp: ramp must be > 0 s, got {self.ramp!r}")
 
     def __call__(self, t: float) -> float:
-        s = min(max(t / self.ramp, 0.0), 1.0)
-        return self.speed * s * s * (3.0 - 2.0 * s)
+        return smoothstep(t / self.ramp, self.speed)
 
 
 @dataclass(frozen=True)
