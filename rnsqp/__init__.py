@@ -11,6 +11,7 @@ if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
 from .controller import Command, Controller, LawResult, Phase
 from .dynamics import Dynamics
 from .hooks import JointImpedance
+from .model_error import model_error
 from .partition import Partition, PartitionError
 from .sim.disturbance import Disturbance
 from .sim.loop import simulate
@@ -19,6 +20,6 @@ from .stack import Level, Stack
 from .system import ModelError, State, System, list_robots, load
 from .task import Task, TaskError, TaskRows, TickContext
 
-__all__ = ["Command", "Controller", "Disturbance", "Dynamics", "JointImpedance", "LawResult", "Phase", "Level", "ModelError", "Partition", "PartitionError",
+__all__ = ["Command", "Controller", "Disturbance", "Dynamics", "JointImpedance", "LawResult", "model_error", "Phase", "Level", "ModelError", "Partition", "PartitionError",
            "Run", "Stack", "State", "System", "Task", "TaskError", "TaskRows", "TickContext", "list_robots", "load",
            "simulate"]

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from . import urdf
+from . import model_error, urdf
 from .bridge import StateBridge
 from .dynamics import Dynamics, Workspace
 from .partition import Partition, PartitionError, parse_partition
@@ -105,6 +105,9 @@ class System:
         self.nq, self.nv, self.nu = self.mj_model.nq, self.mj_model.nv, self.mj_model.nu
         self._read_joints()  # before Pinocchio: it crashes on some joints we reject with a clear error
         self.model = built.pin_model if built is not None else self._build_pinocchio()
+        self.model_error = model_error.active()  # the controller's model only; MuJoCo's stays as the file says
+        if self.model_error is not None and self.model_error.percent > 0.0:
+            model_error.perturb_inertias(self.model, self.model_error)
         self.velocity_limit = np.full(self.nv, np.inf)
         self.acc_limit = np.full(self.nv, np.inf)
         if built is not None:

@@ -4,14 +4,25 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
 from pathlib import Path
 
+import rnsqp
+
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .registry import SCENARIOS
+
+    if args.seed is not None and args.model_error is None:
+        print("--seed draws a model error: give --model-error P too", file=sys.stderr)
+        return 2
+    if args.model_error is not None and not (0.0 <= args.model_error < 100.0):
+        print(f"--model-error is a percentage in [0, 100), got {args.model_error}", file=sys.stderr)
+        return 2
+    error = None if args.model_error is None else (args.model_error, args.seed or 0)
 
     if args.name == "all":
         from .runall import run_all
@@ -19,7 +30,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         only = [x.strip() for x in args.only.split(",") if x.strip()] if args.only else None
         try:
             return run_all(args.out or "results", quick=args.quick, scenarios=only, progress=not args.no_progress,
-                           workers=args.workers)
+                           workers=args.workers, model_error=error)
         except ValueError as exc:
             print(f"rnsqp run all: {exc}", file=sys.stderr)
             return 2
@@ -39,10 +50,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"--duration must be a positive number of simulated seconds, got {args.duration}", file=sys.stderr)
         return 2
     out = Path(args.out) if args.out else Path("out") / f"{args.name}-{args.controller}"
-    run = scen.run(controller=args.controller, duration=args.duration, out=out, progress=not args.no_progress)
+    with rnsqp.model_error(*error) if error else contextlib.nullcontext():
+        run = scen.run(controller=args.controller, duration=args.duration, out=out, progress=not args.no_progress)
     m = run.metrics
     keys = ["scenario", "robot", "controller", "duration_s", "ticks", "tick_us_median", "tick_us_p99",
-            "qp_vs_closed_form_max", "nan_ticks", "infeasible_ticks", *scen.targets]
+            "qp_vs_closed_form_max", "nan_ticks", "infeasible_ticks", "model_error_pct", "model_error_seed",
+            *scen.targets]
     for k in dict.fromkeys(keys):
         print(f"{k:<28} {json.dumps(m.get(k))}")
     print(f"written to {out}/ (metrics.json, log.npz, *.png)")
@@ -60,6 +73,9 @@ def register(subparsers) -> None:
     p.add_argument("--only", metavar="A,B", help="`all` only: these scenarios")
     p.add_argument("--workers", type=int, default=1, help="`all` only: runs at once in worker processes (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--model-error", type=float, default=None, metavar="P",
+                   help="the controller plans with masses, CoMs and inertias off by up to P %% (MuJoCo keeps the file's)")
+    p.add_argument("--seed", type=int, default=None, help="the model error's random draw (default 0)")
     p.set_defaults(func=cmd_run)
     from . import compare
 

@@ -9,6 +9,7 @@ decimated to at most :data:`LOG_ROWS` rows in float32, plus the MuJoCo states of
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import json
 import sys
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+import rnsqp
 from rnsqp.sim.record import json_safe
 
 from .claims import CLAIMS
@@ -59,11 +61,13 @@ def _log_keys(name: str, run) -> list[str]:
 
 
 def run_one(name: str, controller: str, out: Path, quick: bool = True, duration: float | None = None,
-            params: dict | None = None, progress: bool = False, render: bool = True) -> dict:
+            params: dict | None = None, progress: bool = False, render: bool = True,
+            model_error: tuple[float, int] | None = None) -> dict:
     """Run scenario ``name`` with ``controller`` and write ``out/{metrics.json, log.npz, *.png}``.
 
     ``duration`` overrides the run-all duration; ``params`` are passed on to the scenario's run function
-    (ValueError naming the parameter if it takes no such argument); ``render`` False writes no PNG (sweeps).
+    (ValueError naming the parameter if it takes no such argument); ``render`` False writes no PNG (sweeps);
+    ``model_error`` (percent, seed): the controller plans with a perturbed model (:mod:`rnsqp.model_error`).
     Returns the metrics.
     """
     scen = SCENARIOS.get(name)
@@ -80,7 +84,8 @@ def run_one(name: str, controller: str, out: Path, quick: bool = True, duration:
     if duration is None:
         duration = scenario_duration(name, quick)
     t0 = time.perf_counter()
-    run = scen.run(controller=controller, duration=duration, out=None, progress=progress, **params)
+    with rnsqp.model_error(*model_error) if model_error else contextlib.nullcontext():
+        run = scen.run(controller=controller, duration=duration, out=None, progress=progress, **params)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     metrics = dict(run.metrics)
@@ -144,23 +149,23 @@ class Progress:
                 sys.stderr.write("\x1b[2K\n")
 
 
-def _one(name: str, c: str, out: str, quick: bool) -> tuple[dict | None, str | None]:
+def _one(name: str, c: str, out: str, quick: bool, model_error=None) -> tuple[dict | None, str | None]:
     """run_one in a worker process: (metrics, None) or (None, the error and its traceback)."""
     import os
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
-        return run_one(name, c, Path(out) / name / c, quick=quick, progress=False), None
+        return run_one(name, c, Path(out) / name / c, quick=quick, progress=False, model_error=model_error), None
     except Exception as exc:
         return None, f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
 
 
-def _run_parallel(jobs, out: Path, quick: bool, workers: int, bar: Progress, failures: dict) -> int:
+def _run_parallel(jobs, out: Path, quick: bool, workers: int, bar: Progress, failures: dict, model_error=None) -> int:
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     code = 0
     bar.tty = False  # no per-run bars from the workers: one line per finished run
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        futs = {pool.submit(_one, n, c, str(out), quick): (n, c) for n, c in jobs}
+        futs = {pool.submit(_one, n, c, str(out), quick, model_error): (n, c) for n, c in jobs}
         for f in as_completed(futs):
             n, c = futs[f]
             m, err = f.result()
@@ -176,10 +181,11 @@ def _run_parallel(jobs, out: Path, quick: bool, workers: int, bar: Progress, fai
 
 
 def run_all(out: str | Path = "results", quick: bool = False, scenarios: list[str] | None = None,
-            progress: bool = True, workers: int = 1) -> int:
+            progress: bool = True, workers: int = 1, model_error: tuple[float, int] | None = None) -> int:
     """Run every scenario (or ``scenarios``) with each controller into ``out``, then write report.html.
 
     ``workers`` > 1 runs that many scenario runs at once in worker processes (one overall progress line).
+    ``model_error`` (percent, seed): every controller plans with a perturbed model (:mod:`rnsqp.model_error`).
 
     Returns 1 if a run failed or produced NaN ticks, else 0. A failing run is reported (its traceback on
     stderr, a ``failed`` entry in the report), never hidden; the others still run.
@@ -198,11 +204,11 @@ def run_all(out: str | Path = "results", quick: bool = False, scenarios: list[st
     code = 0
     t0 = time.perf_counter()
     if workers > 1:
-        code = _run_parallel(jobs, out, quick, workers, bar, failures)
+        code = _run_parallel(jobs, out, quick, workers, bar, failures, model_error)
     for name, c in (jobs if workers <= 1 else []):
         bar.start(f"{name} / {c}")
         try:
-            m = run_one(name, c, out / name / c, quick=quick, progress=bar.tty)
+            m = run_one(name, c, out / name / c, quick=quick, progress=bar.tty, model_error=model_error)
             if m.get("nan_ticks"):
                 code = 1
         except Exception as exc:  # one failing run must not hide the others

@@ -6,6 +6,8 @@ The spec names the grid; every combination is one run (a *point*)::
     scenario = ["space-attitude"]          # one or more scenario names
     controller = ["qp", "none"]            # default: each scenario's own controllers
     duration = [1.0, 2.0]                  # simulated seconds (default: the scenario's quick duration)
+    model_error = [0, 5]                   # % error of the controller's inertial parameters (rnsqp.model_error)
+    seed = [0, 1]                          # its random draw (with model_error only)
     [grid.params]                          # keyword arguments of the scenario's run function, each a list
     null_damping = [10.0, 20.0]
     [output]
@@ -36,7 +38,7 @@ from pathlib import Path
 
 from .registry import SCENARIOS
 
-AXES = ("scenario", "controller", "duration")
+AXES = ("scenario", "controller", "duration", "model_error", "seed")  # model_error [%], seed: rnsqp.model_error
 
 
 def read_spec(path: str | Path) -> dict:
@@ -55,9 +57,12 @@ def read_spec(path: str | Path) -> dict:
             raise ValueError(f"{path}: [grid] has no key {k!r} (keys: {', '.join(AXES)}, params)")
     if "scenario" not in grid:
         raise ValueError(f"{path}: [grid] needs scenario = [...]")
-    for k in ("scenario", "controller", "duration"):
+    for k in AXES:
         if k in grid and not isinstance(grid[k], list):
             grid[k] = [grid[k]]
+    for v in grid.get("model_error", []):
+        if not (isinstance(v, (int, float)) and 0 <= v < 100):
+            raise ValueError(f"{path}: [grid] model_error values are percentages in [0, 100), got {v!r}")
     for s in grid["scenario"]:
         if s not in SCENARIOS:
             raise ValueError(f"{path}: no scenario {s!r} (scenarios: {', '.join(SCENARIOS)})")
@@ -85,8 +90,14 @@ def points(spec: dict) -> list[dict]:
                 raise ValueError(f"scenario {scen!r} has no controller {c!r} (controllers: "
                                  f"{', '.join(SCENARIOS[scen].controllers)})")
         durations = grid.get("duration") or [SCENARIOS[scen].quick_duration_s]
-        for c, d, combo in itertools.product(controllers, durations, itertools.product(*(params[n] for n in names))):
-            out.append({"scenario": scen, "controller": c, "duration": float(d), "params": dict(zip(names, combo))})
+        errors = grid.get("model_error") or [None]  # None: no model-error axis (the point id stays as before)
+        seeds = grid.get("seed") or [0]
+        for c, d, e, seed, combo in itertools.product(controllers, durations, errors, seeds,
+                                                      itertools.product(*(params[n] for n in names))):
+            p = {"scenario": scen, "controller": c, "duration": float(d), "params": dict(zip(names, combo))}
+            if e is not None:
+                p["model_error"], p["seed"] = float(e), int(seed)
+            out.append(p)
     return out
 
 
@@ -104,8 +115,9 @@ def run_point(p: dict, out_dir: str) -> dict:
     pid = point_id(p)
     folder = Path(out_dir) / "points" / pid
     try:
+        error = (p["model_error"], p["seed"]) if "model_error" in p else None
         m = run_one(p["scenario"], p["controller"], folder, duration=p["duration"], params=p["params"],
-                    progress=False, render=False)
+                    progress=False, render=False, model_error=error)
         return {"id": pid, "ok": True, "metrics": m}
     except Exception as exc:
         return {"id": pid, "ok": False, "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}
@@ -201,7 +213,7 @@ def write_table(out: Path, pts: list[dict], results: dict, failed: dict, metrics
         for p in pts:
             pid = point_id(p)
             r = results.get(pid)
-            row = [pid, p["scenario"], p["controller"], p["duration"], *(p["params"].get(n, "") for n in param_names)]
+            row = [pid, *(p.get(a, "") for a in AXES), *(p["params"].get(n, "") for n in param_names)]
             if r is None:
                 row += ["failed", " | ".join(failed.get(pid, ["not run"]))] + [""] * len(metrics)
             else:
@@ -211,15 +223,15 @@ def write_table(out: Path, pts: list[dict], results: dict, failed: dict, metrics
 
 
 def plot_metric(out: Path, pts: list[dict], results: dict, metric: str) -> Path | None:
-    """``metric`` against the first varying axis (duration or a parameter), one line per other combination."""
+    """``metric`` against the first varying numeric axis (duration, model error, a parameter), one line per other
+    combination."""
     from matplotlib.figure import Figure
 
     rows = []
     for p in pts:
         r = results.get(point_id(p))
         if r is not None:
-            rows.append({"scenario": p["scenario"], "controller": p["controller"], "duration": p["duration"],
-                         **p["params"], "_y": r["metrics"].get(metric)})
+            rows.append({**{a: p[a] for a in AXES if a in p}, **p["params"], "_y": r["metrics"].get(metric)})
     keys = [k for k in rows[0] if k != "_y"] if rows else []
     varying = [k for k in keys if len({json.dumps(r[k]) for r in rows}) > 1]
     numeric_axes = [k for k in varying if all(isinstance(r[k], (int, float)) for r in rows)]

@@ -315,5 +315,8 @@ def simulate(
         "fallback_ticks": int(tally.fallback_ticks),
         "fallbacks": tally.fallbacks,
         "wall_time_s": time.perf_counter() - wall0,
+        # the controller's model error (rnsqp.model_error; MuJoCo simulates the file as written)
+        "model_error_pct": system.model_error.percent if system.model_error is not None else 0.0,
+        "model_error_seed": system.model_error.seed if system.model_error is not None else None,
     }
     return Run(system=system, controller_name=controller_name, t=arrays.get("t", np.zeros(0)), log=arrays, metrics=metrics)
