@@ -16,7 +16,7 @@ import numpy as np
 import rnsqp
 from rnsqp.rns import reactionless_vector_field
 from rnsqp.sim.metrics import base_attitude_deg
-from tasks import JointAcceleration, Reactionless
+from rnsqp.tasks import JointAcceleration, Reactionless
 
 SPEED, KV = 0.5, 40.0  # rad/s joint-speed norm; 1/s joint-velocity loop gain
 

@@ -13,7 +13,7 @@ import sys
 import numpy as np
 
 import rnsqp
-from tasks import InertialDamping, Posture
+from rnsqp.tasks import InertialDamping, Posture
 
 DEFLECTION = 2e-3  # rad, initial deflection of each macro joint
 GAIN = 1.0e4  # N·m·s/rad per macro joint: the macro arm is heavy (modes at 1.9-4.9 rad/s)

@@ -38,7 +38,7 @@ def cmd_list(_args: argparse.Namespace) -> int:
 
 def _scenarios() -> dict[str, list[str]]:
     try:
-        from sims import registry  # the CLI is the one engine module allowed to reach sims/
+        from rnsqp.sims import registry  # the CLI is the one engine module allowed to reach sims/
     except ImportError:
         return {}
     return {name: list(s.controllers) for name, s in registry.SCENARIOS.items()}
@@ -79,7 +79,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     code, _ = run_model_check(args.states, str(out / "models.json"))
     try:
-        from sims import report
+        from rnsqp.jobs import report
     except ImportError:
         print(f"model check written to {out / 'models.json'}")
         return code
@@ -92,7 +92,7 @@ def _csv(text: str | None) -> list[str] | None:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     try:
-        from sims import bench, bench_run  # the CLI is the one engine module allowed to reach sims/
+        from rnsqp.benchmarks import bench, bench_run  # the CLI is the one engine module allowed to reach sims/
     except ImportError as exc:
         print(f"rnsqp bench needs the sims package next to rnsqp ({exc})", file=sys.stderr)
         return 2
@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _register_sim_commands(sub) -> bool:
     try:
-        from sims import commands
+        from rnsqp.jobs import commands
     except ImportError:
         return False
     commands.register(sub)

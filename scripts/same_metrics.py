@@ -9,7 +9,7 @@ round-off floor from the claims table (e.g. 1e-5 deg for a base attitude of ~1e-
 import argparse
 import sys
 
-from sims import compare
+from rnsqp.jobs import compare
 
 
 def main() -> int:

@@ -121,8 +121,8 @@ from rnsqp.sim.probes import centre_of_pressure, normal_loads
 from rnsqp.sim.record import Run
 from rnsqp.system import State, System
 from rnsqp.trajectory import smoothstep
-from tasks import EndLinkMotion, PlanarContact, Posture, Reactionless
-from tasks.imposed_force_feedback import ImposedForceFeedback
+from rnsqp.tasks import EndLinkMotion, PlanarContact, Posture, Reactionless
+from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .scenario import Scenario
 

@@ -26,14 +26,14 @@ from rnsqp.sim.record import Run
 from rnsqp.sim.variant import model_variant
 from rnsqp.system import System, load, robot_path
 from rnsqp.trajectory import MinJerkLine
-from tasks.contact import PlanarContact
-from tasks.cop_centering import CopCentering
-from tasks.endlink import EndLinkMotion
-from tasks.endlink_reactionless import EndLinkReactionless
-from tasks.force import ContactForce
-from tasks.pad_tilt import PadTilt
-from tasks.sliding_contact import Plane, SlidingContact
-from tasks.sliding_contact_feedforward import FeedforwardSlidingContact
+from rnsqp.tasks.contact import PlanarContact
+from rnsqp.tasks.cop_centering import CopCentering
+from rnsqp.tasks.endlink import EndLinkMotion
+from rnsqp.tasks.endlink_reactionless import EndLinkReactionless
+from rnsqp.tasks.force import ContactForce
+from rnsqp.tasks.pad_tilt import PadTilt
+from rnsqp.tasks.sliding_contact import Plane, SlidingContact
+from rnsqp.tasks.sliding_contact_feedforward import FeedforwardSlidingContact
 
 from .cleaning_report import finite_max, metrics, plot_fig14
 from .scenario import Scenario

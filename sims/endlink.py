@@ -27,10 +27,10 @@ from rnsqp.sim.record import Run
 from rnsqp.sim.variant import model_variant
 from rnsqp.system import State, System, robot_path
 from rnsqp.trajectory import Arc, MinJerkLine
-from tasks.endlink_reactionless import EndLinkReactionless
-from tasks.endlink_rns import EndLinkRNS
-from tasks.force import ContactForce
-from tasks.sliding_contact import Cylinder, SlidingContact
+from rnsqp.tasks.endlink_reactionless import EndLinkReactionless
+from rnsqp.tasks.endlink_rns import EndLinkRNS
+from rnsqp.tasks.force import ContactForce
+from rnsqp.tasks.sliding_contact import Cylinder, SlidingContact
 
 from .endlink_report import metrics, plot_snapshots, segment_clearance, write_figures
 from .scenario import Scenario

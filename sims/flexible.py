@@ -28,8 +28,8 @@ from rnsqp.sim.loop import simulate
 from rnsqp.sim.metrics import decay_amplitude, settling_time
 from rnsqp.sim.record import Run, sibling_runs
 from rnsqp.system import State, System
-from tasks import Posture, Reactionless
-from tasks.centered_damping import CenteredInertialDamping
+from rnsqp.tasks import Posture, Reactionless
+from rnsqp.tasks.centered_damping import CenteredInertialDamping
 
 from .scenario import Scenario
 

@@ -1,4 +1,4 @@
-"""The scenario registry: every module of sims/ that defines ``SCENARIOS`` (a list of
+"""The scenario registry: every module of sims/ (rnsqp.sims) that defines ``SCENARIOS`` (a list of
 :class:`~sims.scenario.Scenario`) is collected here, so a new scenario module registers itself.
 """
 
@@ -9,7 +9,7 @@ import pkgutil
 
 from .scenario import Scenario
 
-_SKIP = {"registry", "scenario", "commands", "report", "claims", "runall", "html", "snapshots", "compare", "sweep"}
+_SKIP = {"registry", "scenario"}
 
 
 def _collect() -> dict[str, Scenario]:

@@ -32,8 +32,8 @@ from rnsqp.laws.singularities import find_singular as _find_singular
 from rnsqp.laws.singularities import q_index, relative_sigma_min
 from rnsqp.rns import coupling_bias
 from rnsqp.system import State, System
-from tasks import BaseAttitude, ImposedForce
-from tasks.damping import InertialDamping
+from rnsqp.tasks import BaseAttitude, ImposedForce
+from rnsqp.tasks.damping import InertialDamping
 
 from .space import ATT_AXIS, ATT_KD, ATT_KP, rotated_home
 

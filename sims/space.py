@@ -29,7 +29,7 @@ from rnsqp.sim.loop import simulate
 from rnsqp.sim.metrics import base_attitude_deg, settling_time
 from rnsqp.sim.record import Run
 from rnsqp.system import State, System
-from tasks import BaseAttitude, JointAcceleration, Reactionless
+from rnsqp.tasks import BaseAttitude, JointAcceleration, Reactionless
 
 from .scenario import Scenario
 

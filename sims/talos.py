@@ -88,8 +88,8 @@ from rnsqp.sim.loop import simulate
 from rnsqp.sim.probes import centre_of_pressure, normal_loads
 from rnsqp.sim.record import Run
 from rnsqp.system import State, System
-from tasks import CenterOfMass, EndLinkMotion, PlanarContact, Posture
-from tasks.imposed_force_feedback import ImposedForceFeedback
+from rnsqp.tasks import CenterOfMass, EndLinkMotion, PlanarContact, Posture
+from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .balance import G, GIVE_UP_DEG, PUSH_DURATION, PUSH_RAMP, PUSH_T0, RECOVERY, SETTLE_S, TILT_LIMIT_DEG, Push, total_mass
 from .scenario import Scenario

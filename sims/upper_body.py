@@ -27,9 +27,9 @@ from rnsqp.sim.loop import simulate
 from rnsqp.sim.record import Run, sibling_runs
 from rnsqp.system import State, System
 from rnsqp.trajectory import MinJerkLine
-from tasks import CompensatingSubsystem, EndLinkMotion, Posture
-from tasks.nullspace_posture import NullSpacePosture
-from tasks.static_balance import StaticBalance
+from rnsqp.tasks import CompensatingSubsystem, EndLinkMotion, Posture
+from rnsqp.tasks.nullspace_posture import NullSpacePosture
+from rnsqp.tasks.static_balance import StaticBalance
 
 from .scenario import Scenario
 

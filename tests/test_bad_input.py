@@ -16,7 +16,7 @@ from rnsqp.cli import main
 from rnsqp.partition import PartitionError
 from rnsqp.system import ModelError, State, System
 from rnsqp.task import TaskError
-from tasks import (BaseAttitude, CenterOfMass, EndLinkMotion, InertialDamping, JointAcceleration, JointLimits,
+from rnsqp.tasks import (BaseAttitude, CenterOfMass, EndLinkMotion, InertialDamping, JointAcceleration, JointLimits,
                    Posture, Reactionless)
 
 _LINK = '<inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>'

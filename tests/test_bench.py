@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 from rnsqp.cli import main
-from sims import bench, bench_run
+from rnsqp.benchmarks import bench, bench_run
 
 CASE_KEYS = {"name", "variant", "tick_us_median", "tick_us_p99", "parts_us", "ticks", "nv", "peak_rss_mb"}
 

@@ -7,8 +7,8 @@ decides relative targets from the other controller's number.
 
 import json
 
-from sims import compare
-from sims.claims import CLAIMS, Target, evaluate
+from rnsqp.jobs import compare
+from rnsqp.jobs.claims import CLAIMS, Target, evaluate
 
 
 def _folder(root, runs):
@@ -91,7 +91,7 @@ def test_relative_target_reads_the_other_controller():
 
 
 def test_every_claim_names_a_registered_scenario_and_its_controllers():
-    from sims.registry import SCENARIOS
+    from rnsqp.sims.registry import SCENARIOS
 
     for name, claim in CLAIMS.items():
         assert name in SCENARIOS, name

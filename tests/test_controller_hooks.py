@@ -13,7 +13,7 @@ import pytest
 
 import rnsqp
 from rnsqp import JointImpedance, LawResult, Phase
-from tasks import Posture
+from rnsqp.tasks import Posture
 
 
 @pytest.fixture(scope="module")

@@ -128,7 +128,7 @@ def test_one_crba_per_model_per_tick_on_the_endlink_stack(monkeypatch, mode):
     # S5's stack (end-link task, reactionless task, Eq. 37 law) shares one EndLinkTerms per tick through
     # ctx.endlink: one CRBA of the 4-DOF arm (the tick's Dynamics) and one of the 10-DOF floating chain
     # (B hung under a free-flyer), whatever the number of tasks and laws that read them (it was 1 + 3)
-    from sims import endlink as S
+    from rnsqp.sims import endlink as S
 
     spec = S.PATHS["inner"]
     system = S.scenario_system(spec)
@@ -143,7 +143,7 @@ def test_one_crba_per_model_per_tick_on_the_endlink_stack(monkeypatch, mode):
 
 def test_one_crba_per_tick_for_a_free_base_endlink(monkeypatch):
     # S7 (B free): the end-link model is the system's own, so the end-link terms reuse the tick's M and h
-    from sims import cleaning as C
+    from rnsqp.sims import cleaning as C
 
     setup = C.build("closed-form")
     st = setup.system.keyframe()
@@ -157,7 +157,7 @@ def test_one_crba_per_tick_for_a_free_base_endlink(monkeypatch):
 def test_endlink_memo_is_shared_and_rejects_another_robot():
     # ctx.endlink(model) returns the same terms for every EndLinkModel of the link on one tick (one CRBA),
     # and refuses a model of another System (its M would belong to another robot)
-    from sims import endlink as S
+    from rnsqp.sims import endlink as S
 
     spec = S.PATHS["inner"]
     system, other = S.scenario_system(spec), S.scenario_system(spec)

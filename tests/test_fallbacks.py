@@ -10,7 +10,7 @@ import pytest
 
 import rnsqp
 from rnsqp.sim.loop import simulate
-from tasks import Posture
+from rnsqp.tasks import Posture
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ import pytest
 
 import rnsqp
 from rnsqp.laws.osc import OSCCommand, OperationalSpaceController
-from sims import endlink as S
+from rnsqp.sims import endlink as S
 
 
 @pytest.fixture(scope="module")

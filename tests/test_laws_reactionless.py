@@ -21,7 +21,7 @@ from rnsqp.laws.references import SineSquaredSwing, SmoothRamp
 from rnsqp.laws.vector_field import ReactionlessVectorField
 from rnsqp.rns import coupling_bias, reactionless_projector
 from rnsqp.system import State
-from tasks import Reactionless
+from rnsqp.tasks import Reactionless
 
 TOL = 1e-9
 

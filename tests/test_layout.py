@@ -1,8 +1,8 @@
 """The code's layering, read from the source (every import, including local and TYPE_CHECKING ones):
 
 * no import circle between modules (a circle hidden behind a local import is still a circle);
-* imports flow one way, ``cli -> sims -> tasks -> engine``: the engine (``rnsqp`` minus its command-line face)
-  imports neither ``tasks`` nor ``sims``, and ``tasks`` does not import ``sims``.
+* imports flow one way, ``cli -> jobs, benchmarks -> sims -> tasks -> engine`` (the installed names
+  ``rnsqp.jobs``, ``rnsqp.sims``, ...): the engine imports none of the layers above it, and so on up.
 """
 
 from __future__ import annotations
@@ -11,19 +11,30 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = {"rnsqp": ROOT / "rnsqp", "tasks": ROOT / "tasks", "sims": ROOT / "sims"}
-CLI = {"rnsqp.cli"}  # the command-line face stands on top and may reach sims
+# installed name -> source folder (pyproject.toml's package-dir): the folders install into the rnsqp namespace
+PACKAGES = {"rnsqp": ROOT / "rnsqp", "rnsqp.tasks": ROOT / "tasks", "rnsqp.sims": ROOT / "sims",
+            "rnsqp.jobs": ROOT / "jobs", "rnsqp.benchmarks": ROOT / "benchmarks"}
+ORDER = {"engine": 0, "rnsqp.tasks": 1, "rnsqp.sims": 2, "rnsqp.jobs": 3, "rnsqp.benchmarks": 3, "rnsqp.cli": 4}
 
 
 def _modules() -> dict[str, Path]:
     out = {}
     for pkg, folder in PACKAGES.items():
         for f in folder.rglob("*.py"):
+            if ".tsid-venv" in f.parts or (pkg == "rnsqp" and f.relative_to(folder).parts[0] in ("tasks", "sims")):
+                continue
             parts = list(f.relative_to(folder).with_suffix("").parts)
             if parts[-1] == "__init__":
                 parts = parts[:-1]
             out[".".join([pkg] + parts)] = f
     return out
+
+
+def _layer(module: str) -> str:
+    for name in ("rnsqp.cli", "rnsqp.tasks", "rnsqp.sims", "rnsqp.jobs", "rnsqp.benchmarks"):
+        if module == name or module.startswith(name + "."):
+            return name
+    return "engine"
 
 
 def _imports(name: str, path: Path, known: set[str]) -> set[str]:
@@ -75,13 +86,14 @@ def test_no_import_circle():
 
 
 def test_imports_flow_one_way():
+    # cli -> jobs, benchmarks -> sims -> tasks -> engine: a module imports only its own layer or lower ones
+    # (jobs and benchmarks, side by side, do not import each other)
     bad = []
     for m, deps in _graph().items():
-        layer = m.split(".")[0]
         for d in deps:
-            top = d.split(".")[0]
-            if layer == "rnsqp" and m not in CLI and top in ("tasks", "sims"):
+            lm, ld = _layer(m), _layer(d)
+            if d == "rnsqp":
+                continue  # the package's own __init__ (the engine's public names)
+            if ORDER[ld] > ORDER[lm] or (ORDER[ld] == ORDER[lm] and ld != lm):
                 bad.append(f"{m} -> {d}")
-            if layer == "tasks" and top == "sims":
-                bad.append(f"{m} -> {d}")
-    assert not bad, "engine or task modules reaching up: " + ", ".join(sorted(bad))
+    assert not bad, "imports reaching up a layer: " + ", ".join(sorted(bad))

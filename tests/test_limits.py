@@ -13,7 +13,7 @@ from rnsqp import urdf
 from rnsqp.formulation import LIMIT_MARGIN, viable_acceleration_bounds
 from rnsqp.sim.loop import simulate
 from rnsqp.sim.metrics import base_attitude_deg
-from tasks import EndLinkMotion, Posture, Reactionless
+from rnsqp.tasks import EndLinkMotion, Posture, Reactionless
 
 CROSS_TOL = 1e-3  # rad (m for prismatic joints): the bound on any crossing of a range end
 

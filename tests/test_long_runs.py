@@ -13,7 +13,7 @@ import pytest
 
 import rnsqp
 from rnsqp.sim.loop import simulate
-from tasks import EndLinkMotion, Posture, Reactionless
+from rnsqp.tasks import EndLinkMotion, Posture, Reactionless
 
 _PAGE = os.sysconf("SC_PAGE_SIZE")
 
@@ -116,7 +116,7 @@ def test_resident_memory_of_a_20k_tick_run_stays_flat():
 
 
 def _scenario_names() -> list[str]:
-    from sims.registry import SCENARIOS
+    from rnsqp.sims.registry import SCENARIOS
 
     return list(SCENARIOS)
 
@@ -130,7 +130,7 @@ def test_soak_every_scenario_for_1e5_ticks(name, tmp_path):
     (< 2 MB for the largest robot, Talos-size rows excepted) and the tick times 8 B x 10^5 = 0.8 MB;
     the scenario's own plots and metrics add a few tens of MB of matplotlib state once. 100 MB is far
     below the 600 MB an in-memory log of 10^5 rows reached (space-arm7, measured before streaming)."""
-    from sims.registry import SCENARIOS
+    from rnsqp.sims.registry import SCENARIOS
 
     scen = SCENARIOS[name]
     controller = "qp" if "qp" in scen.controllers else scen.controllers[0]

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import rnsqp
-from sims import sweep
-from sims.registry import SCENARIOS
+from rnsqp.jobs import sweep
+from rnsqp.sims.registry import SCENARIOS
 
 
 def _inertias(system):

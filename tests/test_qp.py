@@ -13,7 +13,7 @@ from rnsqp import closed_form as cf
 from rnsqp.controller import Controller
 from rnsqp.rns import coupling, coupling_bias, coupling_inertia_of
 from rnsqp.task import TaskError
-from tasks import (BaseAttitude, CompensatingSubsystem, EndLinkMotion, ImposedForce, InertialDamping,
+from rnsqp.tasks import (BaseAttitude, CompensatingSubsystem, EndLinkMotion, ImposedForce, InertialDamping,
                    JointAcceleration, Posture, Reactionless)
 
 REL = 1e-8
@@ -247,7 +247,7 @@ def test_stack_reads_like_its_priorities():
 def test_s6_foot_moment_rns_eq41_with_a_planar_sole_contact(rng):
     # Sagittal HOAP-2-class model standing on its sole (planar contact: unilateral, friction, CoP).
     # Eq. 41: zero imposed foot moment, ddtheta = -M_fm^+ dM_fm/dt dtheta + P_fm ddtheta_a.
-    from tasks import PlanarContact
+    from rnsqp.tasks import PlanarContact
 
     s = rnsqp.load("balance-sagittal")
     p = s.partition("foot-moment")
@@ -284,7 +284,7 @@ def test_hqp_is_lexicographic_on_talos_with_binding_contacts():
     # (DAQP's one-call hierarchical mode failed exactly this: it gave up 1.9 m/s^2 of CoM for posture.)
     import warnings
 
-    from sims import bench_talos as bt
+    from rnsqp.benchmarks import bench_talos as bt
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import pytest
 
-from sims import compare
-from sims.registry import SCENARIOS
-from sims.runall import run_all
+from rnsqp.jobs import compare
+from rnsqp.sims.registry import SCENARIOS
+from rnsqp.jobs.runall import run_all
 
 ROOT = Path(__file__).resolve().parents[1]
 ARTIFACTS = ROOT / "tests" / "artifacts"

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from sims import balance as b
+from rnsqp.sims import balance as b
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import rnsqp
-from sims import cleaning as C
+from rnsqp.sims import cleaning as C
 
 
 # 1.2 s: force ramp (0-0.3 s), hold, then 0.7 s of the 2 s line (the hand moves 7 mm); one run per fixture,

@@ -17,8 +17,8 @@ from rnsqp import closed_form as cf
 from rnsqp.controller import Controller
 from rnsqp.laws.endlink import Eq37Law
 from rnsqp.sim.probes import contact_force_world
-from sims import endlink as S
-from tasks.sliding_contact import Cylinder, Plane
+from rnsqp.sims import endlink as S
+from rnsqp.tasks.sliding_contact import Cylinder, Plane
 
 REL = 1e-8
 

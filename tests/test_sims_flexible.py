@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import rnsqp
-from sims import flexible as F
+from rnsqp.sims import flexible as F
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from sims import space
+from rnsqp.sims import space
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ import pytest
 from rnsqp.sim.loop import simulate
 
 warnings.filterwarnings("ignore", message=".*dropped the URDF joint friction.*")
-talos = pytest.importorskip("sims.talos")
+talos = pytest.importorskip("rnsqp.sims.talos")
 
 
 def test_sole_rectangle_inside_the_mesh_bottom():
@@ -37,7 +37,7 @@ def test_computed_torque_alone_collapses():
     """The finding of the module doc: S6's stiff posture (400/40, rigid-sole contacts, no joint impedance) does not
     hold Talos up on its mesh feet."""
     from rnsqp.controller import Controller
-    from tasks import Posture
+    from rnsqp.tasks import Posture
 
     system = talos.load_talos()
     inner = Controller(system, Posture(kp=400.0, kd=40.0, name="posture"), contacts=talos.contacts(system, kd=0.0))

@@ -11,10 +11,10 @@ import pytest
 import rnsqp
 from rnsqp.controller import Controller
 from rnsqp.laws.equilibrium import QuasiStatic
-from sims import upper_body as ub
-from tasks import Posture
-from tasks.nullspace_posture import NullSpacePosture
-from tasks.static_balance import StaticBalance
+from rnsqp.sims import upper_body as ub
+from rnsqp.tasks import Posture
+from rnsqp.tasks.nullspace_posture import NullSpacePosture
+from rnsqp.tasks.static_balance import StaticBalance
 
 DUR = 1.0
 

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 import rnsqp
-from sims.singularity import CASES, find_singular, sweep
+from rnsqp.sims.singularity import CASES, find_singular, sweep
 
 SELECTED = [c for c in CASES if c.name in ("space-ets7/attitude", "macro-mini/macro", "upper-body/compensate-left")]
 
@@ -64,6 +64,6 @@ def test_damped_rows_stay_bounded(runs):
 
 
 def test_damping_is_refused_when_negative():
-    from tasks import ImposedForce
+    from rnsqp.tasks import ImposedForce
     with pytest.raises(ValueError, match="damping"):
         ImposedForce("base", damping=-1.0)

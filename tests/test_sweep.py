@@ -10,8 +10,8 @@ import csv
 
 import pytest
 
-from sims import sweep
-from sims.claims import is_timing
+from rnsqp.jobs import sweep
+from rnsqp.jobs.claims import is_timing
 
 SPEC = """
 [grid]

@@ -17,8 +17,8 @@ import math
 
 import pytest
 
-from sims import flexible as F
-from sims.registry import SCENARIOS
+from rnsqp.sims import flexible as F
+from rnsqp.sims.registry import SCENARIOS
 
 pytestmark = pytest.mark.slow
 

@@ -34,7 +34,7 @@ import pinocchio as pin
 
 import rnsqp
 from rnsqp.system import State, System
-from tasks import EndLinkMotion, Posture, Reactionless
+from rnsqp.tasks import EndLinkMotion, Posture, Reactionless
 
 CHAINS = {"chain-7": 7, "chain-14": 14, "chain-28": 28, "chain-56": 56}
 CASES = ("space-arm7", "cleaning", "talos", *CHAINS)
@@ -248,7 +248,7 @@ def _s1_law(system: System):
     from rnsqp.laws.reactionless import ReactionlessLaw
     from rnsqp.laws.vector_field import ReactionlessVectorField
 
-    from .space import KV, initial_direction, swing_profile
+    from rnsqp.sims.space import KV, initial_direction, swing_profile
 
     p = system.partition("base")
     initial = initial_direction(system, p, system.name) if system.name == "space-arm7" else None
@@ -279,7 +279,7 @@ def s1_case(name: str, system: System, settings: Settings) -> Case:
 
 def cleaning_case(settings: Settings) -> Case:
     """S7 ``cleaning``: the scenario's own builder (sims/cleaning.py), its states from its own run."""
-    from . import cleaning
+    from rnsqp.sims import cleaning
 
     system = cleaning.scenario_system("ball")
 

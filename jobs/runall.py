@@ -23,7 +23,7 @@ import rnsqp
 from rnsqp.sim.record import json_safe
 
 from .claims import CLAIMS
-from .registry import SCENARIOS
+from rnsqp.sims.registry import SCENARIOS
 
 LOG_ROWS = 1000  # samples kept per signal (a 15 s run at 1 kHz keeps one tick in 15)
 SNAPSHOTS = 5  # frames per strip
@@ -101,7 +101,7 @@ def run_one(name: str, controller: str, out: Path, quick: bool = True, duration:
         log["snapshot_t"] = np.asarray(run.t)[idx]
         if render:
             claim = CLAIMS.get(name)
-            from .snapshots import render_strip
+            from rnsqp.sim.snapshots import render_strip
             try:
                 render_strip(run.system.mj_model, qpos[idx], out / "snapshots.png",
                              camera=claim.camera if claim else (135.0, -20.0))

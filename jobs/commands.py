@@ -14,7 +14,7 @@ import rnsqp
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .registry import SCENARIOS
+    from rnsqp.sims.registry import SCENARIOS
 
     if args.seed is not None and args.model_error is None:
         print("--seed draws a model error: give --model-error P too", file=sys.stderr)

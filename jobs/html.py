@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .claims import CLAIMS, Claim, Plot, Verdict, evaluate, is_timing
-from .registry import SCENARIOS
+from rnsqp.sims.registry import SCENARIOS
 
 _COLORS = {"qp": "C0", "closed-form": "C2", "none": "C3", "osf": "C3", "qp-balance": "C1"}
 _CORE = ("duration_s", "ticks", "tick_us_median", "nan_ticks", "infeasible_ticks", "qp_vs_closed_form_max")

@@ -8,7 +8,7 @@ import sys
 import traceback
 from pathlib import Path
 
-from .registry import SCENARIOS
+from rnsqp.sims.registry import SCENARIOS
 
 _CORE = ("duration_s", "ticks", "tick_us_median", "qp_vs_closed_form_max", "nan_ticks", "infeasible_ticks")
 

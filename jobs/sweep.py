@@ -36,7 +36,7 @@ import tomllib
 import traceback
 from pathlib import Path
 
-from .registry import SCENARIOS
+from rnsqp.sims.registry import SCENARIOS
 
 AXES = ("scenario", "controller", "duration", "model_error", "seed")  # model_error [%], seed: rnsqp.model_error
 

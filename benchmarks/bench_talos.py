@@ -26,7 +26,7 @@ import pinocchio as pin
 
 import rnsqp
 from rnsqp.system import State, System
-from tasks import CenterOfMass, EndLinkMotion, PlanarContact, Posture
+from rnsqp.tasks import CenterOfMass, EndLinkMotion, PlanarContact, Posture
 
 from .bench import Case, Runner, Settings, _rows_probe, controller_runner, default_solver
 

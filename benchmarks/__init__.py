@@ -1,0 +1,1 @@
+"""`rnsqp bench`: what one control tick costs, measured against peers (never asserted in tests)."""
