@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
 
@@ -56,3 +59,68 @@ class Offset:
     def sample(self, t: float):
         p, v, a = self.base.sample(t)
         return p + self.offset, v, a
+
+
+# ---- time laws of the balance scenarios (S6): a smoothstep, a scalar moved by it, a raised-cosine pulse --------
+def smoothstep(s: float, height: float = 1.0) -> float:
+    """C¹ ramp ``height · (3 s² − 2 s³)`` from 0 at s <= 0 to ``height`` at s >= 1 (s clipped to [0, 1]).
+
+    Evaluated as ``height * s * s * (3 - 2 s)``, left to right: a ramp from a to b written
+    ``a + smoothstep(s, b - a)`` is, to the bit, ``a + (b - a) * s * s * (3 - 2 s)``."""
+    s = min(max(s, 0.0), 1.0)
+    return height * s * s * (3.0 - 2.0 * s)
+
+
+class SmoothstepMove:
+    """A scalar (e.g. a sole's height [m]) moved from its current value to a goal by a smoothstep in ``duration`` s.
+
+    ``go(t, goal)`` starts a move at time t from the value at t; ``value(t)`` holds the goal once reached.
+    """
+
+    def __init__(self, duration: float, start: float = 0.0):
+        if not duration > 0:
+            raise ValueError(f"SmoothstepMove: duration must be positive, got {duration}")
+        self.duration, self.initial = float(duration), float(start)
+        self.reset()
+
+    def reset(self) -> None:
+        self.t0, self.start, self.goal = 0.0, self.initial, self.initial
+
+    def go(self, t: float, goal: float) -> None:
+        self.start, self.goal, self.t0 = self.value(t), goal, t
+
+    def value(self, t: float) -> float:
+        return self.start + smoothstep((t - self.t0) / self.duration, self.goal - self.start)
+
+
+@dataclass(frozen=True)
+class ForcePulse:
+    """A push: ``magnitude`` [N] along the fixed world ``direction`` from ``t0`` for ``duration`` s [s], with a
+    raised-cosine rise over the first ``ramp`` s and a raised-cosine fall over the last (a hand pushing)."""
+
+    magnitude: float
+    direction: tuple[float, float, float]
+    t0: float
+    duration: float
+    ramp: float
+
+    @property
+    def t1(self) -> float:
+        """End of the pulse [s]."""
+        return self.t0 + self.duration
+
+    def level(self, t: float) -> float:
+        """The pulse's shape in [0, 1] at time t [s]."""
+        s = t - self.t0
+        if s <= 0.0 or s >= self.duration:
+            return 0.0
+        r = min(self.ramp, 0.5 * self.duration)
+        if s < r:
+            return 0.5 - 0.5 * math.cos(math.pi * s / r)
+        if s > self.duration - r:
+            return 0.5 - 0.5 * math.cos(math.pi * (self.duration - s) / r)
+        return 1.0
+
+    def force(self, t: float) -> np.ndarray:
+        """The force [N, world axes] at time t [s]."""
+        return self.magnitude * self.level(t) * np.asarray(self.direction, float)

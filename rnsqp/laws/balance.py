@@ -1,0 +1,475 @@
+"""Balance under a push by reactionless motion w.r.t. the support (Nenchev 2013, Sect. 6.1, Eqs. 17, 18, 41).
+
+The stance foot (or the feet with the floor) is the unfixed base; level 1 of the stack imposes the coupling
+moment ``M_bm ddtheta + dM_bm/dt dtheta = F_ref`` (Eq. 17, ``ImposedForceFeedback``) and these objects compute
+``F_ref`` — the paper's "dual task" of the last paragraph of Sect. 6.1 — each tick from the measured state:
+
+* :class:`MomentumObserver`: the unknown push moment, from the angular momentum the model predicts and the one
+  the state shows (shared by both balance feedbacks below);
+* :class:`FootBalance`: planar, one foot row (M_fm is 1 x n): observer, CoM lean into the push, CoP clip;
+* :class:`SupportBalance` (with :class:`LeanTarget`): 3-D, the centroidal rows of a free-flyer humanoid
+  (partition ``base=root_joint[3:6]``): angular-momentum damping, and the lean as a CoM task's reference;
+* the closed forms: :class:`Eq41Balance` (Eq. 41 + M_fm^+ F_ref) and :class:`SingleSupportCascade`
+  (the same with lower levels by the pseudoinverse cascade);
+* hooks (``Controller(hooks=[...])``): the balance objects themselves (``after_step`` records the sent command:
+  the observer's prediction for the next tick), :class:`FallGuard` (halts the controller after a fall) and
+  :class:`LiftLegSwitch` (double -> single support -> lift -> lower -> double, Fig. 12 d-h).
+
+Units SI; moments [N m], angular momenta [N m s]; world axes unless said. See docs/systems/S6-balance.md.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Sequence
+
+import mujoco
+import numpy as np
+
+from .. import closed_form as cf
+from ..rns import coupling, pinv, reactionless_projector
+from ..system import State, System
+from ..trajectory import SmoothstepMove, smoothstep
+from .cascade import pseudoinverse_cascade
+
+GRAVITY = 9.81  # m/s^2, the models' gravity
+
+
+def total_mass(system: System) -> float:
+    """The robot's mass [kg] (every Pinocchio body)."""
+    return float(sum(system.model.inertias[i].mass for i in range(1, system.model.njoints)))
+
+
+class MomentumObserver:
+    """Disturbance observer on an angular momentum: ``mu = K_O (L - L_0 - integral of (F_pred + mu) dt)``.
+
+    ``F_pred`` is the rate of L the model predicts from the previous tick's command (the CRB rows: the paper's
+    "feedback loop on the full CRB dynamics"); the state shows the L that happened; the difference, low-passed at
+    ``k_o`` [1/s], is the unknown moment (the push) [N m]. Scalar (``dim=None``) or a vector of ``dim`` rows.
+    """
+
+    def __init__(self, k_o: float, dim: int | None = None):
+        if not k_o > 0:
+            raise ValueError(f"MomentumObserver: k_o must be positive [1/s], got {k_o}")
+        self.k_o, self.dim = float(k_o), dim
+        self.reset()
+
+    def reset(self) -> None:
+        zero = 0.0 if self.dim is None else np.zeros(self.dim)
+        self.L0 = None
+        self.integral, self.mu = zero, zero if self.dim is None else np.zeros(self.dim)
+        self.t_prev: float | None = None
+
+    def update(self, t: float, L, predicted):
+        """The estimate at time t [s] from the measured L and the model's predicted rate over the last tick."""
+        if self.L0 is None:
+            self.L0 = L if self.dim is None else np.array(L, dtype=float)
+            self.t_prev = t
+        else:
+            self.integral += (t - self.t_prev) * (predicted + self.mu)
+            self.t_prev = t
+        self.mu = self.k_o * (L - self.L0 - self.integral)
+        return self.mu
+
+
+# ---- planar: the foot moment (one row) -----------------------------------------------------------------
+class FootBalance:
+    """Level 1's F_ref for a planar stance foot (partition ``foot-moment``, one row), evaluated once per tick:
+
+        F_ref = -mu_hat - m z kp_com (u - u_ref) - kd_l L,   clipped so that u - F_ref/(m g) stays in the sole
+
+    * ``L``: the angular momentum about the foot axis, the foot row of M times v [N m s];
+    * ``mu_hat``: :class:`MomentumObserver` (prediction: M_fm ddtheta + dM_fm/dt dtheta of the sent command);
+    * ``u``: the CoM along the balance axis relative to the stance sole centre, signed (``sign``) so that the
+      gravity moment about the foot axis is ``+m g u``; z its height above the sole [m];
+    * the lean: ``u_ref = u_rest - lean mu_hat/(m g)``, clipped to [lean_lo, lean_hi] (default
+      ``lean_margin`` inside the sole): gravity balances the push and the CoP returns towards the sole centre;
+    * the clip: the model's CoP ``u - F_ref/(m g)`` is kept ``cop_margin`` inside the sole edge.
+
+    Args:
+        system, partition: the robot and its foot-moment partition (``partition.base[0]``: the foot's rotation).
+        sole_site: the stance sole centre's frame; axis: world axis of u (0: x, 1: y); sign: +1 pitch, -1 roll.
+        half: half-extent of the stance sole along the axis [m].
+        kp_com [1/s^2], kd_l [1/s], k_o [1/s]: gains; cop_margin, lean_margin [m]; shift_s [s]: duration of a
+        :meth:`shift_rest`.
+
+    The QP task and a closed-form law see the same value (cached by time). As a hook, ``after_step`` records
+    the command's imposed moment for the observer.
+    """
+
+    def __init__(self, system: System, partition, sole_site: str, axis: int, sign: float, half: float, *,
+                 kp_com: float, kd_l: float, k_o: float, cop_margin: float, lean_margin: float, shift_s: float,
+                 lean_lo: float | None = None, lean_hi: float | None = None, gravity: float = GRAVITY):
+        if axis not in (0, 1):
+            raise ValueError(f"FootBalance: axis must be 0 (x) or 1 (y), got {axis}")
+        if len(partition.base) != 1:
+            raise ValueError(f"FootBalance: partition {partition.name!r} has {len(partition.base)} base rows; expected 1")
+        self.system, self.p, self.site, self.axis, self.sign, self.half = system, partition, sole_site, axis, sign, half
+        self.kp_com, self.kd_l, self.cop_margin, self.shift_s, self.g = kp_com, kd_l, cop_margin, shift_s, gravity
+        self.act = list(partition.active)
+        self.mass = total_mass(system)
+        self.observer = MomentumObserver(k_o)
+        st = system.keyframe()
+        self.u_home, _ = self.coordinate(system.dynamics(st.q, st.v))
+        self.lean_lo = -(half - lean_margin) if lean_lo is None else lean_lo
+        self.lean_hi = (half - lean_margin) if lean_hi is None else lean_hi
+        self.reset()
+
+    def coordinate(self, dyn) -> tuple[float, float]:
+        """(u, z) [m]: the CoM along the balance axis from the stance sole centre (signed), and its height."""
+        c = dyn.com - dyn.frame_placement(self.site).translation
+        return float(self.sign * c[self.axis]), float(c[2])
+
+    @property
+    def mu(self) -> float:
+        """The observed push moment about the foot axis [N m]."""
+        return self.observer.mu
+
+    def reset(self) -> None:
+        self._t: float | None = None
+        self.observer.reset()
+        self.applied = 0.0
+        self.F = np.zeros(1)
+        self.F_raw = self.u = self.u_ref = self.L = 0.0
+        self.clipped = False
+        self._c = None
+        self.u_rest = self.u_home  # the CoM's place without push
+        self.shift: tuple[float | None, float, float] | None = None  # (t0, from, to)
+        self.lean = 1.0  # the share of the observed moment the lean answers (0: a weight shift, not a push)
+
+    def shift_rest(self, goal: float) -> None:
+        """Move the CoM's rest place ``u_rest`` to ``goal`` [m] by a smoothstep over ``shift_s``, from the next tick."""
+        self.shift = (None, self.u_rest, goal)
+
+    def __call__(self, ctx) -> np.ndarray:
+        if self._t == ctx.t and self._c is not None:
+            return self.F
+        c = coupling(ctx.dyn, self.p)
+        # the foot row of M v: coupling momentum (Eq. 9) plus the base's own term. With the joint part alone the
+        # observer also sees the soft contact's foot rocking, tick-alternating (measured)
+        L = float(ctx.dyn.M[self.p.base[0]] @ ctx.state.v)
+        mu = self.observer.update(ctx.t, L, self.applied)
+        u, z = self.coordinate(ctx.dyn)
+        mg = self.mass * self.g
+        if self.shift is not None:
+            t0, a, b = self.shift
+            if t0 is None:
+                t0 = ctx.t
+                self.shift = (t0, a, b)
+            self.u_rest = a + smoothstep((ctx.t - t0) / self.shift_s, b - a)
+        u_ref = min(max(self.u_rest - self.lean * mu / mg, self.lean_lo), self.lean_hi)
+        F = -mu - self.mass * z * self.kp_com * (u - u_ref) - self.kd_l * L
+        half = self.half - self.cop_margin
+        lo, hi = mg * (u - half), mg * (u + half)  # model CoP u - F/(m g) inside [-half, half]
+        self.F_raw, self.clipped = F, not lo <= F <= hi
+        F = min(max(F, lo), hi)
+        self._t, self._c = ctx.t, c
+        self.F, self.u, self.u_ref, self.L = np.array([F]), u, u_ref, L
+        return self.F
+
+    def note(self, ddq: np.ndarray | None, v: np.ndarray) -> None:
+        """Record the imposed moment the sent command produces (the observer's prediction for the next tick)."""
+        if self._c is None or ddq is None:
+            return
+        self.applied = float(self._c.M_bm[0] @ ddq[self.act] + self._c.Mdot_bm[0] @ v[self.act])
+
+    def after_step(self, state: State, cmd) -> None:
+        self.note(cmd.ddq, state.v)
+
+
+def _joint_accelerations(ctx, partition, dd: np.ndarray) -> np.ndarray:
+    out = np.full(ctx.system.nv, np.nan)  # NaN: the physics decides (the stance foot's rows)
+    out[list(partition.active)] = dd
+    return out
+
+
+def _posture_acceleration(ctx, posture) -> np.ndarray:
+    """The posture task's PD acceleration as an nv-vector (zero off its joints); ``posture``: .idx, .rows(ctx)."""
+    a = np.zeros(ctx.system.nv)
+    a[posture.idx] = posture.rows(ctx).b
+    return a
+
+
+class Eq41Balance:
+    """Closed form of ``FootBalance / posture``: ``ddtheta = -M_fm^+ dM_fm/dt dtheta + P_fm ddtheta_a + M_fm^+ F_ref``
+    (Eq. 41 plus Eq. 18's particular term), ddtheta_a the posture's PD acceleration; NaN where the physics decides."""
+
+    def __init__(self, partition, balance: Callable, posture):
+        self.p, self.balance, self.posture = partition, balance, posture
+
+    def __call__(self, ctx) -> np.ndarray:
+        act = list(self.p.active)
+        c = coupling(ctx.dyn, self.p)
+        a = _posture_acceleration(ctx, self.posture)
+        dd = cf.eq41_reactionless_acceleration(c.M_bm, c.Mdot_bm, ctx.state.v[act], a[act]) + pinv(c.M_bm) @ self.balance(ctx)
+        return _joint_accelerations(ctx, self.p, dd)
+
+
+class SingleSupportCascade:
+    """Closed form of ``FootBalance / lifted sole / posture``: Eq. 41 + M_fm^+ F_ref, the lifted sole's rows in
+    ker M_fm by :func:`~rnsqp.laws.cascade.pseudoinverse_cascade`, and the posture's PD acceleration projected onto
+    the null space left (its pseudoinverse step, the projector being orthogonal). ``foot``: a task with
+    ``rows(ctx)`` whose columns are Pinocchio's (the stance foot does not accelerate: the joints' columns act)."""
+
+    def __init__(self, partition, balance: Callable, foot, posture):
+        self.p, self.balance, self.foot, self.posture = partition, balance, foot, posture
+
+    def __call__(self, ctx) -> np.ndarray:
+        act = list(self.p.active)
+        c = coupling(ctx.dyn, self.p)
+        x1 = cf.eq41_reactionless_acceleration(c.M_bm, c.Mdot_bm, ctx.state.v[act]) + pinv(c.M_bm) @ self.balance(ctx)
+        rows = self.foot.rows(ctx)
+        x2, P2 = pseudoinverse_cascade([(rows.A[:, act], rows.b)], x1, reactionless_projector(c.M_bm))
+        a = _posture_acceleration(ctx, self.posture)
+        return _joint_accelerations(ctx, self.p, x2 + P2 @ (a[act] - x2))
+
+
+# ---- 3-D: the centroidal rows of a free-flyer humanoid -----------------------------------------------------
+class LeanTarget:
+    """A CoM task's reference (``sample(t)``): the rest place plus the lean, set by :class:`SupportBalance` [m]."""
+
+    def __init__(self, rest: np.ndarray):
+        self.value = np.asarray(rest, float).copy()
+        self._zero = np.zeros(3)
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.value, self._zero, self._zero
+
+
+class SupportBalance:
+    """Level 1's F_ref = -kd_l L (centroidal angular momentum damping) and level 2's CoM target (rest + lean).
+
+    ``L = M_b omega_b + M_bm dtheta``: the angular momentum about the CoM in base axes (partition
+    ``base=root_joint[3:6]``). The push observer (:class:`MomentumObserver`) works on the momentum about the fixed
+    support point O, ``L_O = R L + (c - O) x m dc`` [world], with the prediction = the moment about O of gravity and
+    of the previous command's contact wrenches at the soles. The lean: the CoM's horizontal target is
+    ``rest + lean_gain (-mu_y, mu_x) / (m g)``, clipped ``lean_margin`` inside the rectangle of half-extents
+    ``half_extent`` about O.
+
+    Args:
+        system, partition: the free-flyer robot and its support partition.
+        target: the CoM task's :class:`LeanTarget` (its value at construction is the rest place).
+        half_extent: (x, y) half-extents of the soles' bounding rectangle [m]; centre: O [m, world].
+        soles: the sole frames; ``contact_names[k]`` names sole k's contact in ``cmd.forces`` (6-D wrenches).
+        k_o [1/s], kd_l [1/s], lean_gain [-], lean_margin [m].
+
+    Evaluated once per tick by level 1 (cached by time); the CoM task samples the target after it (levels run in
+    order). As a hook, ``after_step`` records the sent contact wrenches (the next tick's prediction).
+    """
+
+    def __init__(self, system: System, partition, target: LeanTarget, half_extent, centre, soles: Sequence[str],
+                 contact_names: Sequence[str], *, k_o: float, kd_l: float, lean_gain: float, lean_margin: float,
+                 gravity: float = GRAVITY):
+        if len(soles) != len(contact_names):
+            raise ValueError(f"SupportBalance: {len(soles)} soles but {len(contact_names)} contact names")
+        self.system, self.p, self.target = system, partition, target
+        self.soles, self.contact_names = list(soles), list(contact_names)
+        self.kd_l, self.lean_gain, self.lean_margin, self.g = kd_l, lean_gain, lean_margin, gravity
+        self.base, self.act = list(partition.base), list(partition.active)
+        self.mass = total_mass(system)
+        self.half = np.asarray(half_extent, float)
+        self.O = np.asarray(centre, float)
+        self.rest = target.value.copy()
+        self.observer = MomentumObserver(k_o, dim=3)
+        self.reset()
+
+    @property
+    def mu(self) -> np.ndarray:
+        """The observed push moment about O [N m, world]."""
+        return self.observer.mu
+
+    def reset(self) -> None:
+        self._t: float | None = None
+        self.observer.reset()
+        self.pred = np.zeros(3)
+        self.F, self.L, self.lean = np.zeros(3), np.zeros(3), np.zeros(2)
+        self.target.value = self.rest.copy()
+        self._points: dict[str, np.ndarray] = {}
+        self._com = self.rest.copy()
+
+    def __call__(self, ctx) -> np.ndarray:
+        if self._t == ctx.t:
+            return self.F
+        dyn, q, v = ctx.dyn, ctx.state.q, ctx.state.v
+        c = ctx.coupling(self.p)
+        L = c.M_b @ v[self.base] + c.M_bm @ v[self.act]  # about the CoM, base axes
+        com, vcom = dyn.com, dyn.com_jacobian @ v
+        L_O = _rotation(q[3:7]) @ L + np.cross(com - self.O, self.mass * vcom)  # about O, world axes
+        self._com = com
+        first = self.observer.L0 is None
+        mu = self.observer.update(ctx.t, L_O, self.pred)
+        if first:
+            self.pred = self._gravity_moment()
+        lean = self.lean_gain * np.array([-mu[1], mu[0]]) / (self.mass * self.g)  # gravity balances the push
+        lim = self.half - self.lean_margin
+        xy = np.clip(self.rest[:2] + lean, self.O[:2] - lim, self.O[:2] + lim)
+        self.lean = xy - self.rest[:2]
+        self.target.value = np.r_[xy, self.rest[2]]
+        self.F = -self.kd_l * L
+        self.L, self._t = L, ctx.t
+        self._points = {s: dyn.frame_placement(s).translation.copy() for s in self.soles}
+        return self.F
+
+    def _gravity_moment(self) -> np.ndarray:
+        return np.cross(self._com - self.O, np.array([0.0, 0.0, -self.mass * self.g]))
+
+    def note(self, cmd) -> None:
+        """The model's moment about O for the next tick: gravity + the command's contact wrenches (world axes)."""
+        if self._t is None:
+            return
+        tau = self._gravity_moment()
+        for s, name in zip(self.soles, self.contact_names):
+            w = cmd.forces[name]
+            tau = tau + np.cross(self._points[s] - self.O, w[:3]) + w[3:]
+        self.pred = tau
+
+    def after_step(self, state: State, cmd) -> None:
+        self.note(cmd)
+
+
+def _rotation(quat_xyzw: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a unit quaternion in Pinocchio's (x, y, z, w) order."""
+    x, y, z, w = quat_xyzw
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+# ---- hooks: the fall rule and the lift-leg phases --------------------------------------------------------
+class Fell(Exception):
+    """Raised by :class:`FallGuard` at the first tick beyond its abort tilt (a bisection run is a fall there)."""
+
+
+class FallGuard:
+    """Hook: the stance foot's tilt (a hinge joint of the model) against the fall rule.
+
+    Beyond ``give_up_deg`` the controller stops: this tick's command becomes a halted one (zero torque, the
+    plan dropped) and :meth:`rnsqp.Controller.halt` holds it so; ``fell_at`` [s] records when. Beyond
+    ``abort_deg`` (if given) it raises :class:`Fell` (``abort_tilt_deg`` records the tilt). Call
+    :meth:`bind` with the Controller it is a hook of.
+    """
+
+    def __init__(self, system: System, joint: str, give_up_deg: float, abort_deg: float | None = None):
+        jid = mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+        if jid < 0 or system.mj_model.jnt_type[jid] != mujoco.mjtJoint.mjJNT_HINGE:
+            raise KeyError(f"FallGuard: robot {system.name!r} has no hinge joint {joint!r}")
+        self.tilt_q = int(system.mj_model.jnt_qposadr[jid])  # hinge: the same index in MuJoCo qpos and Pinocchio q
+        self.nu = system.nu
+        self.give_up = math.radians(give_up_deg)
+        self.abort = None if abort_deg is None else math.radians(abort_deg)
+        self.ctrl = None
+        self.reset()
+
+    def bind(self, ctrl) -> "FallGuard":
+        self.ctrl = ctrl
+        return self
+
+    def reset(self) -> None:
+        self.fell_at: float | None = None
+        self.abort_tilt_deg = 0.0
+
+    def tilt_deg(self, q: np.ndarray) -> float:
+        return math.degrees(abs(q[self.tilt_q]))
+
+    def after_step(self, state: State, cmd) -> None:
+        tilt = abs(state.q[self.tilt_q])
+        if self.abort is not None and tilt > self.abort:
+            self.abort_tilt_deg = math.degrees(tilt)
+            raise Fell
+        if self.fell_at is None and tilt > self.give_up:
+            if self.ctrl is None:
+                raise RuntimeError("FallGuard: call bind(controller) before the run")
+            self.fell_at = state.t
+            self.ctrl.halt()
+            cmd.tau, cmd.ddq, cmd.forces, cmd.residuals, cmd.binding, cmd.levels = np.zeros(self.nu), None, {}, {}, [], []
+            cmd.infeasible, cmd.unmet, cmd.halted = False, [], True
+            cmd.closed_form_ddq = cmd.closed_form_tau = cmd.closed_form_diff = cmd.closed_form_abs_diff = None
+
+
+class LiftLegSwitch:
+    """Hook and rule of the lift-leg phases (Fig. 12 d-h) of a Controller with phases ``double`` and ``single``.
+
+    From the soles' measured loads (:meth:`observe`, once per tick, e.g. from MuJoCo's contact forces as the
+    robot's foot force sensors would give them):
+
+    * double support, once the CoP of both soles has moved ``switch_shift`` [m] from the first tick's along
+      ``push_dir``: single support (the lifted sole's contact released); the balance's rest place moves over the
+      stance sole centre (``balance.shift_rest(0)``) and its lean is off (the other foot's reaction is no push);
+    * single support, once the other sole carries < ``touchdown_fraction`` of the weight: lift it to
+      ``lift_height`` [m] (``lift.go``), lean on again;
+    * lifted, once |mu_hat| < ``mu_gone`` [N m] for ``quiet_s`` (and ``quiet_s`` after the switch): lower it to
+      ``lower_to`` [m] (below the floor: the touch-down is sure);
+    * lowering, once that sole carries > ``touchdown_fraction`` of the weight after ``min_single_s``: double
+      support again, rest place back home.
+
+    A switch asked on one tick acts from the next (``ctrl.switch``). ``switches``: (t [s], "single" | "double" |
+    "lift") as they happen.
+    """
+
+    def __init__(self, balance: FootBalance, lift: SmoothstepMove, push_dir, weight: float, *, switch_shift: float,
+                 touchdown_fraction: float, lift_height: float, lower_to: float, mu_gone: float, quiet_s: float,
+                 min_single_s: float):
+        self.balance, self.lift, self.push_dir, self.weight = balance, lift, push_dir, weight
+        self.switch_shift, self.touchdown, self.lift_height, self.lower_to = switch_shift, touchdown_fraction, lift_height, lower_to
+        self.mu_gone, self.quiet_s, self.min_single_s = mu_gone, quiet_s, min_single_s
+        self.reset()
+
+    def reset(self) -> None:
+        self.switches: list[tuple[float, str]] = []
+        self.pending: str | None = None
+        self.phase_since = 0.0
+        self.mu_quiet_since: float | None = None
+        self.lowering = self.lifted = False
+        self.cop_rest: np.ndarray | None = None
+
+    def _request(self, ctrl, phase: str) -> None:
+        if phase == ctrl.phase:
+            return
+        ctrl.switch(phase)
+        self.pending = phase
+        b = self.balance
+        if phase == "single":
+            self.lift.reset()  # the sole stays down until it is unloaded
+            self.lifted = self.lowering = False
+            b.lean = 0.0
+            b.shift_rest(0.0)  # the CoM's rest place over the stance sole centre
+        else:
+            b.shift_rest(b.u_home)
+            b.lean = 1.0
+
+    def observe(self, ctrl, t: float, lifted_sole_N: float, cop: np.ndarray) -> None:
+        """The rule at time t [s]: the lifted sole's normal load [N], the CoP of all sole contacts [m, world]."""
+        if ctrl.halted:
+            return
+        if ctrl.phase == "double":
+            shift = float(np.dot(cop - self.cop_rest, self.push_dir)) if self.cop_rest is not None else 0.0
+            if self.cop_rest is None and np.all(np.isfinite(cop)):
+                self.cop_rest = cop.copy()  # the settled stance's CoP (first tick)
+            if shift >= self.switch_shift:
+                self._request(ctrl, "single")
+        elif not self.lifted and not self.lowering:
+            if lifted_sole_N < self.touchdown * self.weight:
+                self.lift.go(t, self.lift_height)
+                self.lifted = True
+                self.balance.lean = 1.0
+                self.switches.append((t, "lift"))
+        elif self.lowering and lifted_sole_N > self.touchdown * self.weight and t - self.phase_since > self.min_single_s:
+            self._request(ctrl, "double")
+
+    def after_step(self, state: State, cmd) -> None:
+        if cmd.halted:
+            return
+        t = state.t
+        if self.pending is not None:  # the first tick of the new phase
+            self.phase_since = t
+            self.switches.append((t, self.pending))
+            self.pending = None
+        if cmd.phase != "single" or self.lowering or not self.lifted:
+            return
+        if abs(self.balance.mu) < self.mu_gone:
+            self.mu_quiet_since = t if self.mu_quiet_since is None else self.mu_quiet_since
+            if t - self.mu_quiet_since > self.quiet_s and t - self.phase_since > self.quiet_s:
+                self.lift.go(t, self.lower_to)
+                self.lowering = True
+        else:
+            self.mu_quiet_since = None
