@@ -10,13 +10,10 @@ module configures them. Design, measurements and definitions: docs/systems/S6-ba
 
 from __future__ import annotations
 
-import math
-from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-import mujoco
 import numpy as np
 
 import rnsqp
@@ -25,12 +22,13 @@ from rnsqp.hooks import JointImpedance
 from rnsqp.laws.balance import GRAVITY as G
 from rnsqp.laws.balance import Eq41Balance, FallGuard, Fell, FootBalance, LiftLegSwitch, SingleSupportCascade, total_mass
 from rnsqp.laws.phase_qp import PhaseQP
-from rnsqp.runner import Disturbance, Run, simulate
+from rnsqp.runner import Run, simulate
 from rnsqp.system import State, System
 from rnsqp.trajectory import ForcePulse, SmoothstepMove
 from tasks import EndLinkMotion, PlanarContact, Posture
 from tasks.imposed_force_feedback import ImposedForceFeedback
 
+from .balance_monitors import BoxSoleMonitor, SitePush, bisect_push, finite
 from .scenario import Scenario
 
 CONTROLLERS = ("qp", "closed-form", "none")
@@ -118,34 +116,6 @@ def push_profile(magnitude: float, direction) -> ForcePulse:
     return ForcePulse(magnitude, direction, PUSH_T0, PUSH_DURATION, PUSH_RAMP)
 
 
-class SitePush(Disturbance):
-    """The push applied at a site of a body: force at the site, so the moment follows the body's rotation.
-
-    The runner's ``point`` is a fixed world offset; here the offset is the site's current one, read from the
-    MjData that :meth:`bind` receives (the monitor binds it on the first tick, before the push starts).
-    """
-
-    def __init__(self, system: System, body: str, site: str, push: ForcePulse):
-        super().__init__(body=body, force=np.zeros(3), t0=push.t0, t1=push.t1)
-        m = system.mj_model
-        self.push = push
-        self.bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)
-        self.sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, site)
-        if self.sid < 0:
-            raise KeyError(f"robot {system.name!r} has no site {site!r}")
-        self.data: mujoco.MjData | None = None
-
-    def bind(self, data: mujoco.MjData) -> None:
-        self.data = data
-
-    def wrench(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        f = self.push.force(t)
-        if self.data is None or not np.any(f):
-            return f, np.zeros(3)
-        r = self.data.site_xpos[self.sid] - self.data.xipos[self.bid]  # site minus the body's CoM
-        return f, np.cross(r, f)
-
-
 # ---- the controllers ---------------------------------------------------------------------------------
 @dataclass
 class Parts:
@@ -223,91 +193,6 @@ def make_controller(plant: Plant, controller: str, system: System | None = None,
     return Parts(ctrl, guard.bind(ctrl), balance, switch)
 
 
-# ---- measuring in MuJoCo ----------------------------------------------------------------------------
-class Monitor:
-    """on_tick: MuJoCo's centre of pressure, foot tilt and support margin; feeds the lift-leg switching rule.
-
-    Running extremes are kept for every tick (the bisection logs sparsely).
-    """
-
-    def __init__(self, system: System, plant: Plant, push: SitePush, parts: Parts):
-        self.system, self.plant, self.push, self.parts = system, plant, push, parts
-        m = system.mj_model
-        self.geoms = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, s.geom) for s in plant.soles]
-        self.floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-        self.sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, s.site) for s in plant.soles]
-        self.f6 = np.zeros(6)
-        self.tilt_max = 0.0
-        self.margin_min = self.margin_min_raw = math.inf
-        self.window: deque = deque(maxlen=max(1, int(round(COP_FILTER_S / system.mj_model.opt.timestep))))
-        self.last_moment = np.zeros(3)
-        self.lost_contact = False
-
-    def sole_forces(self, data) -> tuple[np.ndarray, np.ndarray]:
-        """Normal force [N] per sole and the CoP of all sole contacts [world, m] (NaN if none)."""
-        fn = np.zeros(len(self.geoms))
-        moment = np.zeros(3)
-        for i in range(data.ncon):
-            c = data.contact[i]
-            for k, g in enumerate(self.geoms):
-                if (c.geom1 == g and c.geom2 == self.floor) or (c.geom2 == g and c.geom1 == self.floor):
-                    mujoco.mj_contactForce(self.system.mj_model, data, i, self.f6)
-                    f = self.f6[0]  # normal component (contact frame: normal first), >= 0
-                    fn[k] += f
-                    moment += f * c.pos
-        total = fn.sum()
-        self.last_moment = moment
-        return fn, (moment / total if total > 1e-9 else np.full(3, np.nan))
-
-    def support_margin(self, data, fn: np.ndarray, cop: np.ndarray) -> float:
-        """Distance [m] of the CoP to the edge of the bounding rectangle of the soles in contact (>0 inside)."""
-        m = self.system.mj_model
-        corners = []
-        for k, g in enumerate(self.geoms):
-            if fn[k] < CONTACT_MIN_N:
-                continue
-            hx, hy = m.geom_size[g][:2]
-            R, p = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
-            corners += [p + R @ np.array([sx * hx, sy * hy, 0.0]) for sx in (-1, 1) for sy in (-1, 1)]
-        if not corners or not np.all(np.isfinite(cop)):
-            return math.nan
-        c = np.array(corners)
-        lo, hi = c.min(axis=0), c.max(axis=0)
-        return float(min(cop[0] - lo[0], hi[0] - cop[0], cop[1] - lo[1], hi[1] - cop[1]))
-
-    def __call__(self, t, state, command, data) -> dict:
-        self.push.bind(data)
-        fn, cop = self.sole_forces(data)
-        raw = self.support_margin(data, fn, cop)
-        # CoP over the last COP_FILTER_S (sums of f p and f): MuJoCo's four box-corner contacts come and go
-        # tick by tick near an edge (the CoP jumps to the edge for one tick while the foot stays flat)
-        self.window.append((self.last_moment.copy(), float(fn.sum())))
-        M = sum(w[0] for w in self.window)
-        F = sum(w[1] for w in self.window)
-        cop_f = M / F if F > 1e-9 else np.full(3, np.nan)
-        margin = self.support_margin(data, fn, cop_f)
-        tilt = self.parts.guard.tilt_deg(state.q)
-        self.tilt_max = max(self.tilt_max, tilt)
-        if fn[0] < CONTACT_MIN_N:
-            self.lost_contact = True
-        self.margin_min = min(self.margin_min, margin if math.isfinite(margin) else 0.0)
-        self.margin_min_raw = min(self.margin_min_raw, raw if math.isfinite(raw) else 0.0)
-        centre = data.site_xpos[self.sites[0]]
-        out = {"push_N": float(self.push.push.magnitude * self.push.push.level(t)), "foot_tilt_deg": tilt,
-               "cop_axis_m": float(cop_f[self.plant.axis] - centre[self.plant.axis]), "cop_margin_m": margin,
-               "cop_axis_raw_m": float(cop[self.plant.axis] - centre[self.plant.axis]),
-               "sole_force_N": fn.copy()}
-        b = self.parts.balance
-        if b is not None and b._t is not None:
-            out.update(mu_hat_Nm=b.mu, F_ref_Nm=float(b.F[0]), com_u_m=b.u, com_u_ref_m=b.u_ref,
-                       coupling_momentum=b.L, F_clipped=float(b.clipped))
-        if self.plant.liftleg:
-            out["single_support"] = float(self.parts.ctrl.phase == "single")
-            if self.parts.switch is not None:
-                self.parts.switch.observe(self.parts.ctrl, t, fn[1], cop)
-        return out
-
-
 # ---- runs --------------------------------------------------------------------------------------------
 _SETTLED: dict[str, State] = {}
 
@@ -338,12 +223,8 @@ class Outcome:
     switches: list = field(default_factory=list)
 
 
-def _finite(x: float) -> float | None:
-    return x if math.isfinite(x) else None
-
-
-def _outcome(system: System, push_N: float, run: Run | None, mon: Monitor, parts: Parts) -> Outcome:
-    guard, raw, margin = parts.guard, _finite(mon.margin_min_raw), _finite(mon.margin_min)
+def _outcome(system: System, push_N: float, run: Run | None, mon: BoxSoleMonitor, parts: Parts) -> Outcome:
+    guard, raw, margin = parts.guard, finite(mon.margin_min_raw), finite(mon.margin_min)
     switches = list(parts.switch.switches) if parts.switch is not None else []
     if run is None:  # aborted at the tilt limit (the tick the controller saw, before the monitor's)
         return Outcome(push_N, False, max(mon.tilt_max, guard.abort_tilt_deg), margin, False, raw, switches=switches)
@@ -363,7 +244,7 @@ def run_push(plant: Plant, controller: str, push_N: float, duration: float | Non
     system = rnsqp.load(plant.robot)
     parts = make_controller(plant, controller, system, abort_deg=TILT_LIMIT_DEG if abort else None)
     push = SitePush(system, plant.push_body, plant.push_site, push_profile(push_N, plant.push_dir))
-    mon = Monitor(system, plant, push, parts)
+    mon = BoxSoleMonitor(system, plant, push, parts, CONTACT_MIN_N, COP_FILTER_S)
     duration = full_duration() if duration is None else duration
     try:
         run = simulate(system, parts.ctrl, duration, state=settled_state(plant), disturbances=[push], on_tick=mon,
@@ -380,19 +261,8 @@ def full_duration() -> float:
 def max_push_survived(plant: Plant, controller: str, hi: float = BISECT_HI_N, iters: int = BISECT_ITERS,
                       progress: bool = False) -> tuple[float, float, list[Outcome]]:
     """Bisection over the push magnitude: (largest survived, smallest fallen, the trials)."""
-    lo, trials = 0.0, []
-    for _ in range(iters):
-        mid = 0.5 * (lo + hi)
-        _, oc = run_push(plant, controller, mid, log_every=1000, abort=True)
-        trials.append(oc)
-        if progress:
-            print(f"  {plant.scenario}/{controller}: push {mid:.3f} N -> {'survived' if oc.survived else 'fell'}",
-                  flush=True)
-        if oc.survived:
-            lo = mid
-        else:
-            hi = mid
-    return lo, hi, trials
+    return bisect_push(lambda P: run_push(plant, controller, P, log_every=1000, abort=True)[1], hi, iters,
+                       f"{plant.scenario}/{controller}", progress)
 
 
 # ---- scenarios -----------------------------------------------------------------------------------------

@@ -11,7 +11,6 @@ measurements (why the joint impedance) and definitions: docs/systems/S6-balance.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,14 +20,14 @@ import numpy as np
 import rnsqp
 from rnsqp.controller import Controller
 from rnsqp.hooks import JointImpedance
-from rnsqp.laws.balance import GRAVITY as G
-from rnsqp.laws.balance import LeanTarget, SupportBalance, total_mass
+from rnsqp.laws.balance import Fell, LeanTarget, SupportBalance
 from rnsqp.runner import Disturbance, Run, simulate
 from rnsqp.system import State, System
 from tasks import CenterOfMass, EndLinkMotion, PlanarContact, Posture
 from tasks.imposed_force_feedback import ImposedForceFeedback
 
-from .balance import GIVE_UP_DEG, PUSH_DURATION, PUSH_RAMP, PUSH_T0, RECOVERY, SETTLE_S, TILT_LIMIT_DEG, push_profile
+from .balance import GIVE_UP_DEG, PUSH_DURATION, PUSH_RAMP, PUSH_T0, SETTLE_S, TILT_LIMIT_DEG, full_duration, push_profile
+from .balance_monitors import MeshFootMonitor, bisect_push, finite
 from .scenario import Scenario
 
 CONTROLLERS = ("qp", "none")
@@ -156,100 +155,6 @@ def make_controller(controller: str, system: System | None = None) -> Parts:
     return Parts(Controller(system, stack, contacts=cs, limit_horizon=LIMIT_HORIZON, hooks=hooks), balance)
 
 
-# ---- measuring in MuJoCo ----------------------------------------------------------------------------
-def _hull(points: np.ndarray) -> np.ndarray:
-    """Convex hull of 2-D points, counter-clockwise (monotone chain)."""
-    pts = sorted(map(tuple, points))
-    if len(pts) < 3:
-        return np.array(pts)
-
-    def half(seq):
-        out: list = []
-        for p in seq:
-            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
-                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0:
-                out.pop()
-            out.append(p)
-        return out
-
-    lower, upper = half(pts), half(reversed(pts))
-    return np.array(lower[:-1] + upper[:-1])
-
-
-def polygon_margin(hull: np.ndarray, p: np.ndarray) -> float:
-    """Signed distance [m] of p to the edge of a counter-clockwise convex polygon (> 0 inside)."""
-    d = math.inf
-    for a, b in zip(hull, np.roll(hull, -1, axis=0)):
-        e = b - a
-        d = min(d, float((e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])) / np.linalg.norm(e)))
-    return d
-
-
-class _Fell(Exception):
-    """Raised in a bisection run at the first tick beyond the tilt limit (the run is a fall)."""
-
-
-class Monitor:
-    """on_tick: MuJoCo's sole forces, CoP, support margin and sole tilts; the fall rule (module doc)."""
-
-    def __init__(self, system: System, parts: Parts, length: float, width: float, abort: bool = False):
-        self.system, self.parts, self.abort = system, parts, abort
-        m = system.mj_model
-        self.floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-        feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f) for f in FEET]
-        self.geom_foot = {g: k for g in range(m.ngeom) for k, b in enumerate(feet) if m.geom_bodyid[g] == b}
-        self.soles = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, s) for s in SOLES]
-        self.corners = np.array([[sx * 0.5 * length, sy * 0.5 * width, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
-        self.f6 = np.zeros(6)
-        self.window: deque = deque(maxlen=max(1, int(round(COP_FILTER_S / m.opt.timestep))))
-        self.tilt_max = 0.0
-        self.margin_min = math.inf
-        self.lost_contact = False
-        self.com0: np.ndarray | None = None
-        self.com_drift_max = 0.0
-        self.relaxed_ticks = 0
-
-    def __call__(self, t, state, command, data) -> dict:
-        if any(lv.status == "relaxed" for lv in command.levels):
-            self.relaxed_ticks += 1
-        m = self.system.mj_model
-        fn, moment = np.zeros(2), np.zeros(3)
-        for i in range(data.ncon):
-            c = data.contact[i]
-            k = self.geom_foot.get(c.geom2 if c.geom1 == self.floor else c.geom1 if c.geom2 == self.floor else -1)
-            if k is None:
-                continue
-            mujoco.mj_contactForce(m, data, i, self.f6)
-            fn[k] += self.f6[0]  # normal component (contact frame: normal first)
-            moment += self.f6[0] * c.pos
-        self.window.append((moment, float(fn.sum())))
-        M, F = sum(w[0] for w in self.window), sum(w[1] for w in self.window)
-        cop = M / F if F > 1e-9 else np.full(3, np.nan)
-        tilts = [math.degrees(math.acos(min(1.0, float(data.xmat[b][8])))) for b in self.soles]  # R_zz
-        tilt = max(tilts)
-        self.tilt_max = max(self.tilt_max, tilt)
-        if np.any(fn < CONTACT_MIN_N):
-            self.lost_contact = True
-        corners = [data.xpos[b][:2] + (data.xmat[b].reshape(3, 3) @ self.corners.T).T[:, :2]
-                   for k, b in enumerate(self.soles) if fn[k] >= CONTACT_MIN_N]
-        margin = polygon_margin(_hull(np.vstack(corners)), cop[:2]) if corners and np.all(np.isfinite(cop)) else 0.0
-        self.margin_min = min(self.margin_min, margin)
-        com = data.subtree_com[0].copy()
-        if self.com0 is None:
-            self.com0 = com
-        self.com_drift_max = max(self.com_drift_max, float(np.linalg.norm(com[:2] - self.com0[:2])))
-        if tilt > GIVE_UP_DEG:
-            self.parts.ctrl.halt()  # from the next tick: zero torque, no solve
-        if self.abort and (tilt > TILT_LIMIT_DEG or self.lost_contact):
-            raise _Fell
-        out = {"sole_tilt_deg": tilt, "sole_force_N": fn, "cop_x_m": float(cop[0]), "cop_y_m": float(cop[1]),
-               "cop_margin_m": margin, "com_mujoco_m": com}
-        b = self.parts.balance
-        if b is not None and b._t is not None:
-            out.update(mu_hat_Nm=b.mu.copy(), lean_m=b.lean.copy(), L_G=b.L.copy(), F_ref_Nm=b.F.copy())
-        return out
-
-
 # ---- runs ---------------------------------------------------------------------------------------------
 _SETTLED: list[State] = []
 
@@ -279,25 +184,22 @@ class Outcome:
     joint_error_final_deg: float | None = None
 
 
-def full_duration() -> float:
-    return PUSH_T0 + PUSH_DURATION + RECOVERY
-
-
 def run_push(controller: str, push_N: float, duration: float | None = None, progress: bool = False,
              log_every: int = 1, abort: bool = False) -> tuple[Run | None, Outcome]:
     """One closed-loop run with a push of ``push_N`` [N]; ``abort``: stop at the first tick beyond the tilt limit."""
     system = load_talos()
     parts = make_controller(controller, system)
     length, width = sole_rectangle(system)
-    mon = Monitor(system, parts, length, width, abort=abort)
+    mon = MeshFootMonitor(system, parts, FEET, SOLES, length, width, contact_min_n=CONTACT_MIN_N,
+                          cop_filter_s=COP_FILTER_S, give_up_deg=GIVE_UP_DEG, tilt_limit_deg=TILT_LIMIT_DEG, abort=abort)
     push = push_profile(push_N, PUSH_DIR)
     dist = Disturbance(PUSH_BODY, lambda t: (push.force(t), np.zeros(3)), t0=push.t0, t1=push.t1)
     duration = full_duration() if duration is None else duration
     try:
         run = simulate(system, parts.ctrl, duration, state=settled_state(), disturbances=[dist], on_tick=mon,
                        progress=progress, controller_name=controller, log_every=log_every)
-    except _Fell:
-        return None, Outcome(push_N, False, mon.tilt_max, _finite(mon.margin_min), False, mon.relaxed_ticks,
+    except Fell:
+        return None, Outcome(push_N, False, mon.tilt_max, finite(mon.margin_min), False, mon.relaxed_ticks,
                              mon.com_drift_max)
     survived = (mon.tilt_max <= TILT_LIMIT_DEG and not mon.lost_contact and run.metrics["nan_ticks"] == 0
                 and not parts.ctrl.halted)
@@ -306,26 +208,15 @@ def run_push(controller: str, push_N: float, duration: float | None = None, prog
     err = float(np.degrees(np.max(np.abs(q_end - home))))
     off = float(np.linalg.norm(run.log["com_mujoco_m"][-1][:2] - mon.com0[:2]))
     recovered = bool(survived and off <= RECOVERED_COM_M and err <= RECOVERED_DEG)
-    return run, Outcome(push_N, bool(survived), mon.tilt_max, _finite(mon.margin_min), recovered, mon.relaxed_ticks,
+    return run, Outcome(push_N, bool(survived), mon.tilt_max, finite(mon.margin_min), recovered, mon.relaxed_ticks,
                         mon.com_drift_max, off, err)
-
-
-def _finite(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
 
 
 def max_push_survived(controller: str, hi: float = BISECT_HI_N, iters: int = BISECT_ITERS,
                       progress: bool = False) -> tuple[float, float, list[Outcome]]:
     """Bisection over the push magnitude [N]: (largest survived, smallest fallen, the trials)."""
-    lo, trials = 0.0, []
-    for _ in range(iters):
-        mid = 0.5 * (lo + hi)
-        _, oc = run_push(controller, mid, log_every=1000, abort=True)
-        trials.append(oc)
-        if progress:
-            print(f"  talos-balance/{controller}: push {mid:.1f} N -> {'survived' if oc.survived else 'fell'}", flush=True)
-        lo, hi = (mid, hi) if oc.survived else (lo, mid)
-    return lo, hi, trials
+    return bisect_push(lambda P: run_push(controller, P, log_every=1000, abort=True)[1], hi, iters,
+                       f"talos-balance/{controller}", progress)
 
 
 # ---- scenarios ------------------------------------------------------------------------------------------

@@ -1,0 +1,244 @@
+"""Measuring the S6 balance scenarios in MuJoCo (sims/balance.py, sims/talos.py): what both share.
+
+The push at a site (:class:`SitePush`), the soles' normal loads and the centre of pressure from MuJoCo's contact
+forces (:func:`sole_loads`, :class:`CopWindow`: summed over a window, since a box's corner contacts come and go
+tick by tick near an edge), the support margin, the monitors (``on_tick``) of the planar models
+(:class:`BoxSoleMonitor`) and of Talos (:class:`MeshFootMonitor`), and the bisection over the push.
+Definitions: docs/systems/S6-balance.md.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from rnsqp.laws.balance import Fell
+from rnsqp.runner import Disturbance
+from rnsqp.system import System
+from rnsqp.trajectory import ForcePulse
+
+
+class SitePush(Disturbance):
+    """The push applied at a site of a body: force at the site, so the moment follows the body's rotation.
+
+    The runner's ``point`` is a fixed world offset; here the offset is the site's current one, read from the
+    MjData that :meth:`bind` receives (the monitor binds it on the first tick, before the push starts).
+    """
+
+    def __init__(self, system: System, body: str, site: str, push: ForcePulse):
+        super().__init__(body=body, force=np.zeros(3), t0=push.t0, t1=push.t1)
+        m = system.mj_model
+        self.push = push
+        self.bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)
+        self.sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, site)
+        if self.sid < 0:
+            raise KeyError(f"robot {system.name!r} has no site {site!r}")
+        self.data: mujoco.MjData | None = None
+
+    def bind(self, data: mujoco.MjData) -> None:
+        self.data = data
+
+    def wrench(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        f = self.push.force(t)
+        if self.data is None or not np.any(f):
+            return f, np.zeros(3)
+        r = self.data.site_xpos[self.sid] - self.data.xipos[self.bid]  # site minus the body's CoM
+        return f, np.cross(r, f)
+
+
+def sole_loads(model: mujoco.MjModel, data: mujoco.MjData, floor: int, geom_sole: dict[int, int], n: int,
+               f6: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(normal force [N] per sole, sum of f p over the contacts [N m, world]) of the floor's contacts with the
+    geoms of ``geom_sole`` (geom id -> sole index < n); ``f6``: a 6-vector scratch buffer."""
+    fn, moment = np.zeros(n), np.zeros(3)
+    for i in range(data.ncon):
+        c = data.contact[i]
+        k = geom_sole.get(c.geom2 if c.geom1 == floor else c.geom1 if c.geom2 == floor else -1)
+        if k is None:
+            continue
+        mujoco.mj_contactForce(model, data, i, f6)
+        f = f6[0]  # normal component (contact frame: normal first), >= 0
+        fn[k] += f
+        moment += f * c.pos
+    return fn, moment
+
+
+class CopWindow:
+    """The CoP [m, world] of the contact forces summed over the last ``window_s`` [s] (NaN without force)."""
+
+    def __init__(self, window_s: float, dt: float):
+        self.window: deque = deque(maxlen=max(1, int(round(window_s / dt))))
+
+    def add(self, moment: np.ndarray, force: float) -> np.ndarray:
+        self.window.append((moment, force))
+        M, F = sum(w[0] for w in self.window), sum(w[1] for w in self.window)
+        return M / F if F > 1e-9 else np.full(3, np.nan)
+
+
+class BoxSoleMonitor:
+    """on_tick of the planar models: MuJoCo's CoP, foot tilt (the FallGuard's joint) and support margin (the
+    bounding rectangle of the box soles carrying >= ``contact_min_n``); feeds the lift-leg switching rule.
+    ``parts``: .ctrl, .guard, .balance, .switch (sims/balance.py). Running extremes are kept for every tick."""
+
+    def __init__(self, system: System, plant, push: SitePush, parts, contact_min_n: float, cop_filter_s: float):
+        self.system, self.plant, self.push, self.parts, self.contact_min_n = system, plant, push, parts, contact_min_n
+        m = system.mj_model
+        self.geoms = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, s.geom) for s in plant.soles]
+        self.geom_sole = {g: k for k, g in enumerate(self.geoms)}
+        self.floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        self.sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, s.site) for s in plant.soles]
+        self.f6 = np.zeros(6)
+        self.tilt_max = 0.0
+        self.margin_min = self.margin_min_raw = math.inf
+        self.cop_window = CopWindow(cop_filter_s, m.opt.timestep)
+        self.lost_contact = False
+
+    def support_margin(self, data, fn: np.ndarray, cop: np.ndarray) -> float:
+        """Distance [m] of the CoP to the edge of the bounding rectangle of the soles in contact (>0 inside)."""
+        m = self.system.mj_model
+        corners = []
+        for k, g in enumerate(self.geoms):
+            if fn[k] < self.contact_min_n:
+                continue
+            hx, hy = m.geom_size[g][:2]
+            R, p = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
+            corners += [p + R @ np.array([sx * hx, sy * hy, 0.0]) for sx in (-1, 1) for sy in (-1, 1)]
+        if not corners or not np.all(np.isfinite(cop)):
+            return math.nan
+        c = np.array(corners)
+        lo, hi = c.min(axis=0), c.max(axis=0)
+        return float(min(cop[0] - lo[0], hi[0] - cop[0], cop[1] - lo[1], hi[1] - cop[1]))
+
+    def __call__(self, t, state, command, data) -> dict:
+        self.push.bind(data)
+        fn, moment = sole_loads(self.system.mj_model, data, self.floor, self.geom_sole, len(self.geoms), self.f6)
+        total = fn.sum()
+        cop = moment / total if total > 1e-9 else np.full(3, np.nan)
+        raw = self.support_margin(data, fn, cop)
+        cop_f = self.cop_window.add(moment, float(fn.sum()))
+        margin = self.support_margin(data, fn, cop_f)
+        tilt = self.parts.guard.tilt_deg(state.q)
+        self.tilt_max = max(self.tilt_max, tilt)
+        if fn[0] < self.contact_min_n:
+            self.lost_contact = True
+        self.margin_min = min(self.margin_min, margin if math.isfinite(margin) else 0.0)
+        self.margin_min_raw = min(self.margin_min_raw, raw if math.isfinite(raw) else 0.0)
+        centre, axis = data.site_xpos[self.sites[0]], self.plant.axis
+        out = {"push_N": float(self.push.push.magnitude * self.push.push.level(t)), "foot_tilt_deg": tilt,
+               "cop_axis_m": float(cop_f[axis] - centre[axis]), "cop_margin_m": margin,
+               "cop_axis_raw_m": float(cop[axis] - centre[axis]), "sole_force_N": fn.copy()}
+        b = self.parts.balance
+        if b is not None and b._t is not None:
+            out.update(mu_hat_Nm=b.mu, F_ref_Nm=float(b.F[0]), com_u_m=b.u, com_u_ref_m=b.u_ref,
+                       coupling_momentum=b.L, F_clipped=float(b.clipped))
+        if self.plant.liftleg:
+            out["single_support"] = float(self.parts.ctrl.phase == "single")
+            if self.parts.switch is not None:
+                self.parts.switch.observe(self.parts.ctrl, t, fn[1], cop)
+        return out
+
+
+def hull(points: np.ndarray) -> np.ndarray:
+    """Convex hull of 2-D points, counter-clockwise (monotone chain)."""
+    pts = sorted(map(tuple, points))
+    if len(pts) < 3:
+        return np.array(pts)
+
+    def half(seq):
+        out: list = []
+        for p in seq:
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(reversed(pts))
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def polygon_margin(polygon: np.ndarray, p: np.ndarray) -> float:
+    """Signed distance [m] of p to the edge of a counter-clockwise convex polygon (> 0 inside)."""
+    d = math.inf
+    for a, b in zip(polygon, np.roll(polygon, -1, axis=0)):
+        e = b - a
+        d = min(d, float((e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])) / np.linalg.norm(e)))
+    return d
+
+
+class MeshFootMonitor:
+    """on_tick of Talos: MuJoCo's sole loads (the foot bodies' meshes), CoP, support margin (the convex hull of the
+    sole rectangles carrying >= ``contact_min_n``) and sole tilts (angle of the sole body's z axis to the
+    vertical); the fall rule: beyond ``give_up_deg`` ``parts.ctrl.halt()``, with ``abort`` :class:`Fell` beyond
+    ``tilt_limit_deg`` or a lost sole. Counts the ticks with a relaxed level."""
+
+    def __init__(self, system: System, parts, feet, soles, length: float, width: float, *, contact_min_n: float,
+                 cop_filter_s: float, give_up_deg: float, tilt_limit_deg: float, abort: bool = False):
+        self.system, self.parts, self.abort = system, parts, abort
+        self.contact_min_n, self.give_up, self.tilt_limit = contact_min_n, give_up_deg, tilt_limit_deg
+        m = system.mj_model
+        self.floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f) for f in feet]
+        self.geom_foot = {g: k for g in range(m.ngeom) for k, b in enumerate(bodies) if m.geom_bodyid[g] == b}
+        self.soles = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, s) for s in soles]
+        self.corners = np.array([[sx * 0.5 * length, sy * 0.5 * width, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
+        self.f6 = np.zeros(6)
+        self.cop_window = CopWindow(cop_filter_s, m.opt.timestep)
+        self.tilt_max = 0.0
+        self.margin_min = math.inf
+        self.lost_contact = False
+        self.com0: np.ndarray | None = None
+        self.com_drift_max = 0.0
+        self.relaxed_ticks = 0
+
+    def __call__(self, t, state, command, data) -> dict:
+        if any(lv.status == "relaxed" for lv in command.levels):
+            self.relaxed_ticks += 1
+        fn, moment = sole_loads(self.system.mj_model, data, self.floor, self.geom_foot, len(self.soles), self.f6)
+        cop = self.cop_window.add(moment, float(fn.sum()))
+        tilt = max(math.degrees(math.acos(min(1.0, float(data.xmat[b][8])))) for b in self.soles)  # R_zz
+        self.tilt_max = max(self.tilt_max, tilt)
+        if np.any(fn < self.contact_min_n):
+            self.lost_contact = True
+        corners = [data.xpos[b][:2] + (data.xmat[b].reshape(3, 3) @ self.corners.T).T[:, :2]
+                   for k, b in enumerate(self.soles) if fn[k] >= self.contact_min_n]
+        margin = polygon_margin(hull(np.vstack(corners)), cop[:2]) if corners and np.all(np.isfinite(cop)) else 0.0
+        self.margin_min = min(self.margin_min, margin)
+        com = data.subtree_com[0].copy()
+        if self.com0 is None:
+            self.com0 = com
+        self.com_drift_max = max(self.com_drift_max, float(np.linalg.norm(com[:2] - self.com0[:2])))
+        if tilt > self.give_up:
+            self.parts.ctrl.halt()  # from the next tick: zero torque, no solve
+        if self.abort and (tilt > self.tilt_limit or self.lost_contact):
+            raise Fell
+        out = {"sole_tilt_deg": tilt, "sole_force_N": fn, "cop_x_m": float(cop[0]), "cop_y_m": float(cop[1]),
+               "cop_margin_m": margin, "com_mujoco_m": com}
+        b = self.parts.balance
+        if b is not None and b._t is not None:
+            out.update(mu_hat_Nm=b.mu.copy(), lean_m=b.lean.copy(), L_G=b.L.copy(), F_ref_Nm=b.F.copy())
+        return out
+
+
+def finite(x: float) -> float | None:
+    """x, or None if it is not finite (a metric never measured)."""
+    return float(x) if math.isfinite(x) else None
+
+
+def bisect_push(trial: Callable[[float], object], hi: float, iters: int, label: str = "",
+                progress: bool = False) -> tuple[float, float, list]:
+    """Bisection over the push magnitude [N] in [0, hi]: (largest survived, smallest fallen, the trials).
+    ``trial(P)`` runs one push and returns an outcome with ``.survived``."""
+    lo, trials = 0.0, []
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        oc = trial(mid)
+        trials.append(oc)
+        if progress:
+            print(f"  {label}: push {mid:.3f} N -> {'survived' if oc.survived else 'fell'}", flush=True)
+        lo, hi = (mid, hi) if oc.survived else (lo, mid)
+    return lo, hi, trials
