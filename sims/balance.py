@@ -127,7 +127,8 @@ class Parts:
     switch: LiftLegSwitch | None = None
 
 
-def _contacts(plant: Plant, soles, kd: float = 0.0) -> list:
+def sole_contacts(soles, kd: float = 0.0) -> list[PlanarContact]:
+    """The soles as PlanarContacts (unilateral, friction pyramid mu = 1, CoP in the sole; kd [1/s] on their drift)."""
     return [PlanarContact(s.site, length=s.length, width=s.width, mu=1.0, name=f"contact:{s.geom}", kd=kd)
             for s in soles]
 
@@ -161,7 +162,7 @@ def make_controller(plant: Plant, controller: str, system: System | None = None,
         two = len(plant.soles) > 1
         hooks = [JointImpedance(system, JOINT_K, JOINT_D)] if two else []
         ctrl = Controller(system, Posture(kp=STIFF_KP, kd=STIFF_KD, name="posture"),
-                          contacts=_contacts(plant, plant.soles, kd=KD_DS if two else 0.0), hooks=hooks + [guard])
+                          contacts=sole_contacts(plant.soles, kd=KD_DS if two else 0.0), hooks=hooks + [guard])
         return Parts(ctrl, guard.bind(ctrl))
     p = system.partition("foot-moment")
     mode = "qp" if controller == "qp" else "closed-form"
@@ -170,13 +171,13 @@ def make_controller(plant: Plant, controller: str, system: System | None = None,
     if not plant.liftleg:
         posture = Posture(kp=POSTURE_KP, kd=POSTURE_KD, name="posture")
         ctrl = Controller(system, ImposedForceFeedback(p, balance, name="foot_moment") / posture,
-                          contacts=_contacts(plant, plant.soles), closed_form=Eq41Balance(p, balance, posture),
+                          contacts=sole_contacts(plant.soles), closed_form=Eq41Balance(p, balance, posture),
                           mode=mode, hooks=[guard, balance])
         return Parts(ctrl, guard.bind(ctrl), balance)
     # lift-leg: double support (locked by the two soles; Eq. 41 has no meaning there, so the QP runs it in
     # both modes: PhaseQP in closed-form mode), single support on the right foot (the left sole lifted at level 2)
     ds_stack = ImposedForceFeedback(p, balance, name="foot_moment") / Posture(kp=POSTURE_KP, kd=POSTURE_KD, name="posture")
-    ds_contacts = _contacts(plant, plant.soles, kd=KD_DS)
+    ds_contacts = sole_contacts(plant.soles, kd=KD_DS)
     lift = SmoothstepMove(LIFT_S)
     st = system.keyframe()
     foot = _LiftedSole(system.dynamics(st.q, st.v).frame_placement("l_sole_center"), lift)
@@ -184,7 +185,7 @@ def make_controller(plant: Plant, controller: str, system: System | None = None,
     phases = {
         "double": Phase(ds_stack, ds_contacts, PhaseQP(ds_stack, ds_contacts) if mode == "closed-form" else None),
         "single": Phase(ImposedForceFeedback(p, balance, name="foot_moment") / foot / posture_ss,
-                        _contacts(plant, plant.soles[:1]), SingleSupportCascade(p, balance, foot, posture_ss)),
+                        sole_contacts(plant.soles[:1]), SingleSupportCascade(p, balance, foot, posture_ss)),
     }
     switch = LiftLegSwitch(balance, lift, plant.push_dir, total_mass(system) * G, switch_shift=SWITCH_SHIFT,
                            touchdown_fraction=TOUCHDOWN_FRACTION, lift_height=LIFT_HEIGHT, lower_to=LOWER_TO,
@@ -201,7 +202,7 @@ def settled_state(plant: Plant) -> State:
     """The home stance after SETTLE_S of stiff posture control (the soft contact sunk in), time reset to 0."""
     if plant.robot not in _SETTLED:
         system = rnsqp.load(plant.robot)
-        stiff = Controller(system, Posture(kp=STIFF_KP, kd=STIFF_KD, name="posture"), contacts=_contacts(plant, plant.soles))
+        stiff = Controller(system, Posture(kp=STIFF_KP, kd=STIFF_KD, name="posture"), contacts=sole_contacts(plant.soles))
         run = simulate(system, stiff, SETTLE_S, progress=False)
         _SETTLED[plant.robot] = State(q=run.log["q"][-1].copy(), v=run.log["v"][-1].copy(), t=0.0)
     s = _SETTLED[plant.robot]

@@ -11,7 +11,46 @@ import math
 import numpy as np
 import pytest
 
+import rnsqp
+from rnsqp.controller import Controller
+from rnsqp.laws.balance import GRAVITY, FallGuard, total_mass
+from rnsqp.rns import coupling
+from rnsqp.runner import simulate
+from rnsqp.trajectory import ForcePulse
 from sims import balance as b
+from sims.balance_monitors import BoxSoleMonitor, SitePush
+from tasks import Posture, Reactionless
+
+
+def pure_eq41_drift(plant: b.Plant, push_N: float, duration: float = 0.6) -> dict:
+    """Eq. 41 alone (F_ref = 0, posture below) under a step push: the coupling momentum grows at mu.
+
+    Returns the coupling momentum at the end, the integral of the push's mu (from the model), and the foot tilt.
+    """
+    system = rnsqp.load(plant.robot)
+    p = system.partition("foot-moment")
+    posture = Posture(kp=b.POSTURE_KP, kd=b.POSTURE_KD, name="posture")
+    guard = FallGuard(system, plant.tilt_joint, b.GIVE_UP_DEG)
+    ctrl = Controller(system, Reactionless(p, name="foot_moment") / posture, contacts=b.sole_contacts(plant.soles[:1]),
+                      hooks=[guard])
+    push = SitePush(system, plant.push_body, plant.push_site, ForcePulse(push_N, plant.push_dir, 0.0, b.PUSH_DURATION, 0.0))
+    mon = BoxSoleMonitor(system, plant, push, b.Parts(ctrl, guard.bind(ctrl)), b.CONTACT_MIN_N, b.COP_FILTER_S)
+    act = list(p.active)
+    rows = []
+
+    def on_tick(t, st, cmd, data):
+        out = mon(t, st, cmd, data)
+        dyn = system.dynamics(st.q, st.v)
+        c = coupling(dyn, p)
+        tau_e = dyn.frame_jacobian(plant.push_site)[:3].T @ push.push.force(t)
+        mu = float(c.M_bm[0] @ np.linalg.solve(dyn.M[np.ix_(act, act)], tau_e[act]))
+        rows.append((t, float(c.M_bm[0] @ st.v[act]), mu))
+        return out
+
+    simulate(system, ctrl, duration, state=b.settled_state(plant), disturbances=[push], on_tick=on_tick,
+             progress=False, controller_name="eq41-only", log_every=10)
+    t, L, mu = (np.array(x) for x in zip(*rows))
+    return {"L_end": float(L[-1]), "L_predicted": float(np.trapezoid(mu, t)), "foot_tilt_max_deg": mon.tilt_max}
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +64,7 @@ def test_standing_cop_is_the_com_projection_and_the_floor_carries_the_weight():
     # 1 % of the weight and 1 mm (the soft contact settles in 0.3 s; residual motion is ~1e-5 m/s)
     run, oc = b.run_push(b.SAGITTAL, "qp", 0.0, duration=0.1)
     system = run.system
-    weight = b.total_mass(system) * b.G
+    weight = total_mass(system) * GRAVITY
     fn = run.log["sole_force_N"][-1].sum()
     assert fn == pytest.approx(weight, rel=0.01)
     com_x = run.log["com_u_m"][-1]  # u = x for the sagittal model, relative to the sole centre
@@ -39,7 +78,7 @@ def test_pure_eq41_cannot_stand_a_continuous_push():
     # level does, so L grows like the integral of mu (computed from the model along the run; measured 0.68 vs
     # 0.79 N m s). 25 %: the model's mu assumes a fixed foot while MuJoCo's soft sole already rocks (0.2 deg).
     # Nothing in the stack brings L back: the robot keeps rotating about its sole
-    d = b.pure_eq41_drift(b.SAGITTAL, 5.0, duration=0.4)
+    d = pure_eq41_drift(b.SAGITTAL, 5.0, duration=0.4)
     print(f"\nEq. 41 only, 5 N: L(0.4 s) = {d['L_end']:.3f} N m s, integral of mu = {d['L_predicted']:.3f}, "
           f"tilt {d['foot_tilt_max_deg']:.3f} deg")
     assert d["L_predicted"] > 0.5
@@ -103,7 +142,7 @@ def test_liftleg_lifts_the_left_foot_when_the_push_persists():
           f"tilt max {oc.foot_tilt_max_deg:.3f} deg")
     assert b.PUSH_T0 < t_lift < b.PUSH_T0 + b.PUSH_RAMP
     assert fn[after, 1].max() < b.CONTACT_MIN_N
-    assert fn[after, 0].min() > 0.9 * b.total_mass(run.system) * b.G
+    assert fn[after, 0].min() > 0.9 * total_mass(run.system) * GRAVITY
     assert oc.foot_tilt_max_deg <= b.TILT_LIMIT_DEG
     assert math.isfinite(oc.cop_margin_min_m)
     # single support: the three-level QP equals its hierarchical closed form (Eq. 41 + M_fm^+ F_ref, ddtheta_a the

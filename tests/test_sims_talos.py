@@ -7,7 +7,9 @@ import warnings
 import numpy as np
 import pytest
 
+from rnsqp.laws.balance import GRAVITY, total_mass
 from rnsqp.runner import simulate
+from sims.balance_monitors import MeshFootMonitor
 
 warnings.filterwarnings("ignore", message=".*dropped the URDF joint friction.*")
 talos = pytest.importorskip("sims.talos")
@@ -28,7 +30,7 @@ def test_standing_qp_no_relaxed_tick_feet_flat():
     assert oc.sole_tilt_max_deg < talos.TILT_LIMIT_DEG
     # each sole carries well over the contact threshold: a quarter of the weight at least (~220 N)
     f = np.asarray(run.log["sole_force_N"])
-    assert f.min() > 0.25 * talos.total_mass(run.system) * talos.G
+    assert f.min() > 0.25 * total_mass(run.system) * GRAVITY
     # the CoM (MuJoCo's subtree_com) stays within 5 mm of where it started: 3 % of the soles' half-length
     assert oc.com_drift_max_m < 0.005
 
@@ -40,10 +42,11 @@ def test_computed_torque_alone_collapses():
     from tasks import Posture
 
     system = talos.load_talos()
-    inner = Controller(system, Posture(kp=400.0, kd=40.0, name="posture"), contacts=talos.contacts(system, kd=0.0))
-    ctrl = talos.TalosBalance(system, inner, None, 0.0, 0.0)
+    ctrl = Controller(system, Posture(kp=400.0, kd=40.0, name="posture"), contacts=talos.contacts(system, kd=0.0))
     length, width = talos.sole_rectangle(system)
-    mon = talos.Monitor(system, ctrl, length, width)
+    mon = MeshFootMonitor(system, talos.Parts(ctrl), talos.FEET, talos.SOLES, length, width,
+                          contact_min_n=talos.CONTACT_MIN_N, cop_filter_s=talos.COP_FILTER_S,
+                          give_up_deg=talos.GIVE_UP_DEG, tilt_limit_deg=talos.TILT_LIMIT_DEG)
     run = simulate(system, ctrl, 0.3, on_tick=mon, progress=False, controller_name="none")
     # the pelvis drops (half_sitting: 1.02 m) far more than the soft contact's ~1 mm sinking, and a sole tilts
     assert run.log["q"][-1][2] < 0.95 and mon.tilt_max > talos.TILT_LIMIT_DEG

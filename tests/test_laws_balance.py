@@ -1,0 +1,127 @@
+"""rnsqp.laws.balance, rnsqp.laws.phase_qp and the balance time laws of rnsqp.trajectory: unit facts.
+
+The closed forms against the QP over whole runs are the scenario tests' (tests/test_sims_balance.py:
+Eq41Balance in the sagittal run, SingleSupportCascade in the lift-leg run); here the pieces on their own.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import rnsqp
+from rnsqp.controller import Controller
+from rnsqp.laws.balance import FallGuard, Fell, MomentumObserver
+from rnsqp.laws.phase_qp import PhaseQP
+from rnsqp.trajectory import ForcePulse, SmoothstepMove, smoothstep
+from sims import balance as b
+from tasks import Posture
+from tasks.imposed_force_feedback import ImposedForceFeedback
+
+
+@pytest.mark.parametrize("dim", [None, 3])
+def test_observer_finds_a_constant_unknown_moment_at_its_bandwidth(dim):
+    # a body whose angular momentum grows at F_pred + mu (mu unknown, constant): the estimate is a first-order
+    # low-pass of mu at k_o. Discretised at dt the error shrinks by (1 - k_o dt) per tick: after 50 ticks of
+    # 1 ms at k_o = 100/s it is 0.9^50 = 0.5 % of mu (exactly, up to round-off: tolerance 1e-9 relative)
+    k_o, dt, F_pred = 100.0, 1e-3, 0.7
+    mu_true = 2.0 if dim is None else np.array([2.0, -1.0, 0.5])
+    obs = MomentumObserver(k_o, dim)
+    L = 0.3 if dim is None else np.full(3, 0.3)
+    for k in range(51):
+        mu = obs.update(k * dt, L, F_pred)
+        L = L + dt * (F_pred + mu_true)
+    err = np.abs(np.asarray(mu) - mu_true)
+    assert np.allclose(err, 0.9 ** 50 * np.abs(mu_true), rtol=1e-9)
+    obs.reset()
+    assert obs.L0 is None and np.all(np.asarray(obs.mu) == 0.0)
+
+
+def test_smoothstep_ramp_has_the_scenarios_float_operations():
+    # a ramp a -> b written a + smoothstep(s, b - a) must give, bit for bit, the a + (b - a) s s (3 - 2 s) the
+    # scenarios computed before (their regression baseline is to 1e-6 over closed loops that amplify round-off)
+    rng = np.random.default_rng(0)
+    for a, c, s in rng.uniform(-1, 1, (200, 3)):
+        ss = min(max(s, 0.0), 1.0)
+        assert a + smoothstep(s, c - a) == a + (c - a) * ss * ss * (3.0 - 2.0 * ss)
+    assert smoothstep(-0.5) == 0.0 and smoothstep(1.5) == 1.0 and smoothstep(0.5) == 0.5
+
+
+def test_smoothstep_move_is_continuous_when_retargeted_mid_move():
+    # a sole lifted then lowered before the lift ends: its height must not jump (a jump is an impulse on the leg)
+    lift = SmoothstepMove(0.25)
+    lift.go(1.0, 0.006)
+    h = lift.value(1.1)
+    lift.go(1.1, -0.005)
+    assert lift.value(1.1) == pytest.approx(h, abs=1e-15)
+    assert lift.value(1.1 + 0.25) == pytest.approx(-0.005, abs=1e-15) and lift.value(5.0) == pytest.approx(-0.005)
+    with pytest.raises(ValueError, match="duration"):
+        SmoothstepMove(0.0)
+
+
+def test_force_pulse_area_and_continuity():
+    # raised-cosine ramps: each ramp carries half its length of the peak, so the impulse is P (duration - ramp);
+    # continuous (no step in the push: steps of 1 ms change it by at most pi/2 P dt/ramp)
+    P, dt = 10.0, 1e-4
+    pulse = ForcePulse(P, (0.0, -1.0, 0.0), 0.3, 2.0, 0.5)
+    t = np.arange(0.0, 3.0, dt)
+    f = np.array([pulse.force(x)[1] for x in t])
+    assert -np.sum(f) * dt == pytest.approx(P * (2.0 - 0.5), rel=1e-3)
+    assert np.max(np.abs(np.diff(f))) <= math.pi / 2 * P * dt / 0.5 * 1.001
+    assert pulse.t1 == 2.3 and pulse.level(0.3) == 0.0 and pulse.level(1.3) == 1.0
+
+
+def _liftleg_double_support():
+    system = rnsqp.load(b.LIFTLEG.robot)
+    p = system.partition("foot-moment")
+    parts = b.make_controller(b.LIFTLEG, "qp", system)
+    balance = parts.balance
+    stack = ImposedForceFeedback(p, balance, name="foot_moment") / Posture(kp=b.POSTURE_KP, kd=b.POSTURE_KD, name="posture")
+    contacts = b.sole_contacts(b.LIFTLEG.soles, kd=b.KD_DS)
+    return system, balance, stack, contacts
+
+
+def test_phase_qp_is_the_controllers_qp_on_the_same_tick():
+    # the closed-form double support's "law" is that phase's QP: on the same state, with the same rows and the
+    # same solver from a fresh start, it gives the QP-mode Controller's x = [dv; lambda] (round-off: 1e-12)
+    system, balance, stack, contacts = _liftleg_double_support()
+    ctrl = Controller(system, stack, contacts=contacts)
+    law = PhaseQP(stack, contacts)
+    st = b.settled_state(b.LIFTLEG)
+    cmd = ctrl.step(st)
+    x = law(ctrl.context(st))
+    nv = system.nv
+    assert np.allclose(x[:nv], cmd.ddq, rtol=0, atol=1e-12 * (1 + np.abs(cmd.ddq).max()))
+    for name, sl in ctrl.layout.contacts.items():
+        assert np.allclose(x[sl], cmd.forces[name], rtol=0, atol=1e-9 * (1 + np.abs(cmd.forces[name]).max()))
+    # and a closed-form Controller with it sends those torques (the physics rows are met exactly by x)
+    cf = Controller(system, stack, contacts=contacts, closed_form=PhaseQP(stack, contacts), mode="closed-form")
+    cmd2 = cf.step(st)
+    assert np.allclose(cmd2.tau, cmd.tau, rtol=0, atol=1e-9 * (1 + np.abs(cmd.tau).max()))
+
+
+def test_fall_guard_halts_at_the_give_up_tilt_and_aborts_beyond_its_limit():
+    # a foot tilted 3 deg (beyond the 2 deg give-up): that very tick's command is zero torque, no plan, and the
+    # Controller stays halted until reset(); with an abort limit the tick raises Fell instead
+    system = rnsqp.load(b.SAGITTAL.robot)
+    guard = FallGuard(system, b.SAGITTAL.tilt_joint, give_up_deg=2.0)
+    ctrl = Controller(system, Posture(kp=b.STIFF_KP, kd=b.STIFF_KD, name="posture"),
+                      contacts=b.sole_contacts(b.SAGITTAL.soles), hooks=[guard])
+    guard.bind(ctrl)
+    st = b.settled_state(b.SAGITTAL)
+    assert not ctrl.step(st).halted
+    tilted = rnsqp.system.State(q=st.q.copy(), v=st.v.copy(), t=0.001)
+    tilted.q[guard.tilt_q] = math.radians(3.0)
+    cmd = ctrl.step(tilted)
+    assert cmd.halted and cmd.ddq is None and not np.any(cmd.tau) and guard.fell_at == 0.001
+    assert ctrl.step(st).halted  # held
+    ctrl.reset()
+    assert not ctrl.halted and guard.fell_at is None and not ctrl.step(st).halted
+    guard.abort = math.radians(0.5)
+    with pytest.raises(Fell):
+        ctrl.step(tilted)
+    assert guard.abort_tilt_deg == pytest.approx(3.0)
+    with pytest.raises(KeyError, match="no hinge joint 'nope'"):
+        FallGuard(system, "nope", 2.0)
