@@ -328,32 +328,16 @@ def _finish(run: Run, plant: Plant, oc: Outcome, controller: str, full: bool, ou
     return run
 
 
-def _run(plant: Plant, controller: str, duration: float | None, out, progress: bool) -> Run:
-    full = duration is None or duration >= full_duration() - 1e-9  # `rnsqp run` and the full report bisect
-    run, oc = run_push(plant, controller, plant.nominal_push_N, duration, progress=progress)
-    return _finish(run, plant, oc, controller, full, out, progress)
+def _runner(plant: Plant) -> Callable[..., Run]:
+    def run(controller: str = "qp", duration: float | None = None, out: Path | None = None, progress: bool = True) -> Run:
+        full = duration is None or duration >= full_duration() - 1e-9  # `rnsqp run` and the full report bisect
+        r, oc = run_push(plant, controller, plant.nominal_push_N, duration, progress=progress)
+        return _finish(r, plant, oc, controller, full, out, progress)
 
+    run.__name__ = f"run_{plant.scenario.replace('-', '_')}"
+    run.__doc__ = f"One {plant.scenario} run at the nominal push ({plant.nominal_push_N:g} N); full length: + the bisection."
+    return run
 
-def run_balance_sagittal(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                         progress: bool = True) -> Run:
-    """S6 sagittal: push on the back, hip strategy (reactionless w.r.t. the foot moment), recovery upright."""
-    return _run(SAGITTAL, controller, duration, out, progress)
-
-
-def run_balance_frontal(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                        progress: bool = True) -> Run:
-    """S6 frontal, ankle strategy (3 links, 2 joints): push on the left shoulder towards -y."""
-    return _run(FRONTAL, controller, duration, out, progress)
-
-
-def run_balance_frontal_liftleg(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                                progress: bool = True) -> Run:
-    """S6 frontal, ankle phase on both feet then lift-leg on the right foot (4 links, 3 joints)."""
-    return _run(LIFTLEG, controller, duration, out, progress)
-
-
-DURATIONS = {p.scenario: full_duration() for p in PLANTS.values()}  # s, full length (+ the bisection)
-QUICK_DURATIONS = {p.scenario: 2.0 for p in PLANTS.values()}  # s, no bisection
 
 _COMMON_TARGETS = {
     "max_push_survived_N": ">= 1.2 x none's (bisection, 2 s push)",
@@ -369,15 +353,13 @@ TARGETS = {
 }
 
 
-def _scenario(plant: Plant, fn: Callable, description: str) -> Scenario:
-    return Scenario(plant.scenario, plant.robot, CONTROLLERS, fn, DURATIONS[plant.scenario],
-                    QUICK_DURATIONS[plant.scenario], description, TARGETS[plant.scenario])
+def _scenario(plant: Plant, description: str) -> Scenario:
+    return Scenario(plant.scenario, plant.robot, CONTROLLERS, _runner(plant), full_duration(), 2.0, description,
+                    TARGETS[plant.scenario])  # quick: 2 s, no bisection
 
 
 SCENARIOS = [
-    _scenario(SAGITTAL, run_balance_sagittal,
-              "S6: push on the back, hip strategy by reactionless motion w.r.t. the foot moment (Eq. 41), recovery"),
-    _scenario(FRONTAL, run_balance_frontal, "S6: push on the shoulder (frontal), ankle strategy (3 links, 2 joints)"),
-    _scenario(LIFTLEG, run_balance_frontal_liftleg,
-              "S6: frontal, ankle phase on both feet then lift-leg on the right foot when the push persists"),
+    _scenario(SAGITTAL, "S6: push on the back, hip strategy by reactionless motion w.r.t. the foot moment (Eq. 41), recovery"),
+    _scenario(FRONTAL, "S6: push on the shoulder (frontal), ankle strategy (3 links, 2 joints)"),
+    _scenario(LIFTLEG, "S6: frontal, ankle phase on both feet then lift-leg on the right foot when the push persists"),
 ]
