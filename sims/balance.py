@@ -28,6 +28,7 @@ from rnsqp.trajectory import ForcePulse, SmoothstepMove
 from tasks import EndLinkMotion, PlanarContact, Posture
 from tasks.imposed_force_feedback import ImposedForceFeedback
 
+from .balance_figures import plot_snapshots, plot_timeseries
 from .balance_monitors import BoxSoleMonitor, SitePush, bisect_push, finite
 from .scenario import Scenario
 
@@ -321,10 +322,8 @@ def _finish(run: Run, plant: Plant, oc: Outcome, controller: str, full: bool, ou
         out = Path(out)
         run.save(out)
         run.plot(out, signals=["tau", "residual", "timing"])
-        from .balance_figures import plot_snapshots, plot_timeseries
-
-        plot_snapshots(run, plant, out / "snapshots.png")
-        plot_timeseries(run, plant, out / "balance.png")
+        plot_snapshots(run, plant, out / "snapshots.png", push_profile(plant.nominal_push_N, plant.push_dir))
+        plot_timeseries(run, plant, out / "balance.png", TILT_LIMIT_DEG)
     return run
 
 

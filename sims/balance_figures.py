@@ -1,4 +1,7 @@
-"""Figures of the S6 balance scenarios (sims/balance.py): stick-figure snapshots and time series."""
+"""Figures of the S6 balance scenarios (sims/balance.py): stick-figure snapshots and time series.
+
+``plant``: a :class:`sims.balance.Plant` (scenario, axis, sign, soles, push site and direction, liftleg).
+"""
 
 from __future__ import annotations
 
@@ -10,7 +13,7 @@ import numpy as np
 from rnsqp.runner import Run
 from rnsqp.system import System
 
-from .balance import PUSH_DURATION, PUSH_RAMP, PUSH_T0, TILT_LIMIT_DEG, Plant
+from rnsqp.trajectory import ForcePulse
 
 
 def _box(body: str, cx: float, cy: float, z0: float, hx: float, hy: float, axis: int) -> tuple:
@@ -44,7 +47,7 @@ LINES = {
 }
 
 
-def _points(system: System, plant: Plant, data: mujoco.MjData, line) -> np.ndarray:
+def _points(system: System, plant, data: mujoco.MjData, line) -> np.ndarray:
     m = system.mj_model
     out = []
     for body, p in line:
@@ -53,7 +56,7 @@ def _points(system: System, plant: Plant, data: mujoco.MjData, line) -> np.ndarr
     return np.array(out)
 
 
-def plot_snapshots(run: Run, plant: Plant, path: Path, times: list[float] | None = None) -> Path:
+def plot_snapshots(run: Run, plant, path: Path, push: ForcePulse, times: list[float] | None = None) -> Path:
     """Stick figures at several instants side by side (like Figs. 11-12): push arrow, CoM and CoP on the floor."""
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle
@@ -61,8 +64,8 @@ def plot_snapshots(run: Run, plant: Plant, path: Path, times: list[float] | None
     system = run.system
     t = run.t
     if times is None:
-        times = [0.0, PUSH_T0 + 0.5 * PUSH_RAMP, PUSH_T0 + PUSH_RAMP, PUSH_T0 + 0.5 * PUSH_DURATION,
-                 PUSH_T0 + PUSH_DURATION - PUSH_RAMP, PUSH_T0 + PUSH_DURATION, PUSH_T0 + PUSH_DURATION + 0.5,
+        t0, d, r = push.t0, push.duration, push.ramp
+        times = [0.0, t0 + 0.5 * r, t0 + r, t0 + 0.5 * d, t0 + d - r, t0 + d, t0 + d + 0.5,
                  float(t[-1])]
     times = [x for x in times if x <= t[-1] + 1e-9]
     data = mujoco.MjData(system.mj_model)
@@ -108,7 +111,7 @@ def plot_snapshots(run: Run, plant: Plant, path: Path, times: list[float] | None
     return path
 
 
-def plot_timeseries(run: Run, plant: Plant, path: Path) -> Path:
+def plot_timeseries(run: Run, plant, path: Path, tilt_limit_deg: float) -> Path:
     """Push [N], foot tilt [deg], CoP along the balance axis [m] (with the sole edges), joint angles [deg]."""
     from matplotlib.figure import Figure
 
@@ -118,7 +121,7 @@ def plot_timeseries(run: Run, plant: Plant, path: Path) -> Path:
     axs[0].plot(t, lg["push_N"], color="tab:orange")
     axs[0].set_ylabel("push [N]")
     axs[1].plot(t, lg["foot_tilt_deg"], color="tab:red")
-    axs[1].axhline(TILT_LIMIT_DEG, color="0.4", ls="--", lw=0.8, label=f"{TILT_LIMIT_DEG} deg (fell)")
+    axs[1].axhline(tilt_limit_deg, color="0.4", ls="--", lw=0.8, label=f"{tilt_limit_deg} deg (fell)")
     axs[1].set_ylabel("foot tilt [deg]")
     axs[1].set_yscale("symlog", linthresh=0.05)
     axs[1].legend(fontsize=7)

@@ -15,7 +15,7 @@ from typing import Sequence
 import numpy as np
 
 from ..formulation import hard_constraints
-from ..qp import DEFAULT_SOLVER, make_solver
+from ..solvers import DEFAULT_SOLVER, make_solver
 from ..stack import as_stack
 from ..task import Contact, TickContext
 
