@@ -44,7 +44,7 @@ PUSH_BODY = "torso_2_link"
 PUSH_DIR = (1.0, 0.0, 0.0)  # on the back, forwards
 DT = 1e-3  # s, physics timestep (the URDF import's default is 2 ms)
 
-STIFF_KP, STIFF_KD = 100.0, 20.0  # none: 10 rad/s, critical (S6's 400/40 is unstable here, see module doc)
+STIFF_KP, STIFF_KD = 100.0, 20.0  # none: 10 rad/s, critical (S6's 400/40 is unstable here: docs/systems/S6-balance.md)
 JOINT_K, JOINT_D = 200.0, 20.0  # none: joint impedance added to the torques; qp: the damping only
 CONTACT_KD = 20.0  # 1/s, damping of the soles' drift in the model (PlanarContact kd)
 KD_L = 10.0  # 1/s, centroidal angular momentum damping (level 1)
