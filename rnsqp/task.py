@@ -20,6 +20,7 @@ from .stack import Level, Stack, as_stack
 from .system import State, System
 
 if TYPE_CHECKING:
+    from .endlink import EndLinkTerms
     from .rns import Coupling
 
 T = TypeVar("T")
@@ -59,6 +60,7 @@ class TickContext:
     cache: dict[Any, Any] = field(default_factory=dict)  # deprecated free-form memo: use memo() or a named accessor
     limits: Any = None  # the controller's formulation.LimitTables (None: read from the System)
     _couplings: dict[int, Any] = field(default_factory=dict, repr=False)
+    _endlinks: dict[str, Any] = field(default_factory=dict, repr=False)
     _memo: dict[int, tuple[object, Any]] = field(default_factory=dict, repr=False)
 
     @property
@@ -73,6 +75,16 @@ class TickContext:
 
             c = self._couplings[id(partition)] = coupling(self.dyn, partition)
         return c
+
+    def endlink(self, model) -> "EndLinkTerms":
+        """End-link A's Sect. 5 terms (:meth:`rnsqp.endlink.EndLinkModel.terms`) at this tick, computed once
+        per tick per link, whichever task or law asks first (one CRBA per model per tick)."""
+        if model.system is not self.system:
+            raise TaskError(f"end-link model of robot {model.system.name!r} asked on a tick of {self.system.name!r}")
+        e = self._endlinks.get(model.link)
+        if e is None:
+            e = self._endlinks[model.link] = model.terms(self.state.q, self.state.v, self.dyn)
+        return e
 
     def memo(self, owner: object, compute: Callable[[], T]) -> T:
         """``compute()`` once per tick for ``owner`` (a task, a contact, a contact set's tuple): what the owner's

@@ -22,7 +22,8 @@ from rnsqp.hooks import JointImpedance
 from rnsqp.laws.balance import GRAVITY as G
 from rnsqp.laws.balance import Eq41Balance, FallGuard, Fell, FootBalance, LiftLegSwitch, SingleSupportCascade, total_mass
 from rnsqp.laws.phase_qp import PhaseQP
-from rnsqp.runner import Run, simulate
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.record import Run
 from rnsqp.system import State, System
 from rnsqp.trajectory import ForcePulse, SmoothstepMove
 from tasks import EndLinkMotion, PlanarContact, Posture

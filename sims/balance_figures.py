@@ -10,7 +10,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from rnsqp.runner import Run
+from rnsqp.sim.record import Run
 from rnsqp.system import System
 
 from rnsqp.trajectory import ForcePulse

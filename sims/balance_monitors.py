@@ -1,7 +1,7 @@
 """Measuring the S6 balance scenarios in MuJoCo (sims/balance.py, sims/talos.py): what both share.
 
 The push at a site (:class:`SitePush`), the soles' normal loads and the centre of pressure from MuJoCo's contact
-forces (:func:`sole_loads`, :class:`CopWindow`: summed over a window, since a box's corner contacts come and go
+forces (:func:`rnsqp.sim.probes.normal_loads`, :class:`CopWindow`: summed over a window, since a box's corner contacts come and go
 tick by tick near an edge), the support margin, the monitors (``on_tick``) of the planar models
 (:class:`BoxSoleMonitor`) and of Talos (:class:`MeshFootMonitor`), and the bisection over the push.
 Definitions: docs/systems/S6-balance.md.
@@ -17,7 +17,8 @@ import mujoco
 import numpy as np
 
 from rnsqp.laws.balance import Fell
-from rnsqp.runner import Disturbance
+from rnsqp.sim.disturbance import Disturbance
+from rnsqp.sim.probes import centre_of_pressure, normal_loads
 from rnsqp.system import System
 from rnsqp.trajectory import ForcePulse
 
@@ -50,23 +51,6 @@ class SitePush(Disturbance):
         return f, np.cross(r, f)
 
 
-def sole_loads(model: mujoco.MjModel, data: mujoco.MjData, floor: int, geom_sole: dict[int, int], n: int,
-               f6: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(normal force [N] per sole, sum of f p over the contacts [N m, world]) of the floor's contacts with the
-    geoms of ``geom_sole`` (geom id -> sole index < n); ``f6``: a 6-vector scratch buffer."""
-    fn, moment = np.zeros(n), np.zeros(3)
-    for i in range(data.ncon):
-        c = data.contact[i]
-        k = geom_sole.get(c.geom2 if c.geom1 == floor else c.geom1 if c.geom2 == floor else -1)
-        if k is None:
-            continue
-        mujoco.mj_contactForce(model, data, i, f6)
-        f = f6[0]  # normal component (contact frame: normal first), >= 0
-        fn[k] += f
-        moment += f * c.pos
-    return fn, moment
-
-
 class CopWindow:
     """The CoP [m, world] of the contact forces summed over the last ``window_s`` [s] (NaN without force)."""
 
@@ -75,8 +59,7 @@ class CopWindow:
 
     def add(self, moment: np.ndarray, force: float) -> np.ndarray:
         self.window.append((moment, force))
-        M, F = sum(w[0] for w in self.window), sum(w[1] for w in self.window)
-        return M / F if F > 1e-9 else np.full(3, np.nan)
+        return centre_of_pressure(sum(w[0] for w in self.window), sum(w[1] for w in self.window))
 
 
 class BoxSoleMonitor:
@@ -91,7 +74,6 @@ class BoxSoleMonitor:
         self.geom_sole = {g: k for k, g in enumerate(self.geoms)}
         self.floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self.sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, s.site) for s in plant.soles]
-        self.f6 = np.zeros(6)
         self.tilt_max = 0.0
         self.margin_min = self.margin_min_raw = math.inf
         self.cop_window = CopWindow(cop_filter_s, m.opt.timestep)
@@ -115,9 +97,8 @@ class BoxSoleMonitor:
 
     def __call__(self, t, state, command, data) -> dict:
         self.push.bind(data)
-        fn, moment = sole_loads(self.system.mj_model, data, self.floor, self.geom_sole, len(self.geoms), self.f6)
-        total = fn.sum()
-        cop = moment / total if total > 1e-9 else np.full(3, np.nan)
+        fn, moment = normal_loads(self.system.mj_model, data, self.floor, self.geom_sole, len(self.geoms))
+        cop = centre_of_pressure(moment, fn.sum())
         raw = self.support_margin(data, fn, cop)
         cop_f = self.cop_window.add(moment, float(fn.sum()))
         margin = self.support_margin(data, fn, cop_f)
@@ -186,7 +167,6 @@ class MeshFootMonitor:
         self.geom_foot = {g: k for g in range(m.ngeom) for k, b in enumerate(bodies) if m.geom_bodyid[g] == b}
         self.soles = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, s) for s in soles]
         self.corners = np.array([[sx * 0.5 * length, sy * 0.5 * width, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
-        self.f6 = np.zeros(6)
         self.cop_window = CopWindow(cop_filter_s, m.opt.timestep)
         self.tilt_max = 0.0
         self.margin_min = math.inf
@@ -198,7 +178,7 @@ class MeshFootMonitor:
     def __call__(self, t, state, command, data) -> dict:
         if any(lv.status == "relaxed" for lv in command.levels):
             self.relaxed_ticks += 1
-        fn, moment = sole_loads(self.system.mj_model, data, self.floor, self.geom_foot, len(self.soles), self.f6)
+        fn, moment = normal_loads(self.system.mj_model, data, self.floor, self.geom_foot, len(self.soles))
         cop = self.cop_window.add(moment, float(fn.sum()))
         tilt = max(math.degrees(math.acos(min(1.0, float(data.xmat[b][8])))) for b in self.soles)  # R_zz
         self.tilt_max = max(self.tilt_max, tilt)

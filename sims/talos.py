@@ -21,7 +21,9 @@ import rnsqp
 from rnsqp.controller import Controller
 from rnsqp.hooks import JointImpedance
 from rnsqp.laws.balance import Fell, LeanTarget, SupportBalance
-from rnsqp.runner import Disturbance, Run, simulate
+from rnsqp.sim.disturbance import Disturbance
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.record import Run
 from rnsqp.system import State, System
 from tasks import CenterOfMass, EndLinkMotion, PlanarContact, Posture
 from tasks.imposed_force_feedback import ImposedForceFeedback

@@ -15,7 +15,7 @@ import rnsqp
 from rnsqp.controller import Controller
 from rnsqp.laws.balance import GRAVITY, FallGuard, total_mass
 from rnsqp.rns import coupling
-from rnsqp.runner import simulate
+from rnsqp.sim.loop import simulate
 from rnsqp.trajectory import ForcePulse
 from sims import balance as b
 from sims.balance_monitors import BoxSoleMonitor, SitePush

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rnsqp.laws.balance import GRAVITY, total_mass
-from rnsqp.runner import simulate
+from rnsqp.sim.loop import simulate
 from sims.balance_monitors import MeshFootMonitor
 
 warnings.filterwarnings("ignore", message=".*dropped the URDF joint friction.*")
