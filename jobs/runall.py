@@ -10,7 +10,6 @@ decimated to at most :data:`LOG_ROWS` rows in float32, plus the MuJoCo states of
 from __future__ import annotations
 
 import contextlib
-import inspect
 import json
 import sys
 import time
@@ -76,11 +75,10 @@ def run_one(name: str, controller: str, out: Path, quick: bool = True, duration:
     if controller not in scen.controllers:
         raise ValueError(f"scenario {name!r} has no controller {controller!r} (controllers: {', '.join(scen.controllers)})")
     params = dict(params or {})
-    accepted = inspect.signature(scen.run).parameters
     for p in params:
-        if p not in accepted:
-            raise ValueError(f"scenario {name!r}: its run function takes no parameter {p!r} "
-                             f"(takes: {', '.join(accepted)})")
+        if p not in scen.parameters:
+            raise ValueError(f"scenario {name!r}: its run takes no parameter {p!r} "
+                             f"(takes: {', '.join(scen.parameters) or 'none'})")
     if duration is None:
         duration = scenario_duration(name, quick)
     t0 = time.perf_counter()

@@ -354,7 +354,7 @@ TARGETS = {
 
 
 def _scenario(plant: Plant, description: str) -> Scenario:
-    return Scenario(plant.scenario, plant.robot, CONTROLLERS, _runner(plant), full_duration(), 2.0, description,
+    return Scenario.legacy(plant.scenario, plant.robot, CONTROLLERS, _runner(plant), full_duration(), 2.0, description,
                     TARGETS[plant.scenario])  # quick: 2 s, no bisection
 
 

@@ -307,10 +307,10 @@ TARGETS = {
 }
 
 SCENARIOS = [
-    Scenario("cleaning", ROBOT, CONTROLLERS, run_cleaning, DURATIONS["cleaning"], QUICK_DURATIONS["cleaning"],
+    Scenario.legacy("cleaning", ROBOT, CONTROLLERS, run_cleaning, DURATIONS["cleaning"], QUICK_DURATIONS["cleaning"],
              "S7: hand 30 mm down a wall at 5 N, end-link RNS (Eq. 37, pseudoinverse, RNS term damped)",
              TARGETS["cleaning"]),
-    Scenario("cleaning-balance", ROBOT, CONTROLLERS, run_cleaning_balance, DURATIONS["cleaning-balance"],
+    Scenario.legacy("cleaning-balance", ROBOT, CONTROLLERS, run_cleaning_balance, DURATIONS["cleaning-balance"],
              QUICK_DURATIONS["cleaning-balance"],
              "S7 with the RNS w.r.t. the hand used for foot pitch balance (CoP centred)", TARGETS["cleaning-balance"]),
 ]

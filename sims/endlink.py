@@ -309,10 +309,10 @@ TARGETS = {
 }
 
 SCENARIOS = [
-    Scenario("endlink-osf", ROBOT, CONTROLLERS, run_endlink_osf, DURATIONS["endlink-osf"], QUICK_DURATIONS["endlink-osf"],
+    Scenario.legacy("endlink-osf", ROBOT, CONTROLLERS, run_endlink_osf, DURATIONS["endlink-osf"], QUICK_DURATIONS["endlink-osf"],
              "S5: planar arm, hand slides a semicircle round a cylinder pressing 5 N; RNS end-link (Eqs. 33-39) vs "
              "operational space (Eqs. 31-36)", TARGETS["endlink-osf"]),
-    Scenario("endlink-osf-near-singular", ROBOT, CONTROLLERS, run_endlink_osf_near_singular,
+    Scenario.legacy("endlink-osf-near-singular", ROBOT, CONTROLLERS, run_endlink_osf_near_singular,
              DURATIONS["endlink-osf-near-singular"], QUICK_DURATIONS["endlink-osf-near-singular"],
              "S5: the same task starting with the arm stretched to 99.5 % of its reach", TARGETS["endlink-osf-near-singular"]),
 ]

@@ -366,10 +366,10 @@ TARGETS = {
 }
 
 SCENARIOS = [
-    Scenario("flexible-base", "flexible-base", CONTROLLERS, run_flexible_base, DURATIONS["flexible-base"],
+    Scenario.legacy("flexible-base", "flexible-base", CONTROLLERS, run_flexible_base, DURATIONS["flexible-base"],
              QUICK_DURATIONS["flexible-base"], "S2: flexible base released from a 1-deg rocking deflection, damping injection (Eqs. 22-24)",
              TARGETS["flexible-base"]),
-    Scenario("macro-mini", "macro-mini", CONTROLLERS, run_macro_mini, DURATIONS["macro-mini"],
+    Scenario.legacy("macro-mini", "macro-mini", CONTROLLERS, run_macro_mini, DURATIONS["macro-mini"],
              QUICK_DURATIONS["macro-mini"], "S3: macro vibration damped by the mini arm (Eq. 27) during a reactionless swing",
              TARGETS["macro-mini"]),
 ]

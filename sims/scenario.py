@@ -1,25 +1,115 @@
-"""What a scenario is: robot, controllers, run function, durations, targets."""
+"""What a scenario is: a thin configuration with one shared ``run()``.
+
+    SCENARIOS = [Scenario("space-arm7", robot="space-arm7", controllers=("qp", "closed-form", "none"),
+                          duration_s=16.0, quick_duration_s=1.0, build=build, metrics=metrics, figures=figures)]
+
+``build(controller, **params) -> Setup`` makes the system, the controller and what the run needs (initial
+state, disturbances, extra log signals); ``metrics(run, setup) -> dict`` reads the scenario's numbers from
+the run (MuJoCo's state, logged by the runner); ``figures(run, setup, out)`` writes its plots. ``run()``
+does the rest the same way for every scenario: check the controller name, simulate, collect metrics, save.
+"""
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass, field
-from typing import Callable
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.record import Run
+from rnsqp.system import State, System
+
+
+@dataclass
+class Setup:
+    """What one run of a scenario simulates (made by ``Scenario.build``).
+
+    Attributes:
+        system: the robot (MuJoCo simulates it; the controller plans with its Pinocchio model).
+        controller: an :class:`rnsqp.Controller` (or anything with ``step(state)``, ``reset()``).
+        state: initial state (None: the home keyframe).
+        disturbances: :class:`rnsqp.sim.disturbance.Disturbance` s applied in MuJoCo.
+        on_tick: ``(t, state, command, data) -> dict`` of extra log signals read from MuJoCo's data.
+        metrics: descriptive metrics known at build time (gains, stack, model notes), added to the run's.
+        simulate: other keyword arguments of :func:`rnsqp.sim.loop.simulate` (``rate_hz``, ``log_every``...).
+        context: what the scenario's ``metrics``/``figures`` need from the build (a task, a law, a monitor).
+        full_length: set by :meth:`Scenario.run`: True for the scenario's own (full-length) duration.
+    """
+
+    system: System
+    controller: Any
+    state: State | None = None
+    disturbances: Sequence[Any] = ()
+    on_tick: Callable | None = None
+    metrics: dict = field(default_factory=dict)
+    simulate: dict = field(default_factory=dict)
+    context: Any = None
+    full_length: bool = False
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """One closed-loop scenario.
+    """One closed-loop scenario: name, robot, controllers, durations [s], targets, and its three functions.
 
-    ``run(controller="qp", duration=None, out=None, progress=True) -> rnsqp.sim.record.Run``; ``duration``
-    None is the full-length run (``duration_s``), ``quick_duration_s`` is used by ``rnsqp report --quick``.
-    ``targets``: metric key -> the issue's target as text (for the report table).
+    ``duration`` None in :meth:`run` is the full-length run (``duration_s``); ``quick_duration_s`` is what
+    ``rnsqp run all --quick`` uses. ``targets``: metric key -> the target as text (for the report table).
+    ``legacy_run``: a scenario module not yet written as build/metrics/figures gives its own run function.
     """
 
     name: str
     robot: str
     controllers: tuple[str, ...]
-    run: Callable
     duration_s: float
     quick_duration_s: float
+    build: Callable[..., Setup] | None = None
+    metrics: Callable[[Run, Setup], dict] | None = None
+    figures: Callable[[Run, Setup, Path], Any] | None = None
     description: str = ""
     targets: dict = field(default_factory=dict)
+    legacy_run: Callable[..., Run] | None = None
+
+    def __post_init__(self):
+        if (self.build is None) == (self.legacy_run is None):
+            raise ValueError(f"scenario {self.name!r}: give build (and metrics, figures) or legacy_run, one of them")
+
+    @classmethod
+    def legacy(cls, name: str, robot: str, controllers: tuple[str, ...], run: Callable[..., Run], duration_s: float,
+               quick_duration_s: float, description: str = "", targets: dict | None = None) -> "Scenario":
+        """A scenario module that still writes its own run function (being rewritten as build/metrics/figures)."""
+        return cls(name, robot, tuple(controllers), duration_s, quick_duration_s, description=description,
+                   targets=dict(targets or {}), legacy_run=run)
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        """Keyword parameters a run takes beyond the controller (a sweep's ``[grid.params]``)."""
+        fn = self.build if self.build is not None else self.legacy_run
+        skip = {"controller", "duration", "out", "progress"}
+        return tuple(p for p in inspect.signature(fn).parameters if p not in skip)
+
+    def run(self, controller: str = "qp", duration: float | None = None, out: str | Path | None = None,
+            progress: bool = True, **params) -> Run:
+        """Simulate one controller; with ``out``: save metrics.json, log.npz, the signal plots and the figures."""
+        if controller not in self.controllers:
+            raise ValueError(f"scenario {self.name!r}: controller must be one of {self.controllers}, got {controller!r}")
+        unknown = set(params) - set(self.parameters)
+        if unknown:
+            raise ValueError(f"scenario {self.name!r} takes no parameter {sorted(unknown)} (takes: {list(self.parameters)})")
+        if self.legacy_run is not None:
+            return self.legacy_run(controller=controller, duration=duration, out=out, progress=progress, **params)
+        setup = self.build(controller, **params)
+        setup.full_length = duration is None
+        run = simulate(setup.system, setup.controller, self.duration_s if duration is None else duration,
+                       state=setup.state, disturbances=setup.disturbances, on_tick=setup.on_tick, progress=progress,
+                       controller_name=controller, **setup.simulate)
+        if self.metrics is not None:
+            run.metrics.update(self.metrics(run, setup))
+        run.metrics["scenario"] = self.name
+        run.metrics.update(setup.metrics)
+        if out is not None:
+            out = Path(out)
+            run.save(out)
+            run.plot(out)
+            if self.figures is not None:
+                self.figures(run, setup, out)
+        return run

@@ -237,7 +237,7 @@ TARGETS = {
 
 
 def _space(name: str, robot: str, fn: Callable, description: str) -> Scenario:
-    return Scenario(name, robot, CONTROLLERS, fn, DURATIONS[name], QUICK_DURATIONS[name],
+    return Scenario.legacy(name, robot, CONTROLLERS, fn, DURATIONS[name], QUICK_DURATIONS[name],
                     description, TARGETS[name])
 
 

@@ -266,10 +266,10 @@ def run_talos_standing(controller: str = "qp", duration: float | None = None, ou
 _TARGETS = {"relaxed_ticks": "0 (qp)", "foot_tilt_max_deg": "<= 0.5 deg", "cop_margin_min_m": "reported (> 0)",
             "tick_us_median": "reported"}
 SCENARIOS = [
-    Scenario("talos-balance", ROBOT, CONTROLLERS, run_talos_balance, full_duration(), 2.0,
+    Scenario.legacy("talos-balance", ROBOT, CONTROLLERS, run_talos_balance, full_duration(), 2.0,
              "Talos on MuJoCo's floor, 2 s push on the torso: reactionless w.r.t. the feet, CoM lean, hand, posture",
              {**_TARGETS, "max_push_survived_N": "qp > none (bisection, 2 s push)", "survived": "at the nominal push"}),
-    Scenario("talos-standing", ROBOT, CONTROLLERS, run_talos_standing, STANDING_S, 1.0,
+    Scenario.legacy("talos-standing", ROBOT, CONTROLLERS, run_talos_standing, STANDING_S, 1.0,
              "Talos standing on MuJoCo's floor, no push: no relaxed tick, CoM still, soles flat",
              {**_TARGETS, "com_drift_max_m": "small (< 5 mm)"}),
 ]

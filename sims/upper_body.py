@@ -319,9 +319,9 @@ TARGETS = {
 }
 
 SCENARIOS = [
-    Scenario("upper-body", ROBOT, CONTROLLERS, run_upper_body, DURATIONS["upper-body"], QUICK_DURATIONS["upper-body"],
+    Scenario.legacy("upper-body", ROBOT, CONTROLLERS, run_upper_body, DURATIONS["upper-body"], QUICK_DURATIONS["upper-body"],
              "S4: right hand reaches 20 cm in 1 s; the left arm compensates (Eq. 30), torso held", TARGETS["upper-body"]),
-    Scenario("upper-body-torso", ROBOT, CONTROLLERS, run_upper_body_torso, DURATIONS["upper-body-torso"],
+    Scenario.legacy("upper-body-torso", ROBOT, CONTROLLERS, run_upper_body_torso, DURATIONS["upper-body-torso"],
              QUICK_DURATIONS["upper-body-torso"],
              "S4: right hand reaches 20 cm in 1 s; torso and left arm compensate (Eq. 30)", TARGETS["upper-body-torso"]),
 ]
