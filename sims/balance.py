@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -22,6 +21,7 @@ from rnsqp.hooks import JointImpedance
 from rnsqp.laws.balance import GRAVITY as G
 from rnsqp.laws.balance import Eq41Balance, FallGuard, Fell, FootBalance, LiftLegSwitch, SingleSupportCascade, total_mass
 from rnsqp.laws.phase_qp import PhaseQP
+from rnsqp.sim.disturbance import SitePush
 from rnsqp.sim.loop import simulate
 from rnsqp.sim.record import Run
 from rnsqp.system import State, System
@@ -30,8 +30,8 @@ from rnsqp.tasks import EndLinkMotion, PlanarContact, Posture
 from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .balance_figures import plot_snapshots, plot_timeseries
-from .balance_monitors import BoxSoleMonitor, SitePush, bisect_push, finite
-from .scenario import Scenario
+from .balance_monitors import BoxSoleMonitor, bisect_push, finite
+from .scenario import Scenario, Setup
 
 CONTROLLERS = ("qp", "closed-form", "none")
 
@@ -153,8 +153,6 @@ class _LiftedSole(EndLinkMotion):
 def make_controller(plant: Plant, controller: str, system: System | None = None,
                     abort_deg: float | None = None) -> Parts:
     """The controller of a scenario (``qp``, ``closed-form`` or ``none``), see docs/systems/S6-balance.md."""
-    if controller not in CONTROLLERS:
-        raise ValueError(f"scenario {plant.scenario!r}: controller must be one of {CONTROLLERS}, got {controller!r}")
     system = system or rnsqp.load(plant.robot)
     guard = FallGuard(system, plant.tilt_joint, GIVE_UP_DEG, abort_deg)
     if controller == "none":
@@ -226,7 +224,8 @@ class Outcome:
     switches: list = field(default_factory=list)
 
 
-def _outcome(system: System, push_N: float, run: Run | None, mon: BoxSoleMonitor, parts: Parts) -> Outcome:
+def _outcome(push_N: float, run: Run | None, mon: BoxSoleMonitor) -> Outcome:
+    system, parts = mon.system, mon.parts
     guard, raw, margin = parts.guard, finite(mon.margin_min_raw), finite(mon.margin_min)
     switches = list(parts.switch.switches) if parts.switch is not None else []
     if run is None:  # aborted at the tilt limit (the tick the controller saw, before the monitor's)
@@ -241,20 +240,27 @@ def _outcome(system: System, push_N: float, run: Run | None, mon: BoxSoleMonitor
                    joint_error_final_deg=float(err.max()), switches=switches)
 
 
-def run_push(plant: Plant, controller: str, push_N: float, duration: float | None = None, progress: bool = False,
-             log_every: int = 1, abort: bool = False) -> tuple[Run | None, Outcome]:
-    """One closed-loop run with a push of ``push_N``; ``abort``: stop at the first tick beyond the tilt limit."""
+def build_push(plant: Plant, controller: str, push_N: float, abort: bool = False) -> Setup:
+    """A run with a push of ``push_N`` [N] from the settled stance; ``abort``: raise Fell beyond the tilt limit.
+    ``context``: the :class:`BoxSoleMonitor` (it holds the plant and the controller's parts)."""
     system = rnsqp.load(plant.robot)
     parts = make_controller(plant, controller, system, abort_deg=TILT_LIMIT_DEG if abort else None)
     push = SitePush(system, plant.push_body, plant.push_site, push_profile(push_N, plant.push_dir))
     mon = BoxSoleMonitor(system, plant, push, parts, CONTACT_MIN_N, COP_FILTER_S)
-    duration = full_duration() if duration is None else duration
+    return Setup(system, parts.ctrl, settled_state(plant), [push], mon, context=mon)
+
+
+def run_push(plant: Plant, controller: str, push_N: float, duration: float | None = None, progress: bool = False,
+             log_every: int = 1, abort: bool = False) -> tuple[Run | None, Outcome]:
+    """One closed-loop run with a push of ``push_N`` (None duration: full length); run None if it aborted."""
+    s = build_push(plant, controller, push_N, abort)
     try:
-        run = simulate(system, parts.ctrl, duration, state=settled_state(plant), disturbances=[push], on_tick=mon,
-                       progress=progress, controller_name=controller, log_every=log_every)
+        run = simulate(s.system, s.controller, full_duration() if duration is None else duration, state=s.state,
+                       disturbances=s.disturbances, on_tick=s.on_tick, progress=progress,
+                       controller_name=controller, log_every=log_every)
     except Fell:
-        return None, _outcome(system, push_N, None, mon, parts)
-    return run, _outcome(system, push_N, run, mon, parts)
+        run = None
+    return run, _outcome(push_N, run, s.context)
 
 
 def full_duration() -> float:
@@ -268,15 +274,14 @@ def max_push_survived(plant: Plant, controller: str, hi: float = BISECT_HI_N, it
                        f"{plant.scenario}/{controller}", progress)
 
 
-# ---- scenarios -----------------------------------------------------------------------------------------
-def _finish(run: Run, plant: Plant, oc: Outcome, controller: str, full: bool, out: Path | None,
-            progress: bool) -> Run:
-    m = run.metrics
-    m["scenario"] = plant.scenario
-    system = run.system
+def metrics(run: Run, setup: Setup) -> dict:
+    """The nominal push's outcome, excursions and law signals; full length: + the push bisection."""
+    mon = setup.context
+    plant, system = mon.plant, run.system
+    oc = _outcome(plant.nominal_push_N, run, mon)
     q = np.array([system.joint_positions(qq)[system.actuated] for qq in run.log["q"]])
     home = system.joint_positions(system.keyframe().q)[system.actuated]
-    m.update({
+    m = {
         "push_N": plant.nominal_push_N, "push_site": plant.push_site, "push_direction": list(plant.push_dir),
         "push_t0_s": PUSH_T0, "push_duration_s": PUSH_DURATION, "push_ramp_s": PUSH_RAMP, "recovery_s": RECOVERY,
         "survived": oc.survived, "fell_at_s": oc.fell_at_s, "foot_tilt_max_deg": oc.foot_tilt_max_deg,
@@ -290,7 +295,7 @@ def _finish(run: Run, plant: Plant, oc: Outcome, controller: str, full: bool, ou
         "fell_definition": f"stance-foot tilt > {TILT_LIMIT_DEG} deg at any tick, or stance sole without contact, or NaN",
         "recovered_definition": f"survived and, at the end, every actuated joint within {RECOVERED_DEG} deg of home "
                                 f"and the foot within {RECOVERED_DEG} deg of flat",
-    })
+    }
     if oc.fell_at_s is not None:  # after the fall the ticks cost nothing (zero torque): the cost while controlling
         tt = np.asarray(run.log["tick_time_s"], float)[run.t < oc.fell_at_s]
         m["tick_us_median_until_fall"] = float(np.nanmedian(tt) * 1e6) if tt.size else None
@@ -306,37 +311,27 @@ def _finish(run: Run, plant: Plant, oc: Outcome, controller: str, full: bool, ou
                                f"{SHIFT_S} s); left sole lifted {LIFT_HEIGHT * 1e3:.0f} mm once it carries < "
                                f"{TOUCHDOWN_FRACTION:.0%} of the weight; lowered when |mu_hat| < {MU_GONE} N m for 0.3 s; "
                                f"double support again at touch-down (> {TOUCHDOWN_FRACTION:.0%} of the weight)")
-    if full:
-        lo, hi, trials = max_push_survived(plant, controller, progress=progress)
-        m["max_push_survived_N"] = lo
-        m["max_push_fell_N"] = hi
-        m["bisection"] = [{"push_N": o.push_N, "survived": o.survived, "foot_tilt_max_deg": o.foot_tilt_max_deg,
-                           "cop_margin_min_m": o.cop_margin_min_m, "recovered": o.recovered} for o in trials]
-        best = [o for o in trials if o.survived and o.push_N == lo]
-        if best:
-            m["foot_tilt_max_deg_at_max_push"] = best[0].foot_tilt_max_deg
-            m["cop_margin_min_m_at_max_push"] = best[0].cop_margin_min_m
-            m["recovered_at_max_push"] = best[0].recovered
-    else:
+    if not setup.full_length:
         m["max_push_survived_N"] = None  # bisection: full-length runs only (rnsqp run without --duration)
-    if out is not None:
-        out = Path(out)
-        run.save(out)
-        run.plot(out, signals=["tau", "residual", "timing"])
-        plot_snapshots(run, plant, out / "snapshots.png", push_profile(plant.nominal_push_N, plant.push_dir))
-        plot_timeseries(run, plant, out / "balance.png", TILT_LIMIT_DEG)
-    return run
+        return m
+    lo, hi, trials = max_push_survived(plant, run.controller_name)
+    m["max_push_survived_N"] = lo
+    m["max_push_fell_N"] = hi
+    m["bisection"] = [{"push_N": o.push_N, "survived": o.survived, "foot_tilt_max_deg": o.foot_tilt_max_deg,
+                       "cop_margin_min_m": o.cop_margin_min_m, "recovered": o.recovered} for o in trials]
+    best = [o for o in trials if o.survived and o.push_N == lo]
+    if best:
+        m["foot_tilt_max_deg_at_max_push"] = best[0].foot_tilt_max_deg
+        m["cop_margin_min_m_at_max_push"] = best[0].cop_margin_min_m
+        m["recovered_at_max_push"] = best[0].recovered
+    return m
 
 
-def _runner(plant: Plant) -> Callable[..., Run]:
-    def run(controller: str = "qp", duration: float | None = None, out: Path | None = None, progress: bool = True) -> Run:
-        full = duration is None or duration >= full_duration() - 1e-9  # `rnsqp run` and the full report bisect
-        r, oc = run_push(plant, controller, plant.nominal_push_N, duration, progress=progress)
-        return _finish(r, plant, oc, controller, full, out, progress)
-
-    run.__name__ = f"run_{plant.scenario.replace('-', '_')}"
-    run.__doc__ = f"One {plant.scenario} run at the nominal push ({plant.nominal_push_N:g} N); full length: + the bisection."
-    return run
+def figures(run: Run, setup: Setup, out: Path) -> None:
+    """snapshots.png (stick figures) and balance.png (push, tilt, CoP, joints)."""
+    plant = setup.context.plant
+    plot_snapshots(run, plant, out / "snapshots.png", push_profile(plant.nominal_push_N, plant.push_dir))
+    plot_timeseries(run, plant, out / "balance.png", TILT_LIMIT_DEG)
 
 
 _COMMON_TARGETS = {
@@ -354,8 +349,9 @@ TARGETS = {
 
 
 def _scenario(plant: Plant, description: str) -> Scenario:
-    return Scenario.legacy(plant.scenario, plant.robot, CONTROLLERS, _runner(plant), full_duration(), 2.0, description,
-                    TARGETS[plant.scenario])  # quick: 2 s, no bisection
+    return Scenario(plant.scenario, plant.robot, CONTROLLERS, full_duration(), 2.0,  # quick: 2 s, no bisection
+                    build=lambda controller: build_push(plant, controller, plant.nominal_push_N), metrics=metrics, figures=figures, description=description,
+                    targets=TARGETS[plant.scenario])
 
 
 SCENARIOS = [

@@ -1,65 +1,23 @@
 """Measuring the S6 balance scenarios in MuJoCo (sims/balance.py, sims/talos.py): what both share.
 
-The push at a site (:class:`SitePush`), the soles' normal loads and the centre of pressure from MuJoCo's contact
-forces (:func:`rnsqp.sim.probes.normal_loads`, :class:`CopWindow`: summed over a window, since a box's corner contacts come and go
-tick by tick near an edge), the support margin, the monitors (``on_tick``) of the planar models
-(:class:`BoxSoleMonitor`) and of Talos (:class:`MeshFootMonitor`), and the bisection over the push.
+The monitors (``on_tick``) of the planar models (:class:`BoxSoleMonitor`) and of Talos (:class:`MeshFootMonitor`),
+built on the runner's probes (:mod:`rnsqp.sim.probes`: sole loads, windowed CoP, support margins), and the
+bisection over the push (the push itself: :class:`rnsqp.sim.disturbance.SitePush`).
 Definitions: docs/systems/S6-balance.md.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from typing import Callable
 
 import mujoco
 import numpy as np
 
 from rnsqp.laws.balance import Fell
-from rnsqp.sim.disturbance import Disturbance
-from rnsqp.sim.probes import centre_of_pressure, normal_loads
+from rnsqp.sim.disturbance import SitePush
+from rnsqp.sim.probes import CopWindow, box_corners, centre_of_pressure, hull, normal_loads, polygon_margin, rectangle_margin
 from rnsqp.system import System
-from rnsqp.trajectory import ForcePulse
-
-
-class SitePush(Disturbance):
-    """The push applied at a site of a body: force at the site, so the moment follows the body's rotation.
-
-    The runner's ``point`` is a fixed world offset; here the offset is the site's current one, read from the
-    MjData that :meth:`bind` receives (the monitor binds it on the first tick, before the push starts).
-    """
-
-    def __init__(self, system: System, body: str, site: str, push: ForcePulse):
-        super().__init__(body=body, force=np.zeros(3), t0=push.t0, t1=push.t1)
-        m = system.mj_model
-        self.push = push
-        self.bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)
-        self.sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, site)
-        if self.sid < 0:
-            raise KeyError(f"robot {system.name!r} has no site {site!r}")
-        self.data: mujoco.MjData | None = None
-
-    def bind(self, data: mujoco.MjData) -> None:
-        self.data = data
-
-    def wrench(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        f = self.push.force(t)
-        if self.data is None or not np.any(f):
-            return f, np.zeros(3)
-        r = self.data.site_xpos[self.sid] - self.data.xipos[self.bid]  # site minus the body's CoM
-        return f, np.cross(r, f)
-
-
-class CopWindow:
-    """The CoP [m, world] of the contact forces summed over the last ``window_s`` [s] (NaN without force)."""
-
-    def __init__(self, window_s: float, dt: float):
-        self.window: deque = deque(maxlen=max(1, int(round(window_s / dt))))
-
-    def add(self, moment: np.ndarray, force: float) -> np.ndarray:
-        self.window.append((moment, force))
-        return centre_of_pressure(sum(w[0] for w in self.window), sum(w[1] for w in self.window))
 
 
 class BoxSoleMonitor:
@@ -81,19 +39,11 @@ class BoxSoleMonitor:
 
     def support_margin(self, data, fn: np.ndarray, cop: np.ndarray) -> float:
         """Distance [m] of the CoP to the edge of the bounding rectangle of the soles in contact (>0 inside)."""
-        m = self.system.mj_model
-        corners = []
-        for k, g in enumerate(self.geoms):
-            if fn[k] < self.contact_min_n:
-                continue
-            hx, hy = m.geom_size[g][:2]
-            R, p = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
-            corners += [p + R @ np.array([sx * hx, sy * hy, 0.0]) for sx in (-1, 1) for sy in (-1, 1)]
+        corners = [c for k, g in enumerate(self.geoms) if fn[k] >= self.contact_min_n
+                   for c in box_corners(self.system.mj_model, data, g)]
         if not corners or not np.all(np.isfinite(cop)):
             return math.nan
-        c = np.array(corners)
-        lo, hi = c.min(axis=0), c.max(axis=0)
-        return float(min(cop[0] - lo[0], hi[0] - cop[0], cop[1] - lo[1], hi[1] - cop[1]))
+        return rectangle_margin(np.array(corners), cop)
 
     def __call__(self, t, state, command, data) -> dict:
         self.push.bind(data)
@@ -121,34 +71,6 @@ class BoxSoleMonitor:
             if self.parts.switch is not None:
                 self.parts.switch.observe(self.parts.ctrl, t, fn[1], cop)
         return out
-
-
-def hull(points: np.ndarray) -> np.ndarray:
-    """Convex hull of 2-D points, counter-clockwise (monotone chain)."""
-    pts = sorted(map(tuple, points))
-    if len(pts) < 3:
-        return np.array(pts)
-
-    def half(seq):
-        out: list = []
-        for p in seq:
-            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
-                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0:
-                out.pop()
-            out.append(p)
-        return out
-
-    lower, upper = half(pts), half(reversed(pts))
-    return np.array(lower[:-1] + upper[:-1])
-
-
-def polygon_margin(polygon: np.ndarray, p: np.ndarray) -> float:
-    """Signed distance [m] of p to the edge of a counter-clockwise convex polygon (> 0 inside)."""
-    d = math.inf
-    for a, b in zip(polygon, np.roll(polygon, -1, axis=0)):
-        e = b - a
-        d = min(d, float((e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])) / np.linalg.norm(e)))
-    return d
 
 
 class MeshFootMonitor:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -30,7 +29,7 @@ from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .balance import GIVE_UP_DEG, PUSH_DURATION, PUSH_RAMP, PUSH_T0, SETTLE_S, TILT_LIMIT_DEG, full_duration, push_profile
 from .balance_monitors import MeshFootMonitor, bisect_push, finite
-from .scenario import Scenario
+from .scenario import Scenario, Setup
 
 CONTROLLERS = ("qp", "none")
 ROBOT = "talos"
@@ -129,8 +128,6 @@ class Parts:
 
 def make_controller(controller: str, system: System | None = None) -> Parts:
     """The scenario's controller, ``qp`` or ``none`` (docs/systems/S6-balance.md)."""
-    if controller not in CONTROLLERS:
-        raise ValueError(f"scenario talos-balance: controller must be one of {CONTROLLERS}, got {controller!r}")
     system = system or load_talos()
     cs = contacts(system)
     if controller == "none":
@@ -186,9 +183,24 @@ class Outcome:
     joint_error_final_deg: float | None = None
 
 
-def run_push(controller: str, push_N: float, duration: float | None = None, progress: bool = False,
-             log_every: int = 1, abort: bool = False) -> tuple[Run | None, Outcome]:
-    """One closed-loop run with a push of ``push_N`` [N]; ``abort``: stop at the first tick beyond the tilt limit."""
+def _outcome(push_N: float, run: Run | None, mon: MeshFootMonitor) -> Outcome:
+    if run is None:  # aborted at the tilt limit
+        return Outcome(push_N, False, mon.tilt_max, finite(mon.margin_min), False, mon.relaxed_ticks, mon.com_drift_max)
+    system = run.system
+    survived = (mon.tilt_max <= TILT_LIMIT_DEG and not mon.lost_contact and run.metrics["nan_ticks"] == 0
+                and not mon.parts.ctrl.halted)
+    home = system.joint_positions(system.keyframe().q)[system.actuated]
+    q_end = system.joint_positions(run.log["q"][-1])[system.actuated]
+    err = float(np.degrees(np.max(np.abs(q_end - home))))
+    off = float(np.linalg.norm(run.log["com_mujoco_m"][-1][:2] - mon.com0[:2]))
+    recovered = bool(survived and off <= RECOVERED_COM_M and err <= RECOVERED_DEG)
+    return Outcome(push_N, bool(survived), mon.tilt_max, finite(mon.margin_min), recovered, mon.relaxed_ticks,
+                   mon.com_drift_max, off, err)
+
+
+def build_push(controller: str, push_N: float, abort: bool = False) -> Setup:
+    """A run with a push of ``push_N`` [N] on the torso from the settled stance; ``abort``: raise Fell beyond the
+    tilt limit. ``context``: the :class:`MeshFootMonitor`; ``metrics``: the push's description."""
     system = load_talos()
     parts = make_controller(controller, system)
     length, width = sole_rectangle(system)
@@ -196,22 +208,22 @@ def run_push(controller: str, push_N: float, duration: float | None = None, prog
                           cop_filter_s=COP_FILTER_S, give_up_deg=GIVE_UP_DEG, tilt_limit_deg=TILT_LIMIT_DEG, abort=abort)
     push = push_profile(push_N, PUSH_DIR)
     dist = Disturbance(PUSH_BODY, lambda t: (push.force(t), np.zeros(3)), t0=push.t0, t1=push.t1)
-    duration = full_duration() if duration is None else duration
+    described = {"push_N": push_N, "push_body": PUSH_BODY, "push_direction": list(PUSH_DIR), "push_t0_s": PUSH_T0,
+                 "push_duration_s": PUSH_DURATION, "push_ramp_s": PUSH_RAMP}
+    return Setup(system, parts.ctrl, settled_state(), [dist], mon, metrics=described, context=mon)
+
+
+def run_push(controller: str, push_N: float, duration: float | None = None, progress: bool = False,
+             log_every: int = 1, abort: bool = False) -> tuple[Run | None, Outcome]:
+    """One closed-loop run with a push of ``push_N`` [N] (None duration: full length); run None if it aborted."""
+    s = build_push(controller, push_N, abort)
     try:
-        run = simulate(system, parts.ctrl, duration, state=settled_state(), disturbances=[dist], on_tick=mon,
-                       progress=progress, controller_name=controller, log_every=log_every)
+        run = simulate(s.system, s.controller, full_duration() if duration is None else duration, state=s.state,
+                       disturbances=s.disturbances, on_tick=s.on_tick, progress=progress,
+                       controller_name=controller, log_every=log_every)
     except Fell:
-        return None, Outcome(push_N, False, mon.tilt_max, finite(mon.margin_min), False, mon.relaxed_ticks,
-                             mon.com_drift_max)
-    survived = (mon.tilt_max <= TILT_LIMIT_DEG and not mon.lost_contact and run.metrics["nan_ticks"] == 0
-                and not parts.ctrl.halted)
-    home = system.joint_positions(system.keyframe().q)[system.actuated]
-    q_end = system.joint_positions(run.log["q"][-1])[system.actuated]
-    err = float(np.degrees(np.max(np.abs(q_end - home))))
-    off = float(np.linalg.norm(run.log["com_mujoco_m"][-1][:2] - mon.com0[:2]))
-    recovered = bool(survived and off <= RECOVERED_COM_M and err <= RECOVERED_DEG)
-    return run, Outcome(push_N, bool(survived), mon.tilt_max, finite(mon.margin_min), recovered, mon.relaxed_ticks,
-                        mon.com_drift_max, off, err)
+        run = None
+    return run, _outcome(push_N, run, s.context)
 
 
 def max_push_survived(controller: str, hi: float = BISECT_HI_N, iters: int = BISECT_ITERS,
@@ -222,12 +234,10 @@ def max_push_survived(controller: str, hi: float = BISECT_HI_N, iters: int = BIS
 
 
 # ---- scenarios ------------------------------------------------------------------------------------------
-def _finish(run: Run, oc: Outcome, scenario: str, push_N: float, controller: str, bisect: bool,
-            out: Path | None, progress: bool) -> Run:
-    m = run.metrics
-    m.update({
-        "scenario": scenario, "push_N": push_N, "push_body": PUSH_BODY, "push_direction": list(PUSH_DIR),
-        "push_t0_s": PUSH_T0, "push_duration_s": PUSH_DURATION, "push_ramp_s": PUSH_RAMP,
+def metrics(run: Run, setup: Setup) -> dict:
+    """The run's outcome from MuJoCo (survived, tilt, CoP margin, relaxed ticks, CoM drift, recovery)."""
+    oc = _outcome(setup.metrics["push_N"], run, setup.context)
+    return {
         "survived": oc.survived, "foot_tilt_max_deg": oc.sole_tilt_max_deg, "cop_margin_min_m": oc.cop_margin_min_m,
         "recovered": oc.recovered, "relaxed_ticks": oc.relaxed_ticks, "com_drift_max_m": oc.com_drift_max_m,
         "com_offset_final_m": oc.com_offset_final_m, "joint_error_final_deg": oc.joint_error_final_deg,
@@ -235,41 +245,31 @@ def _finish(run: Run, oc: Outcome, scenario: str, push_N: float, controller: str
         "fell_definition": f"a sole tilts > {TILT_LIMIT_DEG} deg, or carries < {CONTACT_MIN_N} N, or a NaN tick",
         "recovered_definition": f"survived and, at the end, CoM within {RECOVERED_COM_M} m of its rest place "
                                 f"(horizontal) and every actuated joint within {RECOVERED_DEG} deg of half_sitting",
-    })
-    if bisect:
-        lo, hi, trials = max_push_survived(controller, progress=progress)
+        "max_push_survived_N": None,  # bisection: full-length talos-balance runs only
+    }
+
+
+def metrics_pushed(run: Run, setup: Setup) -> dict:
+    """:func:`metrics`; full length: + the bisection over the push."""
+    m = metrics(run, setup)
+    if setup.full_length:
+        lo, hi, trials = max_push_survived(run.controller_name)
         m["max_push_survived_N"], m["max_push_fell_N"] = lo, hi
         m["bisection"] = [vars(o) for o in trials]
-    else:
-        m["max_push_survived_N"] = None  # bisection: full-length talos-balance runs only
-    if out is not None:
-        run.save(Path(out))
-        run.plot(Path(out), signals=["tau", "residual", "timing", "sole_tilt_deg", "cop_margin_m"])
-    return run
-
-
-def run_talos_balance(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                      progress: bool = True) -> Run:
-    """Talos on the floor, a 2 s push on the torso's back; reactionless w.r.t. the feet, CoM, hand, posture."""
-    full = duration is None or duration >= full_duration() - 1e-9
-    run, oc = run_push(controller, NOMINAL_PUSH_N, duration, progress=progress)
-    return _finish(run, oc, "talos-balance", NOMINAL_PUSH_N, controller, full, out, progress)
-
-
-def run_talos_standing(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                       progress: bool = True) -> Run:
-    """Talos standing on the floor, no push: the stack holds it (no relaxed tick, CoM still, soles flat)."""
-    run, oc = run_push(controller, 0.0, STANDING_S if duration is None else duration, progress=progress)
-    return _finish(run, oc, "talos-standing", 0.0, controller, False, out, progress)
+    return m
 
 
 _TARGETS = {"relaxed_ticks": "0 (qp)", "foot_tilt_max_deg": "<= 0.5 deg", "cop_margin_min_m": "reported (> 0)",
             "tick_us_median": "reported"}
 SCENARIOS = [
-    Scenario.legacy("talos-balance", ROBOT, CONTROLLERS, run_talos_balance, full_duration(), 2.0,
-             "Talos on MuJoCo's floor, 2 s push on the torso: reactionless w.r.t. the feet, CoM lean, hand, posture",
-             {**_TARGETS, "max_push_survived_N": "qp > none (bisection, 2 s push)", "survived": "at the nominal push"}),
-    Scenario.legacy("talos-standing", ROBOT, CONTROLLERS, run_talos_standing, STANDING_S, 1.0,
-             "Talos standing on MuJoCo's floor, no push: no relaxed tick, CoM still, soles flat",
-             {**_TARGETS, "com_drift_max_m": "small (< 5 mm)"}),
+    Scenario("talos-balance", ROBOT, CONTROLLERS, full_duration(), 2.0, metrics=metrics_pushed,
+             build=lambda controller: build_push(controller, NOMINAL_PUSH_N),
+             description="Talos on MuJoCo's floor, 2 s push on the torso: reactionless w.r.t. the feet, CoM lean, "
+                         "hand, posture",
+             targets={**_TARGETS, "max_push_survived_N": "qp > none (bisection, 2 s push)",
+                      "survived": "at the nominal push"}),
+    Scenario("talos-standing", ROBOT, CONTROLLERS, STANDING_S, 1.0, metrics=metrics,
+             build=lambda controller: build_push(controller, 0.0),
+             description="Talos standing on MuJoCo's floor, no push: no relaxed tick, CoM still, soles flat",
+             targets={**_TARGETS, "com_drift_max_m": "small (< 5 mm)"}),
 ]

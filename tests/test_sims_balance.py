@@ -15,10 +15,11 @@ import rnsqp
 from rnsqp.controller import Controller
 from rnsqp.laws.balance import GRAVITY, FallGuard, total_mass
 from rnsqp.rns import coupling
+from rnsqp.sim.disturbance import SitePush
 from rnsqp.sim.loop import simulate
 from rnsqp.trajectory import ForcePulse
 from rnsqp.sims import balance as b
-from rnsqp.sims.balance_monitors import BoxSoleMonitor, SitePush
+from rnsqp.sims.balance_monitors import BoxSoleMonitor
 from rnsqp.tasks import Posture, Reactionless
 
 

@@ -1,8 +1,9 @@
-"""External wrenches on bodies during a run: :class:`Disturbance` (what), :class:`Disturber` (writes MjData).
+"""External wrenches on bodies during a run: :class:`Disturbance` (what), :class:`Disturber` (writes MjData),
+:class:`SitePush` (a push at a site that moves with its body).
 
 A disturbance sees the physics only through ``data.xfrc_applied`` (a wrench per body at its centre of mass,
 world axes: MuJoCo's convention), re-evaluated by the loop before every physics step. Subclasses may read
-the live ``MjData`` themselves (e.g. a push at a moving site, ``sims/balance.py``'s ``SitePush``).
+the live ``MjData`` themselves (:class:`SitePush`).
 Units: N, N·m, s (simulation time), m.
 """
 
@@ -16,8 +17,9 @@ import mujoco
 import numpy as np
 
 from ..system import System
+from ..trajectory import ForcePulse
 
-__all__ = ["Disturbance", "Disturber"]
+__all__ = ["Disturbance", "Disturber", "SitePush"]
 
 
 @dataclass
@@ -92,3 +94,33 @@ class Disturber:
         for bid, w in out.items():
             data.xfrc_applied[bid] = w
         return out
+
+
+class SitePush(Disturbance):
+    """A :class:`~rnsqp.trajectory.ForcePulse` applied at a site of a body: the moment about the body's CoM is
+    ``(site - com) x f`` with the site where it is now, so it follows the body's rotation.
+
+    ``point`` is a fixed world offset; here the offset is read from the MjData that :meth:`bind` receives
+    (bind it before the push starts, e.g. from ``on_tick``; unbound, the force acts at the CoM).
+    """
+
+    def __init__(self, system: System, body: str, site: str, push: ForcePulse):
+        super().__init__(body=body, force=np.zeros(3), t0=push.t0, t1=push.t1)
+        m = system.mj_model
+        self.push = push
+        self.bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)
+        self.sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, site)
+        if self.sid < 0:
+            raise KeyError(f"robot {system.name!r} has no site {site!r}")
+        self.data: mujoco.MjData | None = None
+
+    def bind(self, data: mujoco.MjData) -> None:
+        """The MjData whose site and CoM positions the moment uses."""
+        self.data = data
+
+    def wrench(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        f = self.push.force(t)
+        if self.data is None or not np.any(f):
+            return f, np.zeros(3)
+        r = self.data.site_xpos[self.sid] - self.data.xipos[self.bid]  # site minus the body's CoM
+        return f, np.cross(r, f)

@@ -5,6 +5,10 @@ Contact forces (:func:`contacts_world`, :func:`contact_force_world`, :func:`norm
 frame (rows of ``contact.frame``: the normal from geom1 to geom2, then two tangents); rotated here to world
 axes [N], at the contact point ``contact.pos`` [m, world].
 
+Support polygons (:class:`CopWindow`, :func:`box_corners`, :func:`rectangle_margin`, :func:`hull`,
+:func:`polygon_margin`): the CoP of contact forces summed over a window of ticks, and its distance to the
+edge of the support (> 0 inside) [m, world x-y].
+
 Unplanned constraint forces (:class:`ConstraintProbe`): after every physics step the loop asks which of
 MuJoCo's constraint rows carry force (``data.efc_force != 0``):
 
@@ -23,13 +27,15 @@ Both feed the loop's per-tick log (``unplanned_limit``, ``unplanned_contact``) a
 
 from __future__ import annotations
 
+import math
+from collections import deque
 from typing import Collection, Mapping
 
 import mujoco
 import numpy as np
 
-__all__ = ["ConstraintProbe", "centre_of_pressure", "contact_force_world", "contacts_world", "frame_body",
-           "normal_loads", "rigid_group"]
+__all__ = ["ConstraintProbe", "CopWindow", "box_corners", "centre_of_pressure", "contact_force_world", "contacts_world",
+           "frame_body", "hull", "normal_loads", "polygon_margin", "rectangle_margin", "rigid_group"]
 
 _CONTACT_TYPES = (mujoco.mjtConstraint.mjCNSTR_CONTACT_FRICTIONLESS, mujoco.mjtConstraint.mjCNSTR_CONTACT_PYRAMIDAL,
                   mujoco.mjtConstraint.mjCNSTR_CONTACT_ELLIPTIC)
@@ -160,3 +166,59 @@ def normal_loads(model: mujoco.MjModel, data: mujoco.MjData, surface: int, group
 def centre_of_pressure(moment: np.ndarray, normal_force: float, min_force: float = 1e-9) -> np.ndarray:
     """CoP [m, world] = ``moment / normal_force`` (:func:`normal_loads`); NaN (3) below ``min_force`` [N]."""
     return moment / normal_force if normal_force > min_force else np.full(3, np.nan)
+
+
+# ---- support polygons --------------------------------------------------------------------------------
+class CopWindow:
+    """The CoP [m, world] of the contact forces summed over the last ``window_s`` [s] of ticks ``dt`` [s] apart
+    (NaN without force): a box's corner contacts come and go tick by tick near an edge, their sum does not."""
+
+    def __init__(self, window_s: float, dt: float):
+        self.window: deque = deque(maxlen=max(1, int(round(window_s / dt))))
+
+    def add(self, moment: np.ndarray, force: float) -> np.ndarray:
+        """Add one tick's first moment [N·m] and normal force [N] (:func:`normal_loads`); the window's CoP."""
+        self.window.append((moment, force))
+        return centre_of_pressure(sum(w[0] for w in self.window), sum(w[1] for w in self.window))
+
+
+def box_corners(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> list[np.ndarray]:
+    """The four corners [m, world] of a box geom's x-y half-sizes, in the plane through its centre."""
+    hx, hy = model.geom_size[geom][:2]
+    R, p = data.geom_xmat[geom].reshape(3, 3), data.geom_xpos[geom]
+    return [p + R @ np.array([sx * hx, sy * hy, 0.0]) for sx in (-1, 1) for sy in (-1, 1)]
+
+
+def rectangle_margin(corners: np.ndarray, p: np.ndarray) -> float:
+    """Signed distance [m] of p (x, y) to the edge of the world-axes bounding rectangle of ``corners`` (> 0 inside)."""
+    c = np.asarray(corners)
+    lo, hi = c.min(axis=0), c.max(axis=0)
+    return float(min(p[0] - lo[0], hi[0] - p[0], p[1] - lo[1], hi[1] - p[1]))
+
+
+def hull(points: np.ndarray) -> np.ndarray:
+    """Convex hull of 2-D points, counter-clockwise, without collinear points (monotone chain)."""
+    pts = sorted(map(tuple, points))
+    if len(pts) < 3:
+        return np.array(pts)
+
+    def half(seq):
+        out: list = []
+        for p in seq:
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(reversed(pts))
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def polygon_margin(polygon: np.ndarray, p: np.ndarray) -> float:
+    """Signed distance [m] of p to the nearest edge line of a counter-clockwise convex polygon (> 0 inside)."""
+    d = math.inf
+    for a, b in zip(polygon, np.roll(polygon, -1, axis=0)):
+        e = b - a
+        d = min(d, float((e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])) / np.linalg.norm(e)))
+    return d
