@@ -1,4 +1,4 @@
-"""Algorithmic singularities of S1–S4 (sims/singularity.py): M_bm loses rank on a straight joint path.
+"""Algorithmic singularities of S1–S4 (jobs/singularity.py): M_bm loses rank on a straight joint path.
 
 Physical facts checked, on the states a 1 kHz loop moving at 0.5 rad/s would see (closest one 0.25 mrad
 from the rank-deficient configuration q*):
@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 import rnsqp
-from rnsqp.sims.singularity import CASES, find_singular, sweep
+from rnsqp.jobs.singularity import CASES, find_singular, sweep
 
 SELECTED = [c for c in CASES if c.name in ("space-ets7/attitude", "macro-mini/macro", "upper-body/compensate-left")]
 

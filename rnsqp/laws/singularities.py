@@ -1,7 +1,7 @@
 """Algorithmic singularities: configurations where the coupling inertia M_bm of a partition loses rank.
 
 Near them the pseudoinverse laws (Eqs. 18, 23, 30) ask for unbounded joint accelerations; the study of S1–S4
-(sims/singularity.py, docs/singularities.md) finds one per robot with :func:`find_singular` and runs the laws
+(jobs/singularity.py, docs/singularities.md) finds one per robot with :func:`find_singular` and runs the laws
 through it. ``sigma`` are singular values of M_bm [kg·m or kg·m²]; configurations in Pinocchio coordinates.
 """
 

@@ -35,7 +35,7 @@ from rnsqp.system import State, System
 from rnsqp.tasks import BaseAttitude, ImposedForce
 from rnsqp.tasks.damping import InertialDamping
 
-from .space import ATT_AXIS, ATT_KD, ATT_KP, rotated_home
+from rnsqp.sims.space import ATT_AXIS, ATT_KD, ATT_KP, rotated_home
 
 UNDAMPED_RTOL = 1e-15  # the undamped law's pseudoinverse threshold (relative): only round-off is cut
 SPEED = 0.5  # rad/s along the path
