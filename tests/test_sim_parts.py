@@ -158,3 +158,36 @@ def test_smoothstep_and_min_jerk_rise_from_rest_to_rest():
         assert v == pytest.approx((min_jerk(x + h)[0] - min_jerk(x - h)[0]) / (2 * h), abs=1e-8)
         assert acc == pytest.approx((min_jerk(x + h)[1] - min_jerk(x - h)[1]) / (2 * h), abs=1e-8)
         assert (smoothstep(x + h) - smoothstep(x - h)) / (2 * h) == pytest.approx(6 * x * (1 - x), abs=1e-8)
+
+
+def test_signal_plots_keep_each_bins_extremes_and_cost_the_same_for_a_long_run(tmp_path):
+    # The envelope keeps the first and last sample and every bin's min and max: the plotted peak is the
+    # signal's peak, exactly, and a plot of 10^5 samples draws at most 2 x 2000 + 2 of them.
+    import tracemalloc
+
+    from rnsqp.sim.record import PLOT_BINS, Run, envelope_indices
+
+    rng = np.random.default_rng(0)
+    y = np.cumsum(rng.normal(size=100_003))
+    y[500:900] = np.nan
+    k = envelope_indices(y, PLOT_BINS)
+    assert np.all(np.diff(k) > 0) and len(k) <= 2 * PLOT_BINS + 4
+    assert np.nanmax(y[k]) == np.nanmax(y) and np.nanmin(y[k]) == np.nanmin(y) and k[0] == 0 and k[-1] == len(y) - 1
+    assert np.array_equal(envelope_indices(y[:3000], PLOT_BINS), np.arange(3000))  # short: every sample
+
+    # memory of plotting a 10x longer log: the same figure, so the same peak (within 20 MB of matplotlib state,
+    # where the full-resolution lines took ~50 MB more per 10^4 ticks of a 14-coordinate robot)
+    system = rnsqp.load("space-arm7")
+
+    def peak(n: int) -> float:
+        t = np.arange(n) * 1e-3
+        log = {"t": t, "q": np.cumsum(rng.normal(size=(n, system.nv)), axis=0), "tau": rng.normal(size=(n, system.nu))}
+        run = Run(system=system, controller_name="qp", t=t, log=log, metrics={})
+        tracemalloc.start()
+        run.plot(tmp_path / str(n))
+        top = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        return top - sum(a.nbytes for a in log.values())
+
+    short, long = peak(10_000), peak(100_000)
+    assert long - short < 20e6, f"plot peak {short / 1e6:.0f} MB for 10^4 ticks, {long / 1e6:.0f} MB for 10^5"

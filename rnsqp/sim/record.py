@@ -44,6 +44,30 @@ _UNITS = {
 }
 
 
+PLOT_BINS = 2000  # a signal plot keeps each bin's min and max: <= 4000 points a line, ~4 per pixel at 110 dpi
+
+
+def envelope_indices(y: np.ndarray, bins: int) -> np.ndarray:
+    """Indices (sorted) of ``y`` that keep its envelope: the first and last sample and, in each of ``bins`` equal
+    bins (the remainder in a last one), where it is smallest and largest (NaN ignored). All indices if ``y`` has
+    at most ``2 bins`` samples. A plot of these looks like the plot of all at a few points per pixel, and never
+    loses a peak."""
+    y = np.asarray(y, dtype=float)
+    n = len(y)
+    if n <= 2 * bins:
+        return np.arange(n)
+    k = n // bins
+    m = k * bins
+    lo = np.where(np.isnan(y), np.inf, y)
+    hi = np.where(np.isnan(y), -np.inf, y)
+    start = np.arange(0, m, k)
+    keep = [np.array([0, n - 1]), start + np.argmin(lo[:m].reshape(bins, k), axis=1),
+            start + np.argmax(hi[:m].reshape(bins, k), axis=1)]
+    if m < n:
+        keep += [np.array([m + int(np.argmin(lo[m:])), m + int(np.argmax(hi[m:]))])]
+    return np.unique(np.concatenate(keep))
+
+
 def json_safe(x: Any) -> Any:
     """JSON-safe copy: numpy scalars/arrays to Python, NaN and ±inf to None."""
     if isinstance(x, dict):
@@ -194,7 +218,8 @@ class Run:
                 labels = self._labels(k, y.shape[1]) if len(keys) == 1 else (
                     [k.split("/", 1)[-1]] if y.shape[1] == 1 else [f"{k.split('/', 1)[-1]}[{i}]" for i in range(y.shape[1])])
                 for i in range(y.shape[1]):
-                    ax.plot(self.t, y[:, i], lw=1.0, label=labels[i])
+                    keep = envelope_indices(y[:, i], PLOT_BINS)  # a long run's plot costs what a short one's does
+                    ax.plot(self.t[keep], y[keep, i], lw=1.0, label=labels[i])
                     nlines += 1
             if group in ("residual", "closed_form_diff", "timing"):
                 vals = np.concatenate([np.ravel(np.asarray(self.log[k], dtype=float)) for k in keys])
