@@ -1,7 +1,7 @@
 """``rnsqp compare BASELINE_DIR RESULTS_DIR [--tolerance FILE] [--update]``: the regression gate.
 
 Both folders have the ``rnsqp run all`` layout (``NAME/CONTROLLER/metrics.json``). Metric by metric, run
-by run, a change is *better* or *worse* in the direction sims/claims.py declares for that metric
+by run, a change is *better* or *worse* in the direction jobs/claims.py declares for that metric
 (``Claim.better``: "lower", "higher", or "|lower|" for a signed error; plus the common ``nan_ticks``, ``infeasible_ticks``, ``qp_vs_closed_form_max``); a
 worse change beyond the tolerance is a **regression** and the command exits 1. A run of the baseline
 missing from the results is a regression too. Metrics with no declared direction are listed when they
@@ -13,7 +13,7 @@ quick runs are deterministic (fixed-step MuJoCo, deterministic solvers, no rando
 a rerun reproduces every metric exactly; across CPUs, BLAS builds and Python versions round-off changes
 them by far less than 1e-6 relative in the smooth scenarios. 5 % is well above that and well below what a
 change of behaviour makes (the targets' margins are factors of 5 to 100). ``abs`` defaults to the
-metric's round-off floor from sims/claims.py (e.g. 1e-5 deg for a base attitude that is ~1e-8 deg), so a
+metric's round-off floor from jobs/claims.py (e.g. 1e-5 deg for a base attitude that is ~1e-8 deg), so a
 metric that is numerically zero cannot fail on noise. A TOML file overrides both::
 
     [default]
@@ -217,6 +217,6 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("compare", help="regression gate: metrics of RESULTS_DIR against BASELINE_DIR")
     p.add_argument("baseline", metavar="BASELINE_DIR", help="a `rnsqp run all` folder (or the repository's baseline/)")
     p.add_argument("results", metavar="RESULTS_DIR", help="a `rnsqp run all` folder")
-    p.add_argument("--tolerance", metavar="FILE", help="TOML tolerances (see sims/compare.py); default 5 %% relative")
+    p.add_argument("--tolerance", metavar="FILE", help="TOML tolerances (see jobs/compare.py); default 5 %% relative")
     p.add_argument("--update", action="store_true", help="write RESULTS_DIR's metrics as the new baseline")
     p.set_defaults(func=cmd_compare)

@@ -142,7 +142,7 @@ def comparison_plots(out: Path, name: str, controllers: list[str]) -> list[Path]
 def _headline(name: str, vs: list[Verdict]) -> tuple[str, str, str]:
     """(status, number, target text) of the scenario's headline target."""
     if not vs:
-        return "no claim", "–", "no entry in sims/claims.py"
+        return "no claim", "–", "no entry in jobs/claims.py"
     v = vs[0]
     return v.status, _fmt(v.value), v.detail if v.status in ("met", "missed") else v.target.text()
 
@@ -199,7 +199,7 @@ def _section(out: Path, name: str, controllers: list[str], ms: dict[str, dict], 
                      f"<td>{esc(v.detail)}</td><td>{esc(v.target.note)}</td></tr>")
         s.append("</table>")
     else:
-        s.append("<p class='claim'>No entry in sims/claims.py: metrics only, no verdict.</p>")
+        s.append("<p class='claim'>No entry in jobs/claims.py: metrics only, no verdict.</p>")
     # metrics side by side
     keys = list(_CORE)
     if claim is not None:

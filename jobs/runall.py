@@ -1,7 +1,7 @@
 """``rnsqp run all [--out DIR] [--quick]``: every scenario with each of its controllers, then DIR/report.html.
 
 Layout: ``DIR/NAME/CONTROLLER/{metrics.json, log.npz, snapshots.png, tau.png, residual.png}``,
-``DIR/NAME/compare_*.png`` (the controllers on the same axes) and ``DIR/report.html`` (see sims/html.py).
+``DIR/NAME/compare_*.png`` (the controllers on the same axes) and ``DIR/report.html`` (see jobs/html.py).
 ``log.npz`` keeps what the report needs, small: the claim's plotted signals, torques and task residuals,
 decimated to at most :data:`LOG_ROWS` rows in float32, plus the MuJoCo states of the snapshot frames
 (``snapshot_qpos``, ``snapshot_t``). The full per-tick log is ``rnsqp run NAME --out DIR``'s.

@@ -268,7 +268,7 @@ def cmd_sweep(args) -> int:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("sweep", help="a grid of scenario runs (local processes or a Dask cluster) -> CSV, plots")
-    p.add_argument("spec", metavar="SPEC.toml", help="the grid (see sims/sweep.py)")
+    p.add_argument("spec", metavar="SPEC.toml", help="the grid (see jobs/sweep.py)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: <spec>-sweep/ next to the spec)")
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler, e.g. tcp://127.0.0.1:8786")

@@ -1,4 +1,4 @@
-"""The regression gate (sims/compare.py) and the claims' verdicts (sims/claims.py) on small made-up folders.
+"""The regression gate (jobs/compare.py) and the claims' verdicts (jobs/claims.py) on small made-up folders.
 
 The physics-free facts: a worse change beyond tolerance in the declared direction fails the gate, a better
 one or one inside the tolerance does not, timing never counts, a missing run fails, and the claims table

@@ -8,6 +8,7 @@ installed (names that would collide with other distributions).
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -21,8 +22,13 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def unpacked(tmp_path_factory):
     out = tmp_path_factory.mktemp("wheel")
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(out), str(ROOT)],
-                   check=True, capture_output=True, text=True, timeout=600)
+    had_build = (ROOT / "build").exists()
+    try:
+        subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(out), str(ROOT)],
+                       check=True, capture_output=True, text=True, timeout=600)
+    finally:
+        if not had_build:  # setuptools builds in the source tree: leave no copy of the code behind
+            shutil.rmtree(ROOT / "build", ignore_errors=True)
     wheel = next(out.glob("rnsqp-*.whl"))
     site = out / "site"
     with zipfile.ZipFile(wheel) as z:
