@@ -35,3 +35,15 @@ def test_macro_mini_damping_example():
     (a0, a_damped), (_, a_still) = out["damped"], out["mini_held_still"]
     assert a_still > 0.8 * a0  # the springs barely damp themselves
     assert a_damped < 0.5 * a_still
+
+
+def test_humanoid_balance_example():
+    # Talos on its two soles, CoM over the feet then a soft posture, under a 0.5 s push on the torso's back.
+    # 40 N: the soles rock (measured 1.5 deg) and settle, the CoM comes back (0.9 mm): a sole tilting past 5 deg
+    # would be a foot rolling over its edge, 1 cm of CoM offset a step it did not take. 80 N is beyond this
+    # stack (no lean against the push): MuJoCo shows the robot tipping (measured 30 deg of sole tilt).
+    ex = _load("humanoid_balance")
+    held = ex.main(40.0)
+    assert held["nan_ticks"] == 0 and held["infeasible_ticks"] == 0
+    assert held["sole_tilt_max_deg"] < 5.0 and held["com_offset_final_m"] < 0.01
+    assert ex.main(80.0)["sole_tilt_max_deg"] > 10.0
