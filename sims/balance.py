@@ -19,7 +19,7 @@ import rnsqp
 from rnsqp.controller import Controller, Phase
 from rnsqp.hooks import JointImpedance
 from rnsqp.laws.balance import GRAVITY as G
-from rnsqp.laws.balance import Eq41Balance, FallGuard, Fell, FootBalance, LiftLegSwitch, SingleSupportCascade, total_mass
+from rnsqp.laws.balance import Eq41Balance, FallGuard, FootBalance, LiftLegSwitch, SingleSupportCascade, total_mass
 from rnsqp.laws.phase_qp import PhaseQP
 from rnsqp.sim.disturbance import SitePush
 from rnsqp.sim.loop import simulate
@@ -30,7 +30,7 @@ from rnsqp.tasks import EndLinkMotion, PlanarContact, Posture
 from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .balance_figures import plot_snapshots, plot_timeseries
-from .balance_monitors import BoxSoleMonitor, bisect_push, finite
+from .balance_monitors import BoxSoleMonitor, bisect_push, finite, simulate_trial
 from .scenario import Scenario, Setup
 
 CONTROLLERS = ("qp", "closed-form", "none")
@@ -254,12 +254,7 @@ def run_push(plant: Plant, controller: str, push_N: float, duration: float | Non
              log_every: int = 1, abort: bool = False) -> tuple[Run | None, Outcome]:
     """One closed-loop run with a push of ``push_N`` (None duration: full length); run None if it aborted."""
     s = build_push(plant, controller, push_N, abort)
-    try:
-        run = simulate(s.system, s.controller, full_duration() if duration is None else duration, state=s.state,
-                       disturbances=s.disturbances, on_tick=s.on_tick, progress=progress,
-                       controller_name=controller, log_every=log_every)
-    except Fell:
-        run = None
+    run = simulate_trial(s, controller, full_duration() if duration is None else duration, progress, log_every)
     return run, _outcome(push_N, run, s.context)
 
 

@@ -15,6 +15,8 @@ import mujoco
 import numpy as np
 
 from rnsqp.laws.balance import Fell
+from rnsqp.sim.loop import simulate
+from rnsqp.sim.record import Run
 from rnsqp.sim.disturbance import SitePush
 from rnsqp.sim.probes import CopWindow, box_corners, centre_of_pressure, hull, normal_loads, polygon_margin, rectangle_margin
 from rnsqp.system import System
@@ -144,3 +146,13 @@ def bisect_push(trial: Callable[[float], object], hi: float, iters: int, label: 
             print(f"  {label}: push {mid:.3f} N -> {'survived' if oc.survived else 'fell'}", flush=True)
         lo, hi = (mid, hi) if oc.survived else (lo, mid)
     return lo, hi, trials
+
+
+def simulate_trial(setup, controller: str, duration: float, progress: bool = False, log_every: int = 1) -> Run | None:
+    """Simulate a scenario's :class:`~rnsqp.sims.scenario.Setup` as ``Scenario.run`` does; None if it raised Fell."""
+    try:
+        return simulate(setup.system, setup.controller, duration, state=setup.state, disturbances=setup.disturbances,
+                        on_tick=setup.on_tick, progress=progress, controller_name=controller, log_every=log_every,
+                        **setup.simulate)
+    except Fell:
+        return None

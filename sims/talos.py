@@ -19,7 +19,7 @@ import numpy as np
 import rnsqp
 from rnsqp.controller import Controller
 from rnsqp.hooks import JointImpedance
-from rnsqp.laws.balance import Fell, LeanTarget, SupportBalance
+from rnsqp.laws.balance import LeanTarget, SupportBalance
 from rnsqp.sim.disturbance import Disturbance
 from rnsqp.sim.loop import simulate
 from rnsqp.sim.record import Run
@@ -28,7 +28,7 @@ from rnsqp.tasks import CenterOfMass, EndLinkMotion, PlanarContact, Posture
 from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .balance import GIVE_UP_DEG, PUSH_DURATION, PUSH_RAMP, PUSH_T0, SETTLE_S, TILT_LIMIT_DEG, full_duration, push_profile
-from .balance_monitors import MeshFootMonitor, bisect_push, finite
+from .balance_monitors import MeshFootMonitor, bisect_push, finite, simulate_trial
 from .scenario import Scenario, Setup
 
 CONTROLLERS = ("qp", "none")
@@ -217,12 +217,7 @@ def run_push(controller: str, push_N: float, duration: float | None = None, prog
              log_every: int = 1, abort: bool = False) -> tuple[Run | None, Outcome]:
     """One closed-loop run with a push of ``push_N`` [N] (None duration: full length); run None if it aborted."""
     s = build_push(controller, push_N, abort)
-    try:
-        run = simulate(s.system, s.controller, full_duration() if duration is None else duration, state=s.state,
-                       disturbances=s.disturbances, on_tick=s.on_tick, progress=progress,
-                       controller_name=controller, log_every=log_every)
-    except Fell:
-        run = None
+    run = simulate_trial(s, controller, full_duration() if duration is None else duration, progress, log_every)
     return run, _outcome(push_N, run, s.context)
 
 
