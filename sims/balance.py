@@ -345,8 +345,8 @@ TARGETS = {
 
 def _scenario(plant: Plant, description: str) -> Scenario:
     return Scenario(plant.scenario, plant.robot, CONTROLLERS, full_duration(), 2.0,  # quick: 2 s, no bisection
-                    build=lambda controller: build_push(plant, controller, plant.nominal_push_N), metrics=metrics, figures=figures, description=description,
-                    targets=TARGETS[plant.scenario])
+                    build=lambda controller: build_push(plant, controller, plant.nominal_push_N), metrics=metrics,
+                    figures=figures, description=description, targets=TARGETS[plant.scenario])
 
 
 SCENARIOS = [

@@ -18,7 +18,8 @@ from rnsqp.laws.balance import Fell
 from rnsqp.sim.loop import simulate
 from rnsqp.sim.record import Run
 from rnsqp.sim.disturbance import SitePush
-from rnsqp.sim.probes import CopWindow, box_corners, centre_of_pressure, hull, normal_loads, polygon_margin, rectangle_margin
+from rnsqp.sim.probes import (CopWindow, box_corners, centre_of_pressure, hull, normal_loads, polygon_margin,
+                              rectangle_margin)
 from rnsqp.system import System
 
 

@@ -77,7 +77,8 @@ def test_box_corners_of_a_box_turned_a_quarter_about_z():
     # half-extents 0.1 along world x and 0.2 along world y
     m, d = _model()
     c = np.array(box_corners(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "box")))
-    assert np.allclose(c.min(axis=0), [0.9, 2.1, 0.5], atol=EXACT) and np.allclose(c.max(axis=0), [1.1, 2.5, 0.5], atol=EXACT)
+    assert np.allclose(c.min(axis=0), [0.9, 2.1, 0.5], atol=EXACT)
+    assert np.allclose(c.max(axis=0), [1.1, 2.5, 0.5], atol=EXACT)
 
 
 class _System:  # what SitePush and Disturber read of a System
