@@ -319,4 +319,24 @@ def simulate(
         "model_error_pct": system.model_error.percent if system.model_error is not None else 0.0,
         "model_error_seed": system.model_error.seed if system.model_error is not None else None,
     }
-    return Run(system=system, controller_name=controller_name, t=arrays.get("t", np.zeros(0)), log=arrays, metrics=metrics)
+    run = Run(system=system, controller_name=controller_name, t=arrays.get("t", np.zeros(0)), log=arrays, metrics=metrics)
+    metrics["plan_vs_mujoco_max"], metrics["plan_vs_mujoco_abs_max"] = plan_vs_mujoco(run)
+    return run
+
+
+def plan_vs_mujoco(run: Run) -> tuple[float | None, float | None]:
+    """The certificate from MuJoCo's own physics: (relative, absolute) largest gap between the planned q̈ and
+    MuJoCo's q̈ under the torques sent (its mass matrix, bias and constraint forces, ``mj_forward``), over the
+    logged ticks that have both; relative to the run's largest planned |q̈|. Small where MuJoCo realises the
+    plan (no unplanned force, rigid-enough contacts); large where it does not, e.g. a soft contact sinking.
+    (None, None) if no tick has both."""
+    if "qacc" not in run.log or "ddq" not in run.log or not len(run.t):
+        return None, None
+    plan = np.asarray(run.log["ddq"], dtype=float)
+    ok = np.all(np.isfinite(plan), axis=1) & np.all(np.isfinite(run.log["qacc"]), axis=1)
+    if not ok.any():
+        return None, None
+    gap = np.linalg.norm(run.ddq_mujoco()[ok] - plan[ok], axis=1)
+    scale = float(np.max(np.linalg.norm(plan[ok], axis=1)))
+    abs_max = float(np.max(gap))
+    return abs_max / max(scale, 1e-12), abs_max
