@@ -6,8 +6,8 @@
      Bodies named *_carrierN carry one joint each with negligible inertia (1e-6 kg, 1e-9 kg m2),
      per robots/CONVENTIONS.md (one joint per body, pinocchio#2053); layout of scripts/split_joints.py. The chain runs foot -> ankle -> lumped legs + waist + trunk + head + left arm -> right arm.
      The foot (both feet, one body) is free (freejoint) and stands on the floor through two sole boxes; the hand
-     sphere touches a vertical wall (normal -x, facing the robot). Collisions: soles/floor on bit 1, hand
-     sphere/wall on bit 2; nothing else collides.
+     ball touches a vertical wall (normal -x, facing the robot). Collisions: soles/floor on bit 1, hand
+     ball/wall on bit 2; nothing else collides.
      Right-arm chain and link data: Hoap2.proto rarm_joint_1..4 (axes y, z, x, y in the arm-forward zero pose;
      upper arm 0.101 m, forearm 0.100 m), its hand link (0.0472 kg, COM at the wrist) carries the passive
      U-joint (chosen axes z then y, both normal to the hand axis x; chosen damping 0.001).
@@ -30,8 +30,8 @@
     <light pos="0.5 -1 1.5" dir="-0.3 0.6 -1" />
     <!-- floor: friction 1 (chosen), condim 3, stiff contact solref 0.005 1 (chosen) -->
     <geom name="floor" type="plane" size="1 1 0.05" contype="1" conaffinity="1" condim="3" friction="1 0.005 0.0001" solref="0.005 1" rgba="0.5 0.55 0.6 1" />
-    <!-- wall: vertical box, face at x = 0.215545 m touching the hand sphere at home (position chosen);
-         friction 0.3 (chosen), contact bit 2 (hand sphere only) -->
+    <!-- wall: vertical box, face at x = 0.215545 m touching the hand ball at home (position chosen);
+         friction 0.3 (chosen), contact bit 2 (hand ball only) -->
     <geom name="wall" type="box" size="0.01 0.25 0.25" pos="0.225545 -0.0815626 0.25" contype="2" conaffinity="2" condim="3" friction="0.3 0.005 0.0001" solref="0.005 1" rgba="0.6 0.5 0.4 0.5" />
     <!-- feet (both, one free body): 0.313506 kg; origin = midpoint of the two sole bottom centres -->
     <body name="foot" pos="0 0 0">
@@ -80,9 +80,13 @@
                     <joint name="w2" type="hinge" axis="0 1 0" damping="0.001" />
                     <inertial pos="0 0 0" mass="0.0472" fullinertia="6e-06 2.7e-05 3.1e-05 -7e-06 0 0" />
                     <geom type="capsule" fromto="0 0 0 0.036 0 0" size="0.008" />
-                    <!-- contact sphere, radius 0.01 m, centre 0.036 m beyond the wrist so that it reaches the tip of
-                       Hoap2.proto's FINGER_BO (0.046 m); collides with the wall only -->
-                    <geom name="hand_sphere" type="sphere" size="0.01" pos="0.036 0 0" contype="2" conaffinity="2" condim="3" friction="0.3 0.005 0.0001" solref="0.005 1" rgba="0.9 0.2 0.2 1" />
+                    <!-- contact ball, radius 0.046 m (chosen), centred on the U-joint centre (site ball_center) so that
+                       its surface reaches the tip of Hoap2.proto's FINGER_BO (0.046 m) and the wall's force passes
+                       through the passive joint (a small sphere at the tip tips the wrist over:
+                       docs/systems/S7-cleaning.md); collides with the wall only. Site "hand": the finger tip's
+                       centre 0.036 m beyond the wrist (the pad hand's path point, sims/cleaning.py) -->
+                    <geom name="hand_ball" type="sphere" size="0.046" pos="0 0 0" contype="2" conaffinity="2" condim="3" friction="0.3 0.005 0.0001" solref="0.005 1" rgba="0.9 0.2 0.2 0.6" />
+                    <site name="ball_center" pos="0 0 0" size="0.004" />
                     <site name="hand" pos="0.036 0 0" size="0.004" />
                   </body>
                 </body>
@@ -109,7 +113,7 @@
   </custom>
   <keyframe>
     <!-- standing, right arm forward (chosen), U-joint angles so that the hand points along +x, normal to the wall,
-         with the hand sphere touching it. qpos: foot_free (x y z qw qx qy qz) ankle s1 s2 s3 e1 w1 w2 -->
+         with the hand ball touching it. qpos: foot_free (x y z qw qx qy qz) ankle s1 s2 s3 e1 w1 w2 -->
     <key name="home" qpos="0 0 0 1 0 0 0 0 0.35 0.25 0.3 -0.9 -0.136887 0.485487" />
   </keyframe>
 </mujoco>

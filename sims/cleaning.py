@@ -11,7 +11,6 @@ the timeline and the metric keys: docs/systems/S7-cleaning.md.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
@@ -24,7 +23,7 @@ from rnsqp.sim.loop import simulate
 from rnsqp.sim.probes import contacts_world
 from rnsqp.sim.record import Run
 from rnsqp.sim.variant import model_variant
-from rnsqp.system import System, load, robot_path
+from rnsqp.system import System, robot_path
 from rnsqp.trajectory import MinJerkLine
 from rnsqp.tasks.contact import PlanarContact
 from rnsqp.tasks.cop_centering import CopCentering
@@ -35,8 +34,9 @@ from rnsqp.tasks.pad_tilt import PadTilt
 from rnsqp.tasks.sliding_contact import Plane, SlidingContact
 from rnsqp.tasks.sliding_contact_feedforward import FeedforwardSlidingContact
 
-from .cleaning_report import finite_max, metrics, plot_fig14
-from .scenario import Scenario
+from . import cleaning_report as report
+from .cleaning_report import finite_max
+from .scenario import Scenario, Setup
 
 ROBOT = "cleaning"
 LINK_A, FOOT = "hand_link", "sole_center"
@@ -53,7 +53,7 @@ T_RAMP, T_START, T_PATH = 0.3, 0.5, 2.0  # s: force ramp; line from T_START over
 TRANSIENT = 0.5  # s: force errors are taken after it (the issue's "after a 0.5 s transient")
 SETTLE = 0.01  # s: MuJoCo's first contact resolution of the soles (the CoP margin is taken after it)
 MU_WALL = 0.3  # the wall's and the hand's friction in the robot file
-BALL_RADIUS = 0.046  # m (chosen): the ball's surface reaches the file's sphere tip (0.036 + 0.01 m)
+BALL_RADIUS = 0.046  # m: the ball geom hand_ball of robots/cleaning.xml (on the U-joint centre)
 PAD_HALF, PAD_SPHERE, PAD_FACE = 0.025, 0.004, 0.046  # m (chosen): the pad variant's contact spheres
 SLIP_SPEED = 0.001  # m/s: the pad variant's friction-direction smoothing (of the planned velocity)
 SOLE_LENGTH, SOLE_WIDTH = 0.095, 0.143  # m: the two soles' convex hull (0.095 x 0.065 each at y = +-0.039)
@@ -68,11 +68,11 @@ KD_FOOT = 20.0  # 1/s: the foot contact damps the foot's measured velocity
 SOLVER = "daqp"
 
 
-# ---- the model: the robot file with another hand ----------------------------------------------------
-def _ball_xml() -> str:
-    return (f'<geom name="hand_ball" type="sphere" size="{BALL_RADIUS}" pos="0 0 0" contype="2" conaffinity="2" '
-            'condim="3" friction="0.3 0.005 0.0001" solref="0.005 1" rgba="0.9 0.2 0.2 0.6" />\n'
-            '                    <site name="ball_center" pos="0 0 0" size="0.004" />')
+# ---- the model: the robot file's ball hand, or a generated copy with another hand -----------------------
+# the hand the robot file had before the ball (radius 0.01 m, centre 0.036 m beyond the U-joint centre, at the
+# site "hand"): only for run_sphere_check, which shows why the file's hand is the ball
+_SPHERE_XML = ('<geom name="hand_sphere" type="sphere" size="0.01" pos="0.036 0 0" contype="2" conaffinity="2" '
+               'condim="3" friction="0.3 0.005 0.0001" solref="0.005 1" rgba="0.9 0.2 0.2 1" />')
 
 
 def _pad_xml() -> str:
@@ -88,14 +88,19 @@ def _pad_xml() -> str:
 
 @lru_cache(maxsize=None)
 def _model_file(hand: str) -> Path:
-    """A generated copy of robots/cleaning.xml with the hand sphere replaced (see module doc)."""
-    if hand not in HANDS:
+    """robots/cleaning.xml (the ball), or a generated copy with its ball geom replaced (``pad``, ``sphere``)."""
+    if hand == "ball":
+        return robot_path(ROBOT)
+    hands = {"pad": _pad_xml, "sphere": lambda: _SPHERE_XML}
+    if hand not in hands:
         raise ValueError(f"hand must be one of {HANDS}, got {hand!r}")
-    return model_variant(robot_path(ROBOT), {"hand_sphere": _ball_xml() if hand == "ball" else _pad_xml()})
+    return model_variant(robot_path(ROBOT), {"hand_ball": hands[hand]()})
 
 
 def scenario_system(hand: str = "ball") -> System:
-    """The cleaning robot with the scenario's hand (a generated copy of the robot file)."""
+    """The cleaning robot with the scenario's hand: the robot file (ball) or a generated copy (pad)."""
+    if hand not in HANDS:
+        raise ValueError(f"hand must be one of {HANDS}, got {hand!r}")
     return System(_model_file(hand), partition="endlink", name=f"cleaning-{hand}")
 
 
@@ -130,18 +135,6 @@ def force_ramp() -> MinJerkLine:
 
 
 # ---- the controller ---------------------------------------------------------------------------------
-@dataclass
-class Setup:
-    system: System
-    controller: Controller
-    law: Eq37Law
-    line: MinJerkLine
-    plane: Plane
-    hand: str
-    contacts: list
-    metrics: dict = field(default_factory=dict)
-
-
 def hand_wrenches(contact: SlidingContact, force_ref):
     """The wall's expected force on the robot for the CoP-centring task: F_ref along the contact's force direction."""
 
@@ -154,9 +147,8 @@ def hand_wrenches(contact: SlidingContact, force_ref):
 
 def build(controller: str = "qp", balance: bool = False, hand: str = "ball", null_damping: float = NULL_DAMPING,
           system: System | None = None, solver: str = SOLVER) -> Setup:
-    """System, contacts, stack, closed-form law and controller of ``cleaning`` (or ``cleaning-balance``)."""
-    if controller not in CONTROLLERS:
-        raise ValueError(f"scenario cleaning: controller must be one of {CONTROLLERS}, got {controller!r}")
+    """System, contacts, stack, closed-form law (``setup.controller.closed_form``), controller and MuJoCo logger
+    of ``cleaning`` (or, ``balance``, ``cleaning-balance``); ``setup.context``: (the hand point's line, the wall)."""
     system = system or scenario_system(hand)
     plane = wall_plane(system)
     point, cframe = POINT[hand], CONTACT_FRAME[hand]
@@ -180,94 +172,78 @@ def build(controller: str = "qp", balance: bool = False, hand: str = "ball", nul
         null = NullSpaceDamping(null_damping)
         last = EndLinkReactionless("endlink", acceleration=null, name="null_space_damping")
     stack = (motion + force) / level2 / last
-    contacts = [foot] + hand_contacts
     law = Eq37Law(system, LINK_A, force, null, foot=foot, hand_contacts=hand_contacts, hand_rows=[motion, level2])
-    ctrl = Controller(system, stack, contacts=contacts, solver=solver, mode=controller, closed_form=law)
-    metrics = {"hand": hand, "hand_contact": ("ball of radius 46 mm on the U-joint centre (generated model copy; the "
-                                              "file's hand sphere tips the passive wrist over, see sims/cleaning.py)"
-                                              if hand == "ball" else "flat pad 50 x 50 mm (generated model copy)"),
-               "path_point": point, "force_ref_N": F_REF, "drop_mm": DROP * 1e3, "t_path_s": T_PATH, "mu_wall": MU_WALL,
-               "solver": solver, "null_damping_per_s": None if balance else null_damping,
-               "stack": [lvl.names for lvl in ctrl.stack.levels], "balance": balance}
-    return Setup(system, ctrl, law, line, plane, hand, contacts, metrics)
-
-
-# ---- MuJoCo measurements ------------------------------------------------------------------------------
-class _Probe:
-    """What MuJoCo says at a tick: the hand point, hand-wall and sole-floor contact forces, CoP."""
-
-    def __init__(self, system: System, point: str):
-        m = system.mj_model
-        name = lambda t, s: mujoco.mj_name2id(m, t, s)  # noqa: E731
-        self.m = m
-        self.site = name(mujoco.mjtObj.mjOBJ_SITE, point)
-        self.wall = name(mujoco.mjtObj.mjOBJ_GEOM, "wall")
-        self.floor = name(mujoco.mjtObj.mjOBJ_GEOM, "floor")
-        self.link = name(mujoco.mjtObj.mjOBJ_BODY, LINK_A)
-        hand_body = self.link
-        self.hand_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == hand_body and m.geom_contype[g]}
-        foot_body = name(mujoco.mjtObj.mjOBJ_BODY, "foot")
-        self.sole_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == foot_body and m.geom_contype[g]}
-
-    def contacts(self, data, other: int, mine: set[int]):
-        """(points, world forces on the robot) of the contacts between geom ``other`` and the geoms ``mine``."""
-        return contacts_world(self.m, data, mine, other)
-
-    def __call__(self, data) -> dict:
-        _, fh = self.contacts(data, self.wall, self.hand_geoms)
-        pf, ff = self.contacts(data, self.floor, self.sole_geoms)
-        fz = float(ff[:, 2].sum()) if len(ff) else 0.0
-        cop = (pf[:, :2] * ff[:, 2:3]).sum(axis=0) / fz if fz > 1e-9 else np.full(2, np.nan)
-        return {"hand_pos": data.site_xpos[self.site].copy(), "hand_force": fh.sum(axis=0) if len(fh) else np.zeros(3),
-                "hand_contacts": float(len(fh)), "cop": cop, "floor_force_z": fz,
-                "hand_x_axis": data.xmat[self.link].reshape(3, 3)[:, 0].copy()}
-
-
-def _run(scenario: str, balance: bool, controller: str, duration: float | None, out: Path | None, progress: bool,
-         hand: str = "ball", null_damping: float = NULL_DAMPING) -> Run:
-    if controller not in CONTROLLERS:
-        raise ValueError(f"scenario {scenario!r}: controller must be one of {CONTROLLERS}, got {controller!r}")
-    duration = DURATIONS[scenario] if duration is None else duration
-    setup = build(controller, balance, hand=hand, null_damping=null_damping)
-    probe = _Probe(setup.system, POINT[hand])
+    ctrl = Controller(system, stack, contacts=[foot] + hand_contacts, solver=solver, mode=controller, closed_form=law)
+    measure = _measurements(system, point)
 
     def on_tick(t, state, command, data):
-        row = probe(data)
+        row = measure(data)
         row["planned_f_n"] = float(command.forces["wall"][0])
         row["planned_foot_moment"] = command.forces["foot"][3:5].copy()
         gap = command.law_torque_gap if controller == "closed-form" else None
         row["eq38_vs_eom_Nm"] = math.nan if gap is None else gap
         return row
 
-    run = simulate(setup.system, setup.controller, duration, state=setup.system.keyframe(), on_tick=on_tick,
-                   progress=progress, controller_name=controller)
-    run.metrics["scenario"] = scenario
-    run.metrics.update(setup.metrics)
-    metrics(run, setup, force_ramp(), TRANSIENT, T_RAMP, SETTLE, (SOLE_LENGTH, SOLE_WIDTH))
-    if out is not None:
-        out = Path(out)
-        run.save(out)
-        run.plot(out, signals=["q", "v", "tau", "residual", "timing", "closed_form_diff"])
-        plot_fig14(run, setup, out, F_REF, SOLE_LENGTH)
-    return run
+    metrics = {"hand": hand, "hand_contact": ("ball of radius 46 mm on the U-joint centre (the robot file's hand; a "
+                                              "sphere beyond the U-joint tips the passive wrist over, see "
+                                              "docs/systems/S7-cleaning.md)"
+                                              if hand == "ball" else "flat pad 50 x 50 mm (generated model copy)"),
+               "path_point": point, "force_ref_N": F_REF, "drop_mm": DROP * 1e3, "t_path_s": T_PATH, "mu_wall": MU_WALL,
+               "solver": solver, "null_damping_per_s": None if balance else null_damping,
+               "stack": [lvl.names for lvl in ctrl.stack.levels], "balance": balance}
+    return Setup(system, ctrl, state=system.keyframe(), on_tick=on_tick, metrics=metrics, context=(line, plane))
 
 
-def run_cleaning(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                 progress: bool = True, hand: str = "ball", null_damping: float = NULL_DAMPING) -> Run:
-    """S7: hand 30 mm down the wall at 5 N, Eq. 37 with the pseudoinverse, the RNS term only damped."""
-    return _run("cleaning", False, controller, duration, out, progress, hand, null_damping)
+def _measurements(system: System, point: str):
+    """``data -> dict``: what MuJoCo says at a tick: the hand point, hand-wall and sole-floor contact forces, CoP."""
+    m = system.mj_model
+    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, point)
+    wall = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "wall")
+    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    link = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, LINK_A)
+    foot = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "foot")
+    hand_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == link and m.geom_contype[g]}
+    sole_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == foot and m.geom_contype[g]}
+
+    def measure(data) -> dict:
+        _, fh = contacts_world(m, data, hand_geoms, wall)
+        pf, ff = contacts_world(m, data, sole_geoms, floor)
+        fz = float(ff[:, 2].sum()) if len(ff) else 0.0
+        cop = (pf[:, :2] * ff[:, 2:3]).sum(axis=0) / fz if fz > 1e-9 else np.full(2, np.nan)
+        return {"hand_pos": data.site_xpos[site].copy(), "hand_force": fh.sum(axis=0) if len(fh) else np.zeros(3),
+                "hand_contacts": float(len(fh)), "cop": cop, "floor_force_z": fz,
+                "hand_x_axis": data.xmat[link].reshape(3, 3)[:, 0].copy()}
+
+    return measure
 
 
-def run_cleaning_balance(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                         progress: bool = True, hand: str = "ball") -> Run:
-    """S7 with the RNS w.r.t. the hand used for foot pitch balance (CoP centred by the CoM)."""
-    return _run("cleaning-balance", True, controller, duration, out, progress, hand)
+def metrics(run: Run, setup: Setup) -> dict:
+    """S7's metrics (sims/cleaning_report.py; it adds its derived signals to ``run.log``, saved with it)."""
+    line, plane = setup.context
+    return report.metrics(run, setup.system, line, plane, force_ramp(), TRANSIENT, T_RAMP, SETTLE,
+                          (SOLE_LENGTH, SOLE_WIDTH))
+
+
+def figures(run: Run, setup: Setup, out: Path) -> None:
+    """fig14.png (the Fig.-14-like panels)."""
+    report.plot_fig14(run, setup.system, setup.context[0], setup.metrics["hand"], out, F_REF, SOLE_LENGTH)
+
+
+def _cleaning(controller: str, hand: str = "ball", null_damping: float = NULL_DAMPING) -> Setup:
+    """``cleaning``: Eq. 37 with the pseudoinverse, the RNS term damped (``null_damping`` K_N [1/s])."""
+    return build(controller, False, hand, null_damping)
+
+
+def _cleaning_balance(controller: str, hand: str = "ball") -> Setup:
+    """``cleaning-balance``: the RNS w.r.t. the hand used for foot pitch balance (CoP centred by the CoM)."""
+    return build(controller, True, hand)
 
 
 def run_sphere_check(duration: float = 0.4, progress: bool = False) -> Run:
-    """The robot file as is (hand sphere 0.036 m beyond the U-joint): the same QP, a normal-only contact on the
-    sphere centre. Documents why the scenario changes the hand (module doc): the wrist tips over."""
-    system = load(ROBOT, partition="endlink")
+    """The robot file with its ball replaced by a hand sphere 0.036 m beyond the U-joint (the file's hand before
+    the ball): the same QP, a normal-only contact on the sphere centre. Documents why the robot's hand is the
+    ball (docs/systems/S7-cleaning.md): the wrist tips over."""
+    system = System(_model_file("sphere"), partition="endlink", name="cleaning-sphere")
     plane = wall_plane(system)
     surface = Plane(plane.point + 0.01 * plane.n, plane.n)  # the sphere centre's surface (radius 0.01 m)
     foot = PlanarContact(FOOT, length=SOLE_LENGTH, width=SOLE_WIDTH, mu=FLOOR_MU, name="foot", kd=KD_FOOT)
@@ -285,32 +261,21 @@ def run_sphere_check(duration: float = 0.4, progress: bool = False) -> Run:
     return run
 
 
-DURATIONS = {"cleaning": 3.0, "cleaning-balance": 3.0}  # s: ramp 0-0.3, line 0.5-2.5, hold 0.5
-QUICK_DURATIONS = {"cleaning": 1.0, "cleaning-balance": 1.0}
-
-TARGETS = {
-    "cleaning": {
-        "path_error_rms_mm": "<= 1 mm (qp)",
-        "force_error_rms_N": "<= 0.5 N after 0.5 s (qp)",
-        "foot_tilt_max_deg": "reported (foot flat)",
-        "joint_speed_peak_rad_s": "reported",
-        "tau_peak_Nm": "reported (limit 9)",
-    },
-    "cleaning-balance": {
-        "path_error_rms_mm": "<= 1 mm (qp)",
-        "force_error_rms_N": "<= 0.5 N after 0.5 s (qp)",
-        "foot_tilt_max_deg": "reported",
-        "cop_x_mm": "reported: vs cleaning (CoP centred)",
-        "joint_speed_peak_rad_s": "reported",
-        "tau_peak_Nm": "reported (limit 9)",
-    },
+DURATION, QUICK_DURATION = 3.0, 1.0  # s: ramp 0-0.3, line 0.5-2.5, hold 0.5
+_TARGETS = {
+    "path_error_rms_mm": "<= 1 mm (qp)",
+    "force_error_rms_N": "<= 0.5 N after 0.5 s (qp)",
+    "foot_tilt_max_deg": "reported (foot flat)",
+    "joint_speed_peak_rad_s": "reported",
+    "tau_peak_Nm": "reported (limit 9)",
 }
 
 SCENARIOS = [
-    Scenario.legacy("cleaning", ROBOT, CONTROLLERS, run_cleaning, DURATIONS["cleaning"], QUICK_DURATIONS["cleaning"],
-             "S7: hand 30 mm down a wall at 5 N, end-link RNS (Eq. 37, pseudoinverse, RNS term damped)",
-             TARGETS["cleaning"]),
-    Scenario.legacy("cleaning-balance", ROBOT, CONTROLLERS, run_cleaning_balance, DURATIONS["cleaning-balance"],
-             QUICK_DURATIONS["cleaning-balance"],
-             "S7 with the RNS w.r.t. the hand used for foot pitch balance (CoP centred)", TARGETS["cleaning-balance"]),
+    Scenario("cleaning", ROBOT, CONTROLLERS, DURATION, QUICK_DURATION, _cleaning, metrics, figures,
+             "S7: hand 30 mm down a wall at 5 N, end-link RNS (Eq. 37, pseudoinverse, RNS term damped)", _TARGETS),
+    Scenario("cleaning-balance", ROBOT, CONTROLLERS, DURATION, QUICK_DURATION, _cleaning_balance, metrics, figures,
+             "S7 with the RNS w.r.t. the hand used for foot pitch balance (CoP centred)",
+             {"path_error_rms_mm": _TARGETS["path_error_rms_mm"], "force_error_rms_N": _TARGETS["force_error_rms_N"],
+              "foot_tilt_max_deg": "reported", "cop_x_mm": "reported: vs cleaning (CoP centred)",
+              "joint_speed_peak_rad_s": "reported", "tau_peak_Nm": "reported (limit 9)"}),
 ]

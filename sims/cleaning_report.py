@@ -46,25 +46,26 @@ def finite_max(x) -> float | None:
     return float(np.max(x)) if x.size else None
 
 
-def metrics(run: Run, setup, force_ref, transient: float, t_ramp: float, settle: float,
-            sole: tuple[float, float]) -> None:
-    """S7's metrics into ``run.metrics`` (docs/systems/S7-cleaning.md) and derived signals into ``run.log``.
+def metrics(run: Run, system: System, line, plane, force_ref, transient: float, t_ramp: float, settle: float,
+            sole: tuple[float, float]) -> dict:
+    """S7's metrics (docs/systems/S7-cleaning.md); its derived signals go into ``run.log`` (saved and plotted with it).
 
-    ``setup``: the scenario's (``system``, ``line``, ``plane``); ``force_ref``: the normal force's reference;
-    force errors after ``transient`` [s], the CoP after the ramp ``t_ramp`` [s], peaks and margins after the
-    soles' first contact resolution ``settle`` [s]; ``sole``: the soles' (length, width) [m].
+    ``line``: the hand point's reference (``sample(t)``); ``plane``: the wall (``gap``, ``n`` toward the robot);
+    ``force_ref``: the normal force's reference; force errors after ``transient`` [s], the CoP after the ramp
+    ``t_ramp`` [s], peaks and margins after the soles' first contact resolution ``settle`` [s]; ``sole``: the
+    soles' (length, width) [m].
     """
-    s, log, t = setup.system, run.log, run.t
-    ref = np.array([setup.line.sample(tt)[0] for tt in t]) if len(t) else np.zeros((0, 3))
+    s, log, t = system, run.log, run.t
+    ref = np.array([line.sample(tt)[0] for tt in t]) if len(t) else np.zeros((0, 3))
     p = log["hand_pos"]
-    m = run.metrics
+    m = {}
     err_yz = np.linalg.norm((p - ref)[:, 1:], axis=1) * 1e3
     log["path_error_mm"] = err_yz
     m["path_error_rms_mm"] = finite_rms(err_yz)
     m["path_error_max_mm"] = finite_max(err_yz)
     m["hand_travel_z_mm"] = float((p[0, 2] - p[-1, 2]) * 1e3) if len(p) else None
-    m["normal_deviation_max_mm"] = finite_max(np.abs(setup.plane.gap(p[0]) - np.array([setup.plane.gap(x) for x in p])) * 1e3)
-    fn = log["hand_force"] @ setup.plane.n  # the wall pushes the robot along n
+    m["normal_deviation_max_mm"] = finite_max(np.abs(plane.gap(p[0]) - np.array([plane.gap(x) for x in p])) * 1e3)
+    fn = log["hand_force"] @ plane.n  # the wall pushes the robot along n
     log["hand_normal_force_N"] = fn
     fref = np.array([force_ref.sample(tt)[0][0] for tt in t])
     log["hand_force_ref_N"] = fref
@@ -72,7 +73,7 @@ def metrics(run: Run, setup, force_ref, transient: float, t_ramp: float, settle:
     m["force_error_rms_N"] = finite_rms((fn - fref)[late])
     m["force_error_max_N"] = finite_max(np.abs(fn - fref)[late])
     m["hand_force_mean_N"] = float(np.mean(fn[late])) if np.any(late) else None
-    ft = log["hand_force"] - fn[:, None] * setup.plane.n
+    ft = log["hand_force"] - fn[:, None] * plane.n
     m["hand_friction_mean_N"] = float(np.mean(np.linalg.norm(ft, axis=1)[late])) if np.any(late) else None
     tilt, yaw, slip = foot_motion(s, log["qpos"])
     log["foot_tilt_deg"], log["foot_yaw_deg"], log["foot_slip_mm"] = tilt, yaw, slip
@@ -97,24 +98,25 @@ def metrics(run: Run, setup, force_ref, transient: float, t_ramp: float, settle:
     m["tau_peak_Nm"] = finite_max(np.abs(log["tau"][settled]))
     m["tau_peak_settling_Nm"] = finite_max(np.abs(log["tau"][~settled]))
     ax = log["hand_x_axis"]
-    tilt_h = np.degrees(np.arccos(np.clip(ax @ -setup.plane.n, -1, 1)))
+    tilt_h = np.degrees(np.arccos(np.clip(ax @ -plane.n, -1, 1)))
     log["hand_axis_tilt_deg"] = tilt_h
     m["hand_axis_tilt_max_deg"] = finite_max(tilt_h)  # the ball rolls: its axis turns; the pad stays flat
     m["hand_contacts_min"] = int(np.min(log["hand_contacts"][late])) if np.any(late) else None
     m["eq38_vs_eom_max_Nm"] = finite_max(log["eq38_vs_eom_Nm"])  # Eq. 38 vs the actuated EoM rows (law's ticks)
+    return m
 
 
-def plot_fig14(run: Run, setup, out: Path, f_ref: float, sole_length: float) -> Path:
-    """Fig. 14-like panels: hand path (y-z), normal force (``f_ref`` [N]), path error, CoP (the sole's
-    ``sole_length`` [m]), joint speeds, torques; ``setup``: the scenario's (``system``, ``line``, ``hand``)."""
+def plot_fig14(run: Run, system: System, line, hand: str, out: Path, f_ref: float, sole_length: float) -> Path:
+    """Fig. 14-like panels: hand path (y-z; ``line``: its reference, ``hand``: the hand's name), normal force
+    (``f_ref`` [N]), path error, CoP (the sole's ``sole_length`` [m]), joint speeds, torques."""
     from matplotlib.figure import Figure
 
-    s, log, t = setup.system, run.log, run.t
+    s, log, t = system, run.log, run.t
     fig = Figure(figsize=(13, 7.5), layout="constrained")
     axs = fig.subplots(2, 3)
     scen = run.metrics.get("scenario", "cleaning")
-    fig.suptitle(f"{scen} / {run.controller_name}: hand ({setup.hand}) 30 mm down the wall, {f_ref:g} N normal force (MuJoCo)")
-    ref = np.array([setup.line.sample(tt)[0] for tt in t])
+    fig.suptitle(f"{scen} / {run.controller_name}: hand ({hand}) 30 mm down the wall, {f_ref:g} N normal force (MuJoCo)")
+    ref = np.array([line.sample(tt)[0] for tt in t])
     ax = axs[0, 0]
     ax.plot(ref[:, 1] * 1e3, ref[:, 2] * 1e3, "k--", lw=1, label="reference")
     ax.plot(log["hand_pos"][:, 1] * 1e3, log["hand_pos"][:, 2] * 1e3, lw=1.2, label="MuJoCo")

@@ -21,7 +21,6 @@ from rnsqp.controller import Controller
 from rnsqp.endlink import cross
 from rnsqp.laws.endlink import Eq37Law
 from rnsqp.laws.osc import OperationalSpaceController
-from rnsqp.sim.loop import simulate
 from rnsqp.sim.probes import contact_force_world
 from rnsqp.sim.record import Run
 from rnsqp.sim.variant import model_variant
@@ -32,8 +31,9 @@ from rnsqp.tasks.endlink_rns import EndLinkRNS
 from rnsqp.tasks.force import ContactForce
 from rnsqp.tasks.sliding_contact import Cylinder, SlidingContact
 
-from .endlink_report import metrics, plot_snapshots, segment_clearance, write_figures
-from .scenario import Scenario
+from . import endlink_report as report
+from .endlink_report import segment_clearance
+from .scenario import Scenario, Setup
 
 ROBOT = "endlink-planar"
 HAND, SPHERE, LINK_A = "hand", "hand_sphere", "endlink"
@@ -43,7 +43,7 @@ REACH = 0.40 + 0.35 + 0.30  # m, shoulder to p4 with the arm stretched
 CONTROLLERS = ("qp", "closed-form", "osf")
 F_REF = 5.0  # N, wanted normal force
 # friction of the surface (it rules the contact in MuJoCo, priority 1) and of every controller's contact model:
-# zero; the module doc says why, run_endlink(..., mu=0.5) shows what friction does
+# zero; docs/systems/S5-endlink.md says why, the scenario parameter mu (e.g. 0.5) shows what friction does
 SURFACE_MU = 0.0
 SLIP_SPEED = 0.005  # m/s: friction-direction smoothing of the model near rest
 KP, KD = 400.0, 40.0  # 1/s^2, 1/s: hand PD along the path (critically damped at 20 rad/s)
@@ -161,49 +161,33 @@ def initial_state(system: System, spec: PathSpec, tol: float = 1e-12) -> State:
     return State(q=q, v=np.zeros(system.nv))
 
 
-# ---- the RNS controllers --------------------------------------------------------------------------
-@dataclass
-class RNSSetup:
-    system: System
-    spec: PathSpec
-    contact: SlidingContact
-    motion: EndLinkRNS
-    force: ContactForce
-    null: EndLinkReactionless
+# ---- the controllers ------------------------------------------------------------------------------
+def make_controller(system: System, spec: PathSpec, controller: str, mu: float = SURFACE_MU, null_space_input=None):
+    """(controller, closed-form law or None) by name; ``mu``: the friction of the contact model.
 
-    @property
-    def stack(self):
-        return (self.motion + self.force) / self.null
-
-
-def rns_setup(system: System, spec: PathSpec, null_space_input=None, path=None, force_ref=None,
-              mu: float = SURFACE_MU) -> RNSSetup:
-    """Contact, tasks and stack of the RNS end-link controllers for a path."""
+    The RNS controllers (``qp``, ``closed-form``) share one stack, ``(hand path + normal force) / no null-space
+    motion`` (``null_space_input``: ddθ_a of the lower level, default zero); its tasks are the law's
+    ``point``, ``force``, ``null`` and ``contact``.
+    """
+    if controller == "osf":
+        return OperationalSpaceController(system, HAND, hand_path(spec), force_ramp(), surface(spec), AXIS, kp=KP, kd=KD,
+                                          kd_normal=KD_NORMAL, mu=mu, slip_speed=SLIP_SPEED, rows=(0, 2)), None
     contact = SlidingContact(HAND, surface(spec), mu=mu, slip_speed=SLIP_SPEED, name="hand", kd=KD_NORMAL)
 
     def tangent(ctx):
         return cross(AXIS, contact.geometry(ctx)["n"])[None, :]
 
-    motion = EndLinkRNS(HAND, hand_path(spec) if path is None else path, tangent, partition="endlink",
-                        contacts=[contact], kp=KP, kd=KD, name="hand_path")
-    force = ContactForce("hand", force_ramp() if force_ref is None else force_ref, rows=(0,), name="hand_force")
+    motion = EndLinkRNS(HAND, hand_path(spec), tangent, partition="endlink", contacts=[contact], kp=KP, kd=KD,
+                        name="hand_path")
+    force = ContactForce("hand", force_ramp(), rows=(0,), name="hand_force")
     null = EndLinkReactionless("endlink", acceleration=null_space_input, name="no_null_space_motion")
-    return RNSSetup(system, spec, contact, motion, force, null)
+    law = Eq37Law(system, LINK_A, force, null, point=motion, contact=contact)
+    return Controller(system, (motion + force) / null, contacts=[contact], closed_form=law, mode=controller,
+                      joint_limits=False, solver=SOLVER), law
 
 
-# ---- runs -----------------------------------------------------------------------------------------
-def make_controller(system: System, spec: PathSpec, controller: str, mu: float = SURFACE_MU):
-    """(controller, closed-form law or None) by name; ``mu``: the friction of the contact model."""
-    if controller == "osf":
-        return OperationalSpaceController(system, HAND, hand_path(spec), force_ramp(), surface(spec), AXIS, kp=KP, kd=KD,
-                                          kd_normal=KD_NORMAL, mu=mu, slip_speed=SLIP_SPEED, rows=(0, 2)), None
-    setup = rns_setup(system, spec, mu=mu)
-    law = Eq37Law(system, LINK_A, setup.force, setup.null, point=setup.motion, contact=setup.contact)
-    return Controller(system, setup.stack, contacts=[setup.contact], closed_form=law, mode=controller, joint_limits=False,
-                      solver=SOLVER), law
-
-
-def _hand_geom(system: System) -> int:
+def hand_geom(system: System) -> int:
+    """MuJoCo id of the hand sphere's geom."""
     gid = mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_GEOM, SPHERE)
     if gid < 0:
         raise KeyError(f"robot {system.name!r} has no geom {SPHERE!r}")
@@ -218,7 +202,7 @@ def _logger(system: System, spec: PathSpec, path: Arc, force_ref: MinJerkLine):
     bid = mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_BODY, "endlink")
     chain = [mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_BODY, b) for b in ("link1", "link2", "link3", "endlink")]
     c2 = np.asarray(spec.center, float)
-    gid = _hand_geom(system)
+    gid = hand_geom(system)
     surf = surface(spec)
 
     def on_tick(t, state, command, data):
@@ -247,72 +231,53 @@ def _logger(system: System, spec: PathSpec, path: Arc, force_ref: MinJerkLine):
     return on_tick
 
 
-def run_endlink(scenario: str, path_name: str, controller: str = "qp", duration: float | None = None,
-                out: Path | None = None, progress: bool = True, mu: float | None = None) -> Run:
-    if controller not in CONTROLLERS:
-        raise ValueError(f"scenario {scenario!r}: controller must be one of {CONTROLLERS}, got {controller!r}")
+# ---- the scenarios: build, metrics, figures -----------------------------------------------------------
+def _builder(path_name: str):
+    """The build function of the scenario on path ``path_name`` (``mu``: the surface's friction, default 0)."""
     spec = PATHS[path_name]
-    duration = DURATIONS.get(scenario, T_RAMP + T_PATH + T_HOLD) if duration is None else duration
-    mu = SURFACE_MU if mu is None else float(mu)
-    system = scenario_system(spec, mu)
-    state = initial_state(system, spec)
-    ctrl, _ = make_controller(system, spec, controller, mu)
-    run = simulate(system, ctrl, duration, state=state, on_tick=_logger(system, spec, hand_path(spec), force_ramp()),
-                   progress=progress, controller_name=controller)
-    run.metrics["scenario"] = scenario
-    run.metrics.update(metrics(run, system, T_RAMP + T_PATH + 0.1))
-    run.metrics.update({"path": path_name, "path_description": spec.description, "force_ref_N": F_REF, "mu": mu,
-                        "kp_per_s2": KP, "kd_per_s": KD, "surface": f"cylinder r={spec.radius} m at (x, z)={spec.center}"
-                        " replacing the robot file's wall (see sims/endlink.py)"})
-    if out is not None:
-        out = Path(out)
-        run.save(out)
-        run.plot(out)
-        write_figures(run, out, lambda traces, path: plot_snapshots(
-            traces, path, spec, system, hand_path(spec), (T_RAMP, T_RAMP + T_PATH),
-            ["link1", "link2", "link3", LINK_A, HAND], SPHERE_RADIUS))
-    return run
+
+    def build(controller: str, mu: float = SURFACE_MU) -> Setup:
+        mu = float(mu)
+        system = scenario_system(spec, mu)
+        ctrl, _ = make_controller(system, spec, controller, mu)
+        return Setup(system, ctrl, state=initial_state(system, spec),
+                     on_tick=_logger(system, spec, hand_path(spec), force_ramp()), context=spec,
+                     metrics={"path": path_name, "path_description": spec.description, "force_ref_N": F_REF, "mu": mu,
+                              "kp_per_s2": KP, "kd_per_s": KD, "surface": f"cylinder r={spec.radius} m at (x, z)="
+                              f"{spec.center} replacing the robot file's wall (see sims/endlink.py)"})
+
+    return build
 
 
-def run_endlink_osf(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                    progress: bool = True) -> Run:
-    """S5, inner path: semicircle + 5 N normal force, RNS end-link (qp, closed-form) vs operational space (osf)."""
-    return run_endlink("endlink-osf", "inner", controller, duration, out, progress)
+def metrics(run: Run, setup: Setup) -> dict:
+    """S5's metrics (sims/endlink_report.py); self-motion is what still moves 0.1 s after the path's end."""
+    return report.metrics(run, setup.system, T_RAMP + T_PATH + 0.1)
 
 
-def run_endlink_osf_near_singular(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                                  progress: bool = True) -> Run:
-    """S5, the same task on a path that starts with the arm stretched to 98 % of its reach."""
-    return run_endlink("endlink-osf-near-singular", "near-singular", controller, duration, out, progress)
+def figures(run: Run, setup: Setup, out: Path) -> None:
+    """snapshots.png, and fig10.png (qp beside osf) when the sibling run's folder exists."""
+    spec = setup.context
+    report.write_figures(run, out, lambda traces, path: report.plot_snapshots(
+        traces, path, spec, setup.system, hand_path(spec), (T_RAMP, T_RAMP + T_PATH),
+        ["link1", "link2", "link3", LINK_A, HAND], SPHERE_RADIUS))
 
 
-DURATIONS = {"endlink-osf": T_RAMP + T_PATH + T_HOLD, "endlink-osf-near-singular": T_RAMP + T_PATH + T_HOLD}
-QUICK_DURATIONS = {"endlink-osf": 1.5, "endlink-osf-near-singular": 1.5}
+DURATION = T_RAMP + T_PATH + T_HOLD  # s
+QUICK_DURATION = 1.5  # s
 _KEYS_REPORTED = {
     "joint_speed_peak_rad_s": "reported (qp vs osf)",
     "joint_excursion_max_rad": "reported (qp vs osf)",
     "a1_excursion_rad": "reported: the shoulder's motion (qp holds it, see module doc)",
     "joint_speed_after_path_rad_s": "reported: self-motion left when the hand has stopped",
 }
-TARGETS = {
-    "endlink-osf": {
-        "path_error_rms_mm": "<= 1 mm (qp)",
-        "force_error_rms_N": "<= 0.5 N (qp)",
-        **_KEYS_REPORTED,
-    },
-    "endlink-osf-near-singular": {
-        "path_error_rms_mm": "reported",
-        "force_error_rms_N": "reported",
-        "jacobian_sigma_min_m": "reported: distance to the singularity",
-        **_KEYS_REPORTED,
-    },
-}
 
 SCENARIOS = [
-    Scenario.legacy("endlink-osf", ROBOT, CONTROLLERS, run_endlink_osf, DURATIONS["endlink-osf"], QUICK_DURATIONS["endlink-osf"],
+    Scenario("endlink-osf", ROBOT, CONTROLLERS, DURATION, QUICK_DURATION, _builder("inner"), metrics, figures,
              "S5: planar arm, hand slides a semicircle round a cylinder pressing 5 N; RNS end-link (Eqs. 33-39) vs "
-             "operational space (Eqs. 31-36)", TARGETS["endlink-osf"]),
-    Scenario.legacy("endlink-osf-near-singular", ROBOT, CONTROLLERS, run_endlink_osf_near_singular,
-             DURATIONS["endlink-osf-near-singular"], QUICK_DURATIONS["endlink-osf-near-singular"],
-             "S5: the same task starting with the arm stretched to 99.5 % of its reach", TARGETS["endlink-osf-near-singular"]),
+             "operational space (Eqs. 31-36)",
+             {"path_error_rms_mm": "<= 1 mm (qp)", "force_error_rms_N": "<= 0.5 N (qp)", **_KEYS_REPORTED}),
+    Scenario("endlink-osf-near-singular", ROBOT, CONTROLLERS, DURATION, QUICK_DURATION, _builder("near-singular"),
+             metrics, figures, "S5: the same task starting with the arm stretched to 99.5 % of its reach",
+             {"path_error_rms_mm": "reported", "force_error_rms_N": "reported",
+              "jacobian_sigma_min_m": "reported: distance to the singularity", **_KEYS_REPORTED}),
 ]

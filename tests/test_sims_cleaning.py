@@ -10,33 +10,42 @@ import pytest
 import rnsqp
 from rnsqp.sims import cleaning as C
 
+SCENARIO = {sc.name: sc for sc in C.SCENARIOS}
+
 
 # 1.2 s: force ramp (0-0.3 s), hold, then 0.7 s of the 2 s line (the hand moves 7 mm); one run per fixture,
 # so that no test's setup exceeds one run (~10 s of CPU)
 @pytest.fixture(scope="module")
 def plain():
-    return C.run_cleaning("qp", duration=1.2, progress=False)
+    return SCENARIO["cleaning"].run("qp", duration=1.2, progress=False)
 
 
 @pytest.fixture(scope="module")
 def balance():
-    return C.run_cleaning_balance("qp", duration=1.2, progress=False)
+    return SCENARIO["cleaning-balance"].run("qp", duration=1.2, progress=False)
 
 
-def test_the_generated_model_is_the_robot_file_with_another_hand(rng):
-    # only the hand's contact geometry changes: inertia and bias agree with robots/cleaning.xml to round-off
-    # (the same bodies and joints; 1e-12 relative is Pinocchio's own repeatability), and the ball touches the
-    # wall at home (its centre one radius from the face, to 1e-9 m: the keyframe's own precision is ~1e-7 m)
-    orig, ball = rnsqp.load("cleaning"), C.scenario_system("ball")
-    assert (orig.nq, orig.nv, orig.nu) == (ball.nq, ball.nv, ball.nu)
+def test_the_ball_hand_is_the_robot_file_and_the_pad_a_copy_with_another_hand(rng):
+    # the ball is the file as is; the pad changes only the hand's contact geometry: inertia and bias agree with
+    # robots/cleaning.xml to round-off (the same bodies and joints; 1e-12 relative is Pinocchio's own
+    # repeatability), and the ball touches the wall at home (its centre one radius from the face, to 1e-6 m:
+    # the keyframe's own precision is ~1e-7 m)
+    orig, ball, pad = rnsqp.load("cleaning"), C.scenario_system("ball"), C.scenario_system("pad")
+    assert ball.mj_model.nbody == orig.mj_model.nbody and ball.mj_model.ngeom == orig.mj_model.ngeom
+    assert (orig.nq, orig.nv, orig.nu) == (pad.nq, pad.nv, pad.nu)
+    assert pad.mj_model.ngeom == orig.mj_model.ngeom + 4  # the ball -> a box and four contact spheres
     for _ in range(3):
         st = orig.random_state(rng)
-        d0, d1 = orig.dynamics(st.q, st.v), ball.dynamics(st.q, st.v)
+        d0, d1 = orig.dynamics(st.q, st.v), pad.dynamics(st.q, st.v)
         np.testing.assert_allclose(d1.M, d0.M, rtol=1e-12, atol=1e-14)
         np.testing.assert_allclose(d1.h, d0.h, rtol=1e-12, atol=1e-12)
     st = ball.keyframe()
     centre = ball.dynamics(st.q, st.v).frame_placement("ball_center").translation
     assert C.wall_plane(ball).gap(centre) == pytest.approx(C.BALL_RADIUS, abs=1e-6)
+    gid = ball.mj_model.geom("hand_ball").id
+    assert ball.mj_model.geom_size[gid][0] == C.BALL_RADIUS  # the controller's ball is the file's
+    with pytest.raises(ValueError, match="hand must be one of"):
+        C.scenario_system("sphere")
 
 
 @pytest.mark.parametrize("balance", [False, True], ids=["cleaning", "cleaning-balance"])
@@ -56,7 +65,7 @@ def test_qp_equals_eq37_with_the_lagrange_multiplier_foot_force(balance, rng):
         cmd = ctrl.step(rnsqp.State(q, v, t=0.32 + 0.05 * k))
         assert not cmd.binding and all(status == "ok" for _, status, _ in cmd.status), (cmd.binding, cmd.status)
         assert cmd.closed_form_diff < 1e-8
-        sol = setup.law.last
+        sol = setup.controller.closed_form.last
         # the law's multipliers are the QP's contact forces (same tolerance reasoning, forces ~70 N)
         np.testing.assert_allclose(sol.F_B, cmd.forces["foot"], rtol=0, atol=1e-8 * 70)
         assert sol.hand_forces[0] == pytest.approx(cmd.forces["wall"][0], abs=1e-9)
@@ -104,7 +113,7 @@ def test_balance_centres_the_cop(plain, balance):
 def test_closed_form_controller_sends_eq38_torques():
     # Eq. 37 + Eq. 38 in closed loop: the same task performance over the force ramp and the start of the line;
     # Eq. 38's torque equals the actuated EoM rows' torque at the law's accelerations and forces (round-off)
-    m = C.run_cleaning("closed-form", duration=0.8, progress=False).metrics
+    m = SCENARIO["cleaning"].run("closed-form", duration=0.8, progress=False).metrics
     print(f"\nclosed-form 0.8 s: path {m['path_error_rms_mm']:.3f} mm, force {m['force_error_rms_N']:.4f} N, "
           f"Eq. 38 vs EoM rows {m['eq38_vs_eom_max_Nm']:.1e} N m")
     assert m["nan_ticks"] == 0
@@ -112,8 +121,8 @@ def test_closed_form_controller_sends_eq38_torques():
     assert m["path_error_rms_mm"] < 1.0 and m["force_error_rms_N"] < 0.5
 
 
-def test_the_robot_files_hand_sphere_tips_the_passive_wrist_over():
-    # why the scenario changes the hand: with the file's sphere 0.036 m beyond the U-joint centre, the wall's
+def test_a_hand_sphere_beyond_the_u_joint_tips_the_passive_wrist_over():
+    # why the robot's hand is a ball: with a sphere 0.036 m beyond the U-joint centre (the file's hand before), the wall's
     # force turns the passive wrist (a pinned link in compression, ~77 rad/s divergence). In 0.3 s w2 moves by
     # more than 0.3 rad (measured ~1 rad and a fall at 0.31 s); the ball hand moves it ~0.01 rad in that time
     run = C.run_sphere_check(duration=0.3)

@@ -14,13 +14,12 @@ import pytest
 
 import rnsqp
 from rnsqp import closed_form as cf
-from rnsqp.controller import Controller
-from rnsqp.laws.endlink import Eq37Law
 from rnsqp.sim.probes import contact_force_world
 from rnsqp.sims import endlink as S
 from rnsqp.tasks.sliding_contact import Cylinder, Plane
 
 REL = 1e-8
+OSF = next(sc for sc in S.SCENARIOS if sc.name == "endlink-osf")
 
 
 @pytest.fixture(scope="module")
@@ -41,19 +40,16 @@ def _near_path_states(system, spec, state0, rng, n=4):
 
 
 def _controller(system, spec, null_space_input=None):
-    setup = S.rns_setup(system, spec, null_space_input=null_space_input)
-    law = Eq37Law(system, S.LINK_A, setup.force, setup.null, point=setup.motion, contact=setup.contact)
-    ctrl = Controller(system, setup.stack, contacts=[setup.contact], closed_form=law, joint_limits=False,
-                      solver=S.SOLVER)
-    return setup, law, ctrl
+    ctrl, law = S.make_controller(system, spec, "qp", null_space_input=null_space_input)
+    return law, ctrl
 
 
 def test_the_rns_wrt_the_end_link_is_the_shoulder_axis(inner):
     # The ground link B of endlink-planar has no mass: with A held, a1 moves only B, so M_Am's a1 column is
     # zero and P_Am = e_a1 e_a1^T (what "no null-space motion" means on this robot: a1 does not accelerate).
     spec, system, st = inner
-    setup, _, ctrl = _controller(system, spec)
-    tm = setup.motion.terms(ctrl.context(st))
+    law, ctrl = _controller(system, spec)
+    tm = law.point.terms(ctrl.context(st))
     assert np.abs(tm.M_Am[:, 0]).max() < 1e-14 * np.abs(tm.M_Am).max()  # zero up to round-off
     assert np.linalg.matrix_rank(tm.M_Am) == 3  # the planar rows x, z, ry
     E1 = np.zeros((system.nv, system.nv))
@@ -66,14 +62,14 @@ def test_eq34_rows_equal_the_fixed_base_kinematics(inner, rng):
     # of the fixed-base dynamics: the end-link task's rows must equal the hand's Jacobian rows (round-off,
     # 1e-10 of the row scale), with no column on the contact force (it enters F_A and F_B and cancels)
     spec, system, st = inner
-    setup, _, ctrl = _controller(system, spec)
+    law, ctrl = _controller(system, spec)
     for s in _near_path_states(system, spec, st, rng):
         ctx = ctrl.context(s)
-        rows = setup.motion.rows(ctx)
-        g = setup.contact.geometry(ctx)
+        rows = law.point.rows(ctx)
+        g = law.contact.geometry(ctx)
         t = np.cross(S.AXIS, g["n"])
         A_kin = t @ g["J"]
-        b_kin = t @ (setup.motion.desired_acceleration(ctx) - g["drift"])
+        b_kin = t @ (law.point.desired_acceleration(ctx) - g["drift"])
         scale = np.abs(A_kin).max()
         np.testing.assert_allclose(rows.A[0, : system.nv], A_kin, rtol=0, atol=1e-10 * scale)
         assert abs(rows.b[0] - b_kin) <= 1e-10 * (1 + abs(b_kin))
@@ -86,10 +82,10 @@ def test_base_force_multiplier_equals_mujocos_base_joint_force(inner):
     # origin): B is massless, so it passes F_B on unchanged. Measured 3e-9 relative (MuJoCo's contact normal vs
     # the modelled normal at the sphere centre); 1e-6 is the margin. The contact term is ~40 % of F_B here.
     spec, system, st0 = inner
-    setup, _, ctrl = _controller(system, spec)
+    law, ctrl = _controller(system, spec)
     m = system.mj_model
     dyn = system.dynamics(st0.q, st0.v)
-    n = setup.contact.surface.normal(dyn.frame_placement(S.HAND).translation)
+    n = law.contact.surface.normal(dyn.frame_placement(S.HAND).translation)
     Jn = n @ dyn.frame_jacobian(S.HAND)[:3]
     q = st0.q + np.linalg.pinv(Jn[None])[:, 0] * (-20e-6)  # 20 µm into the surface: MuJoCo's contact carries force
     st = rnsqp.State(q, np.array([0.0, 0.2, -0.3, 0.5]), t=1.0)
@@ -97,9 +93,9 @@ def test_base_force_multiplier_equals_mujocos_base_joint_force(inner):
     data.ctrl[:] = system.torque_to_ctrl(ctrl.step(st).tau)
     mujoco.mj_forward(m, data)
     mujoco.mj_rnePostConstraint(m, data)
-    f = contact_force_world(m, data, S._hand_geom(system))
+    f = contact_force_world(m, data, S.hand_geom(system))
     assert n @ f > 1.0
-    A, b = setup.motion.contact_terms(ctrl.context(st)).base_force_rows()
+    A, b = law.point.contact_terms(ctrl.context(st)).base_force_rows()
     F_B = A @ np.r_[data.qacc, n @ f] + b
     b1 = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "link1")
     cfrc = data.cfrc_int[b1]  # [torque; force] about the subtree CoM
@@ -119,7 +115,7 @@ def test_qp_equals_eq37_closed_form(inner, rng, null_space):
     # equals Eq. 38 when ddθ_a = 0.
     spec, system, st = inner
     a = rng.normal(scale=5.0, size=system.nv) if null_space == "random" else None
-    setup, law, ctrl = _controller(system, spec, null_space_input=a)
+    law, ctrl = _controller(system, spec, null_space_input=a)
     worst = 0.0
     for s in _near_path_states(system, spec, st, rng):
         cmd = ctrl.step(s)
@@ -133,7 +129,7 @@ def test_qp_equals_eq37_closed_form(inner, rng, null_space):
         assert cmd.law_torque_gap < 1e-9
         assert abs(tau38[3]) < 1e-9 * (1 + np.abs(tau38).max())  # the passive joint takes no torque
         if a is None:
-            tm = setup.motion.terms(ctrl.context(s))
+            tm = law.point.terms(ctrl.context(s))
             tau39 = cf.eq39_nominal_torque(tm.M_Am, tm.M_A, tm.M_m, tm.h_m, np.zeros(system.nv), tm.J_B, tm.X_T.T,
                                            sol.dV_A, sol.F_A, sol.F_B, tm.h_A, np.zeros(6))
             np.testing.assert_allclose(tau39, tau38, rtol=1e-8, atol=1e-8 * np.abs(tau38).max())
@@ -159,7 +155,7 @@ def test_surfaces_give_the_centripetal_term():
 @pytest.fixture(scope="module")
 def short_runs():
     # 1.5 s: the 0.5 s force ramp and the first third of the semicircle (the fastest part starts at 1.25 s)
-    return {c: S.run_endlink_osf(c, duration=1.5, progress=False) for c in ("qp", "osf")}
+    return {c: OSF.run(c, duration=1.5, progress=False) for c in ("qp", "osf")}
 
 
 def test_qp_slides_the_hand_round_the_cylinder_pressing_5_N(short_runs):
@@ -200,7 +196,7 @@ def test_closed_form_controller_drives_mujoco_like_the_qp(inner):
     # to ~1e-11 relative per tick; 1e-8 rad allows the closed loop to amplify it). Eq. 38's torque vs the engine's
     # actuated rows at the closed form's own acceleration: median 7e-11 N·m, worst 1.5e-7 N·m on a 2.6 N·m torque
     # (the solve for (α, F_B) is less well conditioned on some ticks); 1e-6 of the torque peak is the bound
-    runs = {c: S.run_endlink_osf(c, duration=0.8, progress=False) for c in ("qp", "closed-form")}
+    runs = {c: OSF.run(c, duration=0.8, progress=False) for c in ("qp", "closed-form")}
     dq = np.abs(runs["qp"].log["q"] - runs["closed-form"].log["q"]).max()
     m = runs["closed-form"].metrics
     print(f"\nclosed-form vs qp: max |q difference| {dq:.2e} rad; Eq. 38 vs engine rows {m['eq38_vs_eom_max_Nm']:.2e} N·m")
