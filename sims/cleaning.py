@@ -191,7 +191,8 @@ def build(controller: str = "qp", balance: bool = False, hand: str = "ball", nul
                "path_point": point, "force_ref_N": F_REF, "drop_mm": DROP * 1e3, "t_path_s": T_PATH, "mu_wall": MU_WALL,
                "solver": solver, "null_damping_per_s": None if balance else null_damping,
                "stack": [lvl.names for lvl in ctrl.stack.levels], "balance": balance}
-    return Setup(system, ctrl, state=system.keyframe(), on_tick=on_tick, metrics=metrics, context=(line, plane))
+    return Setup(system, ctrl, state=system.keyframe(), on_tick=on_tick, metrics=metrics, context=(line, plane),
+                 signals=["q", "v", "tau", "residual", "timing", "closed_form_diff"])
 
 
 def _measurements(system: System, point: str):

@@ -34,6 +34,7 @@ class Setup:
         metrics: descriptive metrics known at build time (gains, stack, model notes), added to the run's.
         simulate: other keyword arguments of :func:`rnsqp.sim.loop.simulate` (``rate_hz``, ``log_every``...).
         context: what the scenario's ``metrics``/``figures`` need from the build (a task, a law, a monitor).
+        signals: the log signals (keys or group prefixes) to plot with ``out`` (None: every signal).
         full_length: set by :meth:`Scenario.run`: True for the scenario's own (full-length) duration.
     """
 
@@ -45,6 +46,7 @@ class Setup:
     metrics: dict = field(default_factory=dict)
     simulate: dict = field(default_factory=dict)
     context: Any = None
+    signals: Sequence[str] | None = None
     full_length: bool = False
 
 
@@ -109,7 +111,7 @@ class Scenario:
         if out is not None:
             out = Path(out)
             run.save(out)
-            run.plot(out)
+            run.plot(out, signals=None if setup.signals is None else list(setup.signals))
             if self.figures is not None:
                 self.figures(run, setup, out)
         return run

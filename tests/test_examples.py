@@ -47,3 +47,14 @@ def test_humanoid_balance_example():
     assert held["nan_ticks"] == 0 and held["infeasible_ticks"] == 0
     assert held["sole_tilt_max_deg"] < 5.0 and held["com_offset_final_m"] < 0.01
     assert ex.main(80.0)["sole_tilt_max_deg"] > 10.0
+
+
+def test_wiping_hand_example():
+    # The cleaning robot's ball hand slides 30 mm down the wall pressing 5 N. MuJoCo's contact force on the
+    # ball, averaged after the 0.3 s force ramp and the 0.5 s start, is within 5 % of 5 N (measured 4.99 N: the
+    # soft contact's sink is damped by the contact's kd); the ball centre ends within 1 mm of 30 mm lower
+    # (measured 30.0 mm; the line's own minimum-jerk end is reached at 2.5 s).
+    out = _load("wiping_hand").main(2.5)
+    assert out["nan_ticks"] == 0
+    assert abs(out["normal_force_mean_N"] - 5.0) < 0.25
+    assert abs(out["drop_m"] - 0.030) < 1e-3
