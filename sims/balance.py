@@ -247,7 +247,8 @@ def build_push(plant: Plant, controller: str, push_N: float, abort: bool = False
     parts = make_controller(plant, controller, system, abort_deg=TILT_LIMIT_DEG if abort else None)
     push = SitePush(system, plant.push_body, plant.push_site, push_profile(push_N, plant.push_dir))
     mon = BoxSoleMonitor(system, plant, push, parts, CONTACT_MIN_N, COP_FILTER_S)
-    return Setup(system, parts.ctrl, settled_state(plant), [push], mon, context=mon)
+    return Setup(system, parts.ctrl, settled_state(plant), [push], mon, context=mon,
+                 signals=("tau", "residual", "timing"))
 
 
 def run_push(plant: Plant, controller: str, push_N: float, duration: float | None = None, progress: bool = False,

@@ -210,7 +210,8 @@ def build_push(controller: str, push_N: float, abort: bool = False) -> Setup:
     dist = Disturbance(PUSH_BODY, lambda t: (push.force(t), np.zeros(3)), t0=push.t0, t1=push.t1)
     described = {"push_N": push_N, "push_body": PUSH_BODY, "push_direction": list(PUSH_DIR), "push_t0_s": PUSH_T0,
                  "push_duration_s": PUSH_DURATION, "push_ramp_s": PUSH_RAMP}
-    return Setup(system, parts.ctrl, settled_state(), [dist], mon, metrics=described, context=mon)
+    return Setup(system, parts.ctrl, settled_state(), [dist], mon, metrics=described, context=mon,
+                 signals=("tau", "residual", "timing", "sole_tilt_deg", "cop_margin_m"))
 
 
 def run_push(controller: str, push_N: float, duration: float | None = None, progress: bool = False,
