@@ -11,9 +11,6 @@ Eq. 18 (:class:`~rnsqp.laws.reactionless.BaseAccelerationLaw`) during a null-spa
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Callable
 
 import mujoco
 import numpy as np
@@ -25,13 +22,12 @@ from rnsqp.laws.reactionless import BaseAccelerationLaw, ReactionlessLaw
 from rnsqp.laws.references import SineSpeed, SmoothRamp
 from rnsqp.laws.vector_field import FixedDirectionField, ReactionlessVectorField
 from rnsqp.rns import coupling, reactionless_vector_field
-from rnsqp.sim.loop import simulate
 from rnsqp.sim.metrics import base_attitude_deg, settling_time
 from rnsqp.sim.record import Run
 from rnsqp.system import State, System
 from rnsqp.tasks import BaseAttitude, JointAcceleration, Reactionless
 
-from .scenario import Scenario
+from .scenario import Scenario, Setup
 
 CONTROLLERS = ("qp", "closed-form", "none")
 SPEED = 0.6  # rad/s: joint-speed norm of space-attitude's null-space motion (as tests/test_reactionless_mujoco.py)
@@ -58,41 +54,37 @@ ETS7_SWING = SineSpeed(0.6, 2 * math.pi * 1.5 / (2 * 0.6))  # joint excursion 1.
 
 
 # ---- the scenarios -----------------------------------------------------------------------------
-@dataclass
-class _Setup:
-    system: System
-    controller: object
-    state: State
-    metrics: dict = field(default_factory=dict)
-    tool: int = -1
+def _reactionless_build(robot: str, partition_name: str):
+    """build() of space-arm7 / space-ets7: the joints follow the reactionless vector field (``none``: one joint)."""
 
+    def build(controller: str) -> Setup:
+        system = rnsqp.load(robot)
+        p = system.partition(partition_name)
+        state = system.keyframe()
+        swing = swing_profile if robot == "space-arm7" else ETS7_SWING
+        metrics = {"partition": partition_name, "rns_dim_full": system.nu - 6, "rns_dim_orientation": system.nu - 3,
+                   "swing_speed_rad_s": swing.speed, "swing_period_s": swing.period, "kv_per_s": KV}
+        if controller == "none":
+            # the plain joint motion closest to the reactionless one: the joint with the largest share of the
+            # initial reactionless direction n_bm (j7 on space-arm7, ~99%) alone, same signed speed profile
+            dyn = system.dynamics(state.q, state.v)
+            n = reactionless_vector_field(coupling(dyn, p, with_derivative=False).M_bm,
+                                          previous=initial_direction(system, p, robot))
+            k = int(np.argmax(np.abs(n)))
+            d = np.zeros(p.n_active)
+            d[k] = np.sign(n[k])
+            ctrl = Controller(system, JointAcceleration(FixedDirectionField(p.active, d, KV, swing), name="joint_velocity"))
+            joint = system.joint_names[[i for i, sl in enumerate(system.dof_slices.values()) if sl.start == p.active[k]][0]]
+            metrics["none_motion"] = (f"plain joint-velocity loop on joint {joint} alone (the largest component, "
+                                      f"{abs(n[k]):.3f}, of the initial reactionless direction), same speed profile, no RNS level")
+        else:
+            # start toward the side with the most joint range: on space-arm7 that is j7 decreasing (from 0.6 rad)
+            vf = ReactionlessVectorField(p, KV, swing, initial=initial_direction(system, p, robot))
+            ctrl = Controller(system, Reactionless(p) / JointAcceleration(vf, name="ddtheta_a"),
+                              closed_form=ReactionlessLaw(p, vf), mode=controller)
+        return Setup(system, ctrl, state, on_tick=_tool_logger(system), metrics=metrics)
 
-def _reactionless_setup(robot: str, partition_name: str, controller: str) -> _Setup:
-    system = rnsqp.load(robot)
-    p = system.partition(partition_name)
-    state = system.keyframe()
-    swing = swing_profile if robot == "space-arm7" else ETS7_SWING
-    metrics = {"partition": partition_name, "rns_dim_full": system.nu - 6, "rns_dim_orientation": system.nu - 3,
-               "swing_speed_rad_s": swing.speed, "swing_period_s": swing.period, "kv_per_s": KV}
-    if controller == "none":
-        # the plain joint motion closest to the reactionless one: the joint with the largest share of the
-        # initial reactionless direction n_bm (j7 on space-arm7, ~99%) alone, same signed speed profile
-        dyn = system.dynamics(state.q, state.v)
-        n = reactionless_vector_field(coupling(dyn, p, with_derivative=False).M_bm,
-                                      previous=initial_direction(system, p, robot))
-        k = int(np.argmax(np.abs(n)))
-        d = np.zeros(p.n_active)
-        d[k] = np.sign(n[k])
-        ctrl = Controller(system, JointAcceleration(FixedDirectionField(p.active, d, KV, swing), name="joint_velocity"))
-        joint = system.joint_names[[i for i, sl in enumerate(system.dof_slices.values()) if sl.start == p.active[k]][0]]
-        metrics["none_motion"] = (f"plain joint-velocity loop on joint {joint} alone (the largest component, "
-                                  f"{abs(n[k]):.3f}, of the initial reactionless direction), same speed profile, no RNS level")
-        return _Setup(system, ctrl, state, metrics)
-    # start toward the side with the most joint range: on space-arm7 that is j7 decreasing (from 0.6 rad)
-    vf = ReactionlessVectorField(p, KV, swing, initial=initial_direction(system, p, robot))
-    stack = Reactionless(p) / JointAcceleration(vf, name="ddtheta_a")
-    ctrl = Controller(system, stack, closed_form=ReactionlessLaw(p, vf), mode=controller)
-    return _Setup(system, ctrl, state, metrics)
+    return build
 
 
 def initial_direction(system: System, p, robot: str) -> np.ndarray | None:
@@ -122,44 +114,14 @@ def _path_length(x: np.ndarray) -> float:
     return float(np.sum(np.linalg.norm(np.diff(x, axis=0), axis=1))) if len(x) > 1 else 0.0
 
 
-def _finish(run: Run, scenario: str, setup: _Setup, out: Path | None) -> Run:
-    run.metrics["scenario"] = scenario
-    run.metrics.update(setup.metrics)
-    if out is not None:
-        out = Path(out)
-        run.save(out)
-        run.plot(out)
-    return run
-
-
-def _run_reactionless(scenario: str, robot: str, partition: str, controller: str, duration: float,
-                      out: Path | None, progress: bool) -> Run:
-    if controller not in CONTROLLERS:
-        raise ValueError(f"scenario {scenario!r}: controller must be one of {CONTROLLERS}, got {controller!r}")
-    setup = _reactionless_setup(robot, partition, controller)
-    run = simulate(setup.system, setup.controller, duration, state=setup.state, on_tick=_tool_logger(setup.system),
-                   progress=progress, controller_name=controller)
+def reactionless_metrics(run: Run, setup: Setup) -> dict:
+    """Base attitude change [deg] (MuJoCo's base quaternion; logged as ``base_attitude_deg``) and tool travel [m]."""
     att = base_attitude_deg(setup.system, run.log["qpos"])
     run.log["base_attitude_deg"] = att
-    run.metrics["base_attitude_max_deg"] = float(np.nanmax(att)) if att.size else None
-    run.metrics["base_attitude_final_deg"] = float(att[-1]) if att.size else None
-    run.metrics["ee_travel_m"] = _path_length(run.log["tool_pos"])
-    run.metrics["ee_displacement_m"] = float(np.linalg.norm(run.log["tool_pos"][-1] - run.log["tool_pos"][0]))
-    return _finish(run, scenario, setup, out)
-
-
-def run_space_arm7(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                   progress: bool = True) -> Run:
-    """S1, 7-DOF arm, full spatial RNS (dimension 1): reactionless motion of the end-effector."""
-    return _run_reactionless("space-arm7", "space-arm7", "base", controller, DURATIONS["space-arm7"] if duration is None
-                             else duration, out, progress)
-
-
-def run_space_ets7(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                   progress: bool = True) -> Run:
-    """S1, ETS-VII-class 6-DOF arm, orientation-only RNS (dimension 3): reactionless motion for the attitude."""
-    return _run_reactionless("space-ets7", "space-ets7", "attitude", controller, DURATIONS["space-ets7"] if duration is None
-                             else duration, out, progress)
+    tool = run.log["tool_pos"]
+    return {"base_attitude_max_deg": float(np.nanmax(att)) if att.size else None,
+            "base_attitude_final_deg": float(att[-1]) if att.size else None,
+            "ee_travel_m": _path_length(tool), "ee_displacement_m": float(np.linalg.norm(tool[-1] - tool[0]))}
 
 
 def rotated_home(system: System, angle_deg: float, axis: np.ndarray) -> tuple[State, np.ndarray]:
@@ -175,13 +137,8 @@ def rotated_home(system: System, angle_deg: float, axis: np.ndarray) -> tuple[St
     return State(q=q, v=st.v.copy()), R_home_world
 
 
-def run_space_attitude(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                       progress: bool = True) -> Run:
-    """S1, 7-DOF arm: a 1 deg base attitude error removed by Eq. 18's pseudoinverse component."""
-    scenario = "space-attitude"
-    if controller not in CONTROLLERS:
-        raise ValueError(f"scenario {scenario!r}: controller must be one of {CONTROLLERS}, got {controller!r}")
-    duration = DURATIONS[scenario] if duration is None else duration
+def build_attitude(controller: str) -> Setup:
+    """space-attitude: a 1 deg base attitude error removed by Eq. 18 (``none``: the motion, no attitude feedback)."""
     system = rnsqp.load("space-arm7")
     p = system.partition("attitude")
     state, R_home = rotated_home(system, ATT_ERROR_DEG, ATT_AXIS)
@@ -201,51 +158,31 @@ def run_space_attitude(controller: str = "qp", duration: float | None = None, ou
         R = (f.placement * pin.XYZQUATToSE3(st.q[f.qadr : f.qadr + 7])).rotation
         return {"attitude_error_deg": math.degrees(np.linalg.norm(pin.log3(R_home.T @ R)))}
 
-    setup = _Setup(system, ctrl, state, metrics)
-    run = simulate(system, setup.controller, duration, state=state, on_tick=on_tick, progress=progress,
-                   controller_name=controller)
+    return Setup(system, ctrl, state, on_tick=on_tick, metrics=metrics)
+
+
+def attitude_metrics(run: Run, setup: Setup) -> dict:
+    """The attitude error [deg]: initial, final, max, and its settling time to 1% of the initial (None if never)."""
     err = run.log["attitude_error_deg"]
-    run.metrics["attitude_error_initial_deg"] = float(err[0])
-    run.metrics["base_attitude_final_deg"] = float(err[-1])
-    run.metrics["attitude_error_max_deg"] = float(np.nanmax(err))
     settled = np.abs(err) <= 0.01 * err[0]
     # settling: last time the error is outside 1% of its initial value (to zero); None if never inside
-    run.metrics["attitude_settling_time_s"] = (settling_time(run.t, err, 0.01, final=0.0) if settled[-1] else None)
-    run.metrics["attitude_settled"] = bool(settled[-1])
-    return _finish(run, scenario, setup, out)
+    return {"attitude_error_initial_deg": float(err[0]), "base_attitude_final_deg": float(err[-1]),
+            "attitude_error_max_deg": float(np.nanmax(err)),
+            "attitude_settling_time_s": settling_time(run.t, err, 0.01, final=0.0) if settled[-1] else None,
+            "attitude_settled": bool(settled[-1])}
 
 
-DURATIONS = {"space-arm7": 16.0, "space-ets7": 8.0, "space-attitude": 4.0}  # s, full-length runs
-QUICK_DURATIONS = {"space-arm7": 1.0, "space-ets7": 1.0, "space-attitude": 2.0}  # s, `report --quick`
-
-# the issue's targets, for the report: metric -> (description, check(metrics_by_controller) -> bool | None)
-TARGETS = {
-    "space-arm7": {
-        "ee_travel_m": ">= 0.10 m (qp)",
-        "base_attitude_max_deg": "<= 1e-3 deg (qp); none for comparison",
-    },
-    "space-ets7": {
-        "ee_travel_m": "reported",
-        "base_attitude_max_deg": "<= 1e-3 deg (qp); none for comparison",
-    },
-    "space-attitude": {
-        "attitude_error_initial_deg": "1 deg",
-        "attitude_settling_time_s": "reported (1% of initial)",
-        "base_attitude_final_deg": "<= 0.01 deg (1% of 1 deg)",
-    },
-}
-
-
-def _space(name: str, robot: str, fn: Callable, description: str) -> Scenario:
-    return Scenario.legacy(name, robot, CONTROLLERS, fn, DURATIONS[name], QUICK_DURATIONS[name],
-                    description, TARGETS[name])
-
-
+_REACTIONLESS_TARGET = "<= 1e-3 deg (qp); none for comparison"
 SCENARIOS = [
-    _space("space-arm7", "space-arm7", run_space_arm7,
-           "S1: 7-DOF arm, full spatial RNS (dim 1), reactionless end-effector motion (Eq. 13)"),
-    _space("space-ets7", "space-ets7", run_space_ets7,
-           "S1: ETS-VII-class 6-DOF arm, orientation-only RNS (dim 3)"),
-    _space("space-attitude", "space-arm7", run_space_attitude,
-           "S1: 1 deg base attitude error removed by Eq. 18 during a null-space motion"),
+    Scenario("space-arm7", "space-arm7", CONTROLLERS, 16.0, 1.0, build=_reactionless_build("space-arm7", "base"),
+             metrics=reactionless_metrics,
+             description="S1: 7-DOF arm, full spatial RNS (dim 1), reactionless end-effector motion (Eq. 13)",
+             targets={"ee_travel_m": ">= 0.10 m (qp)", "base_attitude_max_deg": _REACTIONLESS_TARGET}),
+    Scenario("space-ets7", "space-ets7", CONTROLLERS, 8.0, 1.0, build=_reactionless_build("space-ets7", "attitude"),
+             metrics=reactionless_metrics, description="S1: ETS-VII-class 6-DOF arm, orientation-only RNS (dim 3)",
+             targets={"ee_travel_m": "reported", "base_attitude_max_deg": _REACTIONLESS_TARGET}),
+    Scenario("space-attitude", "space-arm7", CONTROLLERS, 4.0, 2.0, build=build_attitude, metrics=attitude_metrics,
+             description="S1: 1 deg base attitude error removed by Eq. 18 during a null-space motion",
+             targets={"attitude_error_initial_deg": "1 deg", "attitude_settling_time_s": "reported (1% of initial)",
+                      "base_attitude_final_deg": "<= 0.01 deg (1% of 1 deg)"}),
 ]
