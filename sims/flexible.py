@@ -11,7 +11,7 @@ Eq. 23 is needed: docs/systems/S2-flexible-base.md and docs/systems/S3-macro-min
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
@@ -24,14 +24,13 @@ from rnsqp.laws.modes import (BaseModel, base_model, dominant_mode, eq24_mode, e
                               modal_gain)
 from rnsqp.laws.references import SineSquaredSwing
 from rnsqp.rns import coupling, reactionless_vector_field
-from rnsqp.sim.loop import simulate
 from rnsqp.sim.metrics import decay_amplitude, settling_time
 from rnsqp.sim.record import Run, sibling_runs
 from rnsqp.system import State, System
 from rnsqp.tasks import Posture, Reactionless
 from rnsqp.tasks.centered_damping import CenteredInertialDamping
 
-from .scenario import Scenario
+from .scenario import Scenario, Setup
 
 CONTROLLERS = ("qp", "closed-form", "none")
 
@@ -55,7 +54,7 @@ MM_SWING_PERIOD_S = 4.0
 MM_AMPLITUDE_AT_S = 10.0  # issue: amplitude at 10 s over the initial
 
 
-# ---- flexible-base: design and run ----------------------------------------------------------------
+# ---- flexible-base: design, build, metrics -----------------------------------------------------------
 @dataclass
 class FlexibleBaseDesign:
     """Everything chosen for flexible-base (computed from the model at home; see the module doc)."""
@@ -91,22 +90,13 @@ def flexible_base_design(system: System, partition) -> FlexibleBaseDesign:
                               X0=X0, mode=dominant_mode(model, X0))
 
 
-@dataclass
-class _Setup:
-    system: System
-    partition: object
-    controller: object
-    state: State
-    task: CenteredInertialDamping | None
-    metrics: dict = field(default_factory=dict)
+def build_flexible_base(controller: str, initial=None) -> Setup:
+    """S2: the base released from a 1-deg rocking deflection; damping injection by the arm (Eqs. 22–24).
 
-
-def _check_controller(scenario: str, controller: str) -> None:
-    if controller not in CONTROLLERS:
-        raise ValueError(f"scenario {scenario!r}: controller must be one of {CONTROLLERS}, got {controller!r}")
-
-
-def _flexible_setup(controller: str, initial=None) -> tuple[_Setup, FlexibleBaseDesign]:
+    ``initial``: another initial base deflection (bx by bz [m], brx bry brz [rad], from the equilibrium),
+    e.g. ``[0.01, 0, 0, 0, math.radians(1), 0]`` (1 cm and 1 deg: it also excites the sway mode, which lies
+    in the weak directions of M_bm and is left undamped). ``context``: the :class:`FlexibleBaseDesign`.
+    """
     system = rnsqp.load("flexible-base")
     p = system.partition("base")
     des = flexible_base_design(system, p)
@@ -120,43 +110,23 @@ def _flexible_setup(controller: str, initial=None) -> tuple[_Setup, FlexibleBase
     posture = Posture(kp=POSTURE_KP, kd=POSTURE_KD)
     metrics = {"partition": "base", "posture_kp_per_s2": POSTURE_KP, "posture_kd_per_s": POSTURE_KD}
     if controller == "none":
-        ctrl = Controller(system, posture)
         metrics["none_motion"] = "arm held at home by the posture PD alone, no damping injection"
-        return _Setup(system, p, ctrl, state, None, metrics), des
+        return Setup(system, Controller(system, posture), state, metrics=metrics, context=des)
     task = CenteredInertialDamping(p, des.G_b, rank=FB_RANK, equilibrium=des.model.E, centering=FB_CENTERING)
     ctrl = Controller(system, task / posture, closed_form=DampingInjectionLaw(task, posture, des.G_b), mode=controller)
     metrics.update({"rank": FB_RANK, "centering_kp_per_s2": FB_CENTERING[0], "centering_kd_per_s": FB_CENTERING[1],
                     "delta_zeta_nominal": FB_DELTA_ZETA, "damped_modes": list(FB_DAMPED_MODES)})
-    return _Setup(system, p, ctrl, state, task, metrics), des
+
+    def on_tick(t, state, command, data):  # the coupling's singular values of each tick (the rank-r gap)
+        return {} if task.last_singular_values is None else {"coupling_sv": task.last_singular_values.copy()}
+
+    return Setup(system, ctrl, state, on_tick=on_tick, metrics=metrics, context=des)
 
 
-def _sv_logger(task: CenteredInertialDamping | None):
-    """Log the coupling's singular values of each tick (the rank-r gap)."""
-    return lambda t, state, command, data: ({} if task is None or task.last_singular_values is None
-                                            else {"coupling_sv": task.last_singular_values.copy()})
-
-
-def run_flexible_base(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                      progress: bool = True, initial=None) -> Run:
-    """S2: the base released from a 1-deg rocking deflection; damping injection by the arm (Eqs. 22–24).
-
-    ``initial``: another initial base deflection (bx by bz [m], brx bry brz [rad], from the equilibrium),
-    e.g. ``[0.01, 0, 0, 0, math.radians(1), 0]`` (1 cm and 1 deg: it also excites the sway mode, which lies
-    in the weak directions of M_bm and is left undamped).
-    """
-    scenario = "flexible-base"
-    _check_controller(scenario, controller)
-    duration = DURATIONS[scenario] if duration is None else duration
-    setup, des = _flexible_setup(controller, initial)
-    system = setup.system
-    run = simulate(system, setup.controller, duration, state=setup.state, on_tick=_sv_logger(setup.task),
-                   progress=progress, controller_name=controller)
-    _flexible_metrics(run, setup, des, controller)
-    return _finish(run, scenario, setup, out)
-
-
-def _flexible_metrics(run: Run, setup: _Setup, des: FlexibleBaseDesign, controller: str) -> None:
-    system, p, model, m = setup.system, setup.partition, des.model, run.metrics
+def flexible_base_metrics(run: Run, setup: Setup) -> dict:
+    """Deflection, Eq. 24's prediction and the measured damping ratio, settling (module doc); logs the deflections."""
+    system, des, m = setup.system, setup.context, {}
+    p, model = system.partition("base"), des.model
     b, a = list(p.base), list(p.active)
     q = run.log["q"]
     X = q[:, b]
@@ -167,12 +137,12 @@ def _flexible_metrics(run: Run, setup: _Setup, des: FlexibleBaseDesign, controll
     run.log["base_deflection_from_equilibrium"] = Y / FB_SCALE
     e, eY = np.linalg.norm(X / FB_SCALE, axis=1), np.linalg.norm(Y / FB_SCALE, axis=1)
     run.log["deflection_norm"] = e
-    G = des.G_b if controller != "none" else np.zeros_like(des.G_b)
+    G = des.G_b if run.controller_name != "none" else np.zeros_like(des.G_b)
     f24, z24, z_all = eq24_mode(model, G, des.mode)
     m.update({
         "base_deflection_initial_cm_deg": (des.X0 / FB_SCALE).tolist(),
         "deflection": (f"first (rocking) mode shape scaled to {FB_TILT_DEG:g} deg of tilt about y, from the static equilibrium"
-                       if np.allclose(des.X0, flexible_base_deflection(model)) else "given (run_flexible_base(initial=...))"),
+                       if np.allclose(des.X0, flexible_base_deflection(model)) else "given (parameter initial)"),
         "base_modes_hz": model.frequencies_hz.tolist(),
         "coupling_singular_values_home": des.coupling_singular_values.tolist(),
         "G_b": G.tolist(),
@@ -204,9 +174,10 @@ def _flexible_metrics(run: Run, setup: _Setup, des: FlexibleBaseDesign, controll
     if "coupling_sv" in run.log:
         sv = run.log["coupling_sv"]
         m["coupling_sv_gap_min"] = float(np.nanmin(sv[:, FB_RANK - 1] / sv[:, FB_RANK]))  # s_r / s_(r+1) over the run
+    return m
 
 
-# ---- macro-mini: design and run --------------------------------------------------------------------
+# ---- macro-mini: design, build, metrics --------------------------------------------------------------
 def swing_direction(system: System, partition) -> np.ndarray:
     """Unit vector of ker M_Mm at home: the projection of (1, ..., 1) onto the RNS (any kernel vector would do)."""
     st = system.keyframe()
@@ -219,7 +190,11 @@ def macro_mini_gain(model: BaseModel) -> np.ndarray:
     return modal_gain(model, MM_DELTA_ZETA)
 
 
-def _macro_setup(controller: str) -> tuple[_Setup, BaseModel]:
+def build_macro_mini(controller: str) -> Setup:
+    """S3: macro vibration from a 2-mrad deflection damped by the mini arm (Eq. 27) during a reactionless swing.
+
+    ``context``: the macro joints' linear model (:class:`BaseModel`).
+    """
     system = rnsqp.load("macro-mini")
     p = system.partition("macro")
     model = base_model(system, p)
@@ -233,38 +208,26 @@ def _macro_setup(controller: str) -> tuple[_Setup, BaseModel]:
     metrics = {"partition": "macro", "swing_amplitude_rad": MM_SWING_RAD, "swing_period_s": MM_SWING_PERIOD_S,
                "swing_direction": swing.direction.tolist(), "posture_kp_per_s2": POSTURE_KP, "posture_kd_per_s": POSTURE_KD}
     if controller == "none":
-        ctrl = Controller(system, Reactionless(p) / posture)
         metrics["none_motion"] = "the same swing through the RNS (zero imposed force on the macro joints), no damping injection"
-        return _Setup(system, p, ctrl, state, None, metrics), model
+        return Setup(system, Controller(system, Reactionless(p) / posture), state, metrics=metrics, context=model)
     G = macro_mini_gain(model)
     task = CenteredInertialDamping(p, G, centering=MM_CENTERING)
     ctrl = Controller(system, task / posture, closed_form=DampingInjectionLaw(task, posture, G, macro=True), mode=controller)
     metrics.update({"centering_kp_per_s2": MM_CENTERING[0], "centering_kd_per_s": MM_CENTERING[1],
                     "delta_zeta_nominal": list(MM_DELTA_ZETA)})
-    return _Setup(system, p, ctrl, state, task, metrics), model
+    return Setup(system, ctrl, state, metrics=metrics, context=model)
 
 
-def run_macro_mini(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                   progress: bool = True) -> Run:
-    """S3: macro vibration from a 2-mrad deflection damped by the mini arm (Eq. 27) during a reactionless swing."""
-    scenario = "macro-mini"
-    _check_controller(scenario, controller)
-    duration = DURATIONS[scenario] if duration is None else duration
-    setup, model = _macro_setup(controller)
-    run = simulate(setup.system, setup.controller, duration, state=setup.state, progress=progress,
-                   controller_name=controller)
-    _macro_metrics(run, setup, model, controller)
-    return _finish(run, scenario, setup, out)
-
-
-def _macro_metrics(run: Run, setup: _Setup, model: BaseModel, controller: str) -> None:
-    system, p, m = setup.system, setup.partition, run.metrics
+def macro_mini_metrics(run: Run, setup: Setup) -> dict:
+    """Macro deflection [mrad], its amplitude at 10 s and settling, the mini arm's effort (module doc)."""
+    system, model, m = setup.system, setup.context, {}
+    p = system.partition("macro")
     b, a = list(p.base), list(p.active)
     qM = run.log["q"][:, b]
     run.log["macro_deflection_mrad"] = 1e3 * qM
     nrm = 1e3 * np.linalg.norm(qM, axis=1)
     run.log["macro_deflection_norm_mrad"] = nrm
-    G = macro_mini_gain(model) if controller != "none" else np.zeros((len(b), len(b)))
+    G = macro_mini_gain(model) if run.controller_name != "none" else np.zeros((len(b), len(b)))
     z24 = eq24_modes(model, G)[1]
     period = 2 * math.pi / model.omega.min()  # the slowest macro mode (3.3 s)
     m.update({
@@ -293,6 +256,7 @@ def _macro_metrics(run: Run, setup: _Setup, model: BaseModel, controller: str) -
     res = run.log.get("residual/swing")
     if res is not None:
         m["swing_residual_median"] = float(np.nanmedian(res))
+    return m
 
 
 # ---- output ----------------------------------------------------------------------------------------
@@ -340,36 +304,24 @@ def plot_comparison(scenario: str, runs: Mapping[str, object], path: str | Path)
     return path
 
 
-def _finish(run: Run, scenario: str, setup: _Setup, out: Path | None) -> Run:
-    run.metrics["scenario"] = scenario
-    run.metrics.update(setup.metrics)
-    if out is not None:
-        out = Path(out)
-        run.save(out)
-        run.plot(out)
-        # comparison with the sibling runs of the other controllers, when they exist (out/<scenario>-<c>/)
-        runs = {c: r for c, r in sibling_runs(out, scenario, CONTROLLERS).items() if c != run.controller_name}
-        runs[run.controller_name] = run
-        plot_comparison(scenario, dict(sorted(runs.items(), key=lambda kv: CONTROLLERS.index(kv[0]))),
-                        out / "comparison.png")
-    return run
+def figures(run: Run, setup: Setup, out: Path) -> None:
+    """``comparison.png``: this run with the sibling runs of the other controllers, when they exist (out/../<scenario>-<c>/)."""
+    scenario = run.metrics["scenario"]
+    runs = {c: r for c, r in sibling_runs(out, scenario, CONTROLLERS).items() if c != run.controller_name}
+    runs[run.controller_name] = run
+    plot_comparison(scenario, dict(sorted(runs.items(), key=lambda kv: CONTROLLERS.index(kv[0]))), out / "comparison.png")
 
-
-DURATIONS = {"flexible-base": 15.0, "macro-mini": 12.0}  # s: none settles in ~12.4 s; amplitude at 10 s (+ half a period)
-QUICK_DURATIONS = {"flexible-base": 2.0, "macro-mini": 2.0}
-
-TARGETS = {
-    "flexible-base": {"damping_ratio_predicted": "Eq. 24 with the chosen G_b (dominant mode)",
-                      "damping_ratio_measured": "within 10% of predicted", "settling_time_s": "5% band; >= 5x shorter than none"},
-    "macro-mini": {"macro_amplitude_ratio_10s": "<= 10% of the none value", "settling_time_s": "5% band (reported)",
-                   "mini_joint_speed_peak_rad_s": "reported", "mini_torque_peak_Nm": "reported"},
-}
 
 SCENARIOS = [
-    Scenario.legacy("flexible-base", "flexible-base", CONTROLLERS, run_flexible_base, DURATIONS["flexible-base"],
-             QUICK_DURATIONS["flexible-base"], "S2: flexible base released from a 1-deg rocking deflection, damping injection (Eqs. 22-24)",
-             TARGETS["flexible-base"]),
-    Scenario.legacy("macro-mini", "macro-mini", CONTROLLERS, run_macro_mini, DURATIONS["macro-mini"],
-             QUICK_DURATIONS["macro-mini"], "S3: macro vibration damped by the mini arm (Eq. 27) during a reactionless swing",
-             TARGETS["macro-mini"]),
+    # flexible-base 15 s: none settles in ~12.4 s; macro-mini 12 s: the amplitude at 10 s (+ half a period)
+    Scenario("flexible-base", "flexible-base", CONTROLLERS, 15.0, 2.0, build=build_flexible_base,
+             metrics=flexible_base_metrics, figures=figures,
+             description="S2: flexible base released from a 1-deg rocking deflection, damping injection (Eqs. 22-24)",
+             targets={"damping_ratio_predicted": "Eq. 24 with the chosen G_b (dominant mode)",
+                      "damping_ratio_measured": "within 10% of predicted",
+                      "settling_time_s": "5% band; >= 5x shorter than none"}),
+    Scenario("macro-mini", "macro-mini", CONTROLLERS, 12.0, 2.0, build=build_macro_mini, metrics=macro_mini_metrics,
+             figures=figures, description="S3: macro vibration damped by the mini arm (Eq. 27) during a reactionless swing",
+             targets={"macro_amplitude_ratio_10s": "<= 10% of the none value", "settling_time_s": "5% band (reported)",
+                      "mini_joint_speed_peak_rad_s": "reported", "mini_torque_peak_Nm": "reported"}),
 ]
