@@ -11,7 +11,7 @@ docs/systems/S4-upper-body.md.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import mujoco
@@ -23,7 +23,6 @@ from rnsqp.laws.compensation import CompensationLaw
 from rnsqp.laws.equilibrium import QuasiStatic
 from rnsqp.laws.modes import axis_damping_gain, axis_damping_ratio
 from rnsqp.rns import pinv
-from rnsqp.sim.loop import simulate
 from rnsqp.sim.record import Run, sibling_runs
 from rnsqp.system import State, System
 from rnsqp.trajectory import MinJerkLine
@@ -31,7 +30,7 @@ from rnsqp.tasks import CompensatingSubsystem, EndLinkMotion, Posture
 from rnsqp.tasks.nullspace_posture import NullSpacePosture
 from rnsqp.tasks.static_balance import StaticBalance
 
-from .scenario import Scenario
+from .scenario import Scenario, Setup
 
 CONTROLLERS = ("qp", "closed-form", "none", "qp-balance")
 ROBOT = "upper-body"
@@ -53,15 +52,6 @@ ZETA_TARGET = 0.3  # damping ratio of each base mode with Eq. 30's G_c injected 
 
 
 # ---- the scenarios -----------------------------------------------------------------------------
-@dataclass
-class _Setup:
-    system: System
-    controller: Controller
-    reference: MinJerkLine
-    state: State
-    metrics: dict = field(default_factory=dict)
-
-
 def start_state(system: System) -> State:
     """The reach's start: right hand REACH_M behind its home position, everything else at home, at rest,
     the base at the static equilibrium of that posture (so nothing moves before the reach; why not home:
@@ -98,10 +88,8 @@ def hand_reference(system: System, state: State) -> MinJerkLine:
     return MinJerkLine(p0, p0 + REACH_M * REACH_DIR, REACH_TIME_S, t0=REACH_T0_S)
 
 
-def build(scenario: str, controller: str) -> _Setup:
-    """Robot, stack, closed form and controller of one scenario and controller."""
-    if controller not in CONTROLLERS:
-        raise ValueError(f"scenario {scenario!r}: controller must be one of {CONTROLLERS}, got {controller!r}")
+def build(scenario: str, controller: str) -> Setup:
+    """Robot, stack, closed form and controller of one scenario and controller (``context``: the hand's reference)."""
     pname = {"upper-body": "compensate-left", "upper-body-torso": "compensate-left-torso"}[scenario]
     system = rnsqp.load(ROBOT)
     p = system.partition(pname)
@@ -128,7 +116,7 @@ def build(scenario: str, controller: str) -> _Setup:
         hold = Posture(at_start(TORSO + LEFT), kp=HOLD_KP, kd=HOLD_KD, joints=TORSO + LEFT, name="hold_torso_left")
         ctrl = Controller(system, (hand + hold) / right_posture)
         metrics["none_motion"] = "same hand reach; torso and left arm held by a posture PD; no compensation"
-        return _Setup(system, ctrl, ref, state, metrics)
+        return _setup(system, ctrl, ref, state, metrics)
     if pname == "compensate-left":
         hold = Posture(at_start(TORSO), kp=HOLD_KP, kd=HOLD_KD, joints=TORSO, name="hold_torso")
         level1 = hand + hold
@@ -151,7 +139,7 @@ def build(scenario: str, controller: str) -> _Setup:
     law = CompensationLaw(system, p, r, hand, comp, _pd(right_posture), _pd(comp_posture), hold=hold, balance=balance)
     metrics["static_balance"] = balance is not None
     ctrl = Controller(system, stack, mode="closed-form" if controller == "closed-form" else "qp", closed_form=law)
-    return _Setup(system, ctrl, ref, state, metrics)
+    return _setup(system, ctrl, ref, state, metrics)
 
 
 def _pd(posture: Posture):
@@ -159,35 +147,26 @@ def _pd(posture: Posture):
     return lambda ctx: Posture.rows(posture, ctx).b
 
 
-def _mj_indices(system: System):
-    m = system.mj_model
-    qadr = [int(m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)]) for j in BASE]
-    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, HAND)
-    return qadr, sid
-
-
-def _run(scenario: str, controller: str, duration: float | None, out, progress: bool) -> Run:
-    setup = build(scenario, controller)
-    system, ref = setup.system, setup.reference
-    duration = DURATIONS[scenario] if duration is None else duration
-    qadr, sid = _mj_indices(system)
+def _setup(system: System, ctrl: Controller, ref: MinJerkLine, state: State, metrics: dict) -> Setup:
+    """The run logs MuJoCo's hand site and the reference of each tick."""
+    sid = mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_SITE, HAND)
 
     def on_tick(t, st, command, data):
         return {"hand_pos": data.site_xpos[sid].copy(), "hand_ref": ref.sample(t)[0]}
 
-    run = simulate(system, setup.controller, duration, state=setup.state, on_tick=on_tick, progress=progress,
-                   controller_name=controller)
-    _metrics(run, system, ref, qadr)
-    return _finish(run, scenario, setup, out)
+    return Setup(system, ctrl, state, on_tick=on_tick, metrics=metrics, context=ref)
 
 
-def _metrics(run: Run, system: System, ref: MinJerkLine, qadr) -> None:
+def reach_metrics(run: Run, setup: Setup) -> dict:
     """Scenario keys from the MuJoCo log (module doc); writes base_* signals into run.log.
 
     Base deflection = base (pitch, roll) measured in MuJoCo minus its value at t = 0 (the start is the
     static equilibrium of the start posture); its norm over the two axes in degrees. Quasi-static sag =
     the equilibrium base angles of each measured joint posture (:class:`QuasiStatic`), same reference.
     """
+    system, m = setup.system, {}
+    qadr = [int(system.mj_model.jnt_qposadr[mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_JOINT, j)])
+            for j in BASE]
     qpos = run.log["qpos"]
     base = qpos[:, qadr]
     qs = QuasiStatic(system, BASE)
@@ -198,7 +177,6 @@ def _metrics(run: Run, system: System, ref: MinJerkLine, qadr) -> None:
     run.log["base_deflection_deg"], run.log["base_static_sag_deg"] = defl, sag
     norm = np.linalg.norm(defl, axis=1)
     err = np.linalg.norm(run.log["hand_pos"] - run.log["hand_ref"], axis=1)
-    m = run.metrics
     m["base_deflection_peak_deg"] = float(np.max(norm))
     m["base_pitch_peak_deg"] = float(np.max(np.abs(defl[:, 0])))
     m["base_roll_peak_deg"] = float(np.max(np.abs(defl[:, 1])))
@@ -214,18 +192,12 @@ def _metrics(run: Run, system: System, ref: MinJerkLine, qadr) -> None:
     for group, joints in (("torso", TORSO), ("left_arm", LEFT), ("right_arm", RIGHT)):
         idx = [system.dof_slices[j].start for j in joints]  # hinges: q index = v index in this model
         m[f"{group}_excursion_max_rad"] = float(np.max(np.abs(q[:, idx] - q[0, idx])))
+    return m
 
 
-def _finish(run: Run, scenario: str, setup: _Setup, out) -> Run:
-    run.metrics["scenario"] = scenario
-    run.metrics.update(setup.metrics)
-    if out is not None:
-        out = Path(out)
-        run.save(out)
-        run.plot(out, signals=["q", "v", "tau", "residual", "timing", "closed_form_diff"]
-                 if run.metrics.get("qp_vs_closed_form_max") is not None else ["q", "v", "tau", "residual", "timing"])
-        plot_comparison(out, scenario)
-    return run
+def reach_figures(run: Run, setup: Setup, out: Path) -> list[Path]:
+    """``base_compare.png`` and ``hand_path.png``: this run and its siblings (:func:`plot_comparison`)."""
+    return plot_comparison(out, run.metrics["scenario"])
 
 
 def plot_comparison(out: Path, scenario: str) -> list[Path]:
@@ -290,21 +262,6 @@ def plot_comparison(out: Path, scenario: str) -> list[Path]:
     return paths
 
 
-def run_upper_body(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                   progress: bool = True) -> Run:
-    """S4: the right hand reaches; the left arm compensates (Eq. 30), torso held."""
-    return _run("upper-body", controller, duration, out, progress)
-
-
-def run_upper_body_torso(controller: str = "qp", duration: float | None = None, out: Path | None = None,
-                         progress: bool = True) -> Run:
-    """S4: the right hand reaches; torso and left arm compensate (Eq. 30)."""
-    return _run("upper-body-torso", controller, duration, out, progress)
-
-
-DURATIONS = {"upper-body": 3.0, "upper-body-torso": 3.0}  # s: reach 0.1–1.1 s, then ~2 s of base settling
-QUICK_DURATIONS = {"upper-body": 1.2, "upper-body-torso": 1.2}  # s: the whole reach
-
 _TARGETS = {
     "base_deflection_peak_deg": "<= 20% of none (raw, from the start; static sag included)",
     "base_deflection_dynamic_peak_deg": "<= 20% of none (about the quasi-static sag of the posture)",
@@ -318,10 +275,14 @@ TARGETS = {
     "upper-body-torso": {**_TARGETS, "degree_of_redundancy": "8"},
 }
 
+
+def _scenario(name: str, description: str) -> Scenario:
+    # 3 s: reach 0.1–1.1 s, then ~2 s of base settling; quick 1.2 s: the whole reach
+    return Scenario(name, ROBOT, CONTROLLERS, 3.0, 1.2, build=partial(build, name), metrics=reach_metrics,
+                    figures=reach_figures, description=description, targets=TARGETS[name])
+
+
 SCENARIOS = [
-    Scenario.legacy("upper-body", ROBOT, CONTROLLERS, run_upper_body, DURATIONS["upper-body"], QUICK_DURATIONS["upper-body"],
-             "S4: right hand reaches 20 cm in 1 s; the left arm compensates (Eq. 30), torso held", TARGETS["upper-body"]),
-    Scenario.legacy("upper-body-torso", ROBOT, CONTROLLERS, run_upper_body_torso, DURATIONS["upper-body-torso"],
-             QUICK_DURATIONS["upper-body-torso"],
-             "S4: right hand reaches 20 cm in 1 s; torso and left arm compensate (Eq. 30)", TARGETS["upper-body-torso"]),
+    _scenario("upper-body", "S4: right hand reaches 20 cm in 1 s; the left arm compensates (Eq. 30), torso held"),
+    _scenario("upper-body-torso", "S4: right hand reaches 20 cm in 1 s; torso and left arm compensate (Eq. 30)"),
 ]

@@ -11,16 +11,17 @@ import pytest
 
 import rnsqp
 from rnsqp.sims import flexible as F
+from rnsqp.sims.registry import SCENARIOS
 
 
 @pytest.fixture(scope="module")
 def fb():
-    return {c: F.run_flexible_base(c, duration=2.5, progress=False) for c in ("qp", "none")}
+    return {c: SCENARIOS["flexible-base"].run(c, duration=2.5, progress=False) for c in ("qp", "none")}
 
 
 @pytest.fixture(scope="module")
 def mm():
-    return {c: F.run_macro_mini(c, duration=2.5, progress=False) for c in ("qp", "none")}
+    return {c: SCENARIOS["macro-mini"].run(c, duration=2.5, progress=False) for c in ("qp", "none")}
 
 
 def test_flexible_base_design_is_meaningful_and_the_equilibrium_shift_agrees_with_mujoco():
@@ -88,7 +89,7 @@ def test_flexible_base_settles_and_the_arm_comes_back(fb):
 
 
 def test_flexible_base_closed_form_controller_follows_the_same_path(fb):
-    cf_run = F.run_flexible_base("closed-form", duration=1.0, progress=False)
+    cf_run = SCENARIOS["flexible-base"].run("closed-form", duration=1.0, progress=False)
     n = len(cf_run.t)
     a, b = cf_run.log["base_deflection"], fb["qp"].log["base_deflection"][:n]
     # the two send the same torques to ~1e-13 relative: the MuJoCo paths agree far below the 1e-3 deg of

@@ -8,12 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from rnsqp.sims import space
+from rnsqp.sims.registry import SCENARIOS
 
 
 @pytest.fixture(scope="module")
 def arm7():
-    return {c: space.run_space_arm7(c, duration=1.0, progress=False) for c in ("qp", "none")}
+    return {c: SCENARIOS["space-arm7"].run(c, duration=1.0, progress=False) for c in ("qp", "none")}
 
 
 def test_space_arm7_reactionless_keeps_the_base_still(arm7):
@@ -38,12 +38,12 @@ def test_space_arm7_qp_agrees_with_the_closed_form(arm7):
 
 
 def test_space_arm7_closed_form_controller_is_reactionless_too():
-    m = space.run_space_arm7("closed-form", duration=0.5, progress=False).metrics
+    m = SCENARIOS["space-arm7"].run("closed-form", duration=0.5, progress=False).metrics
     assert m["nan_ticks"] == 0 and m["base_attitude_max_deg"] < 1e-3
 
 
 def test_space_ets7_orientation_rns_keeps_the_attitude():
-    m = space.run_space_ets7("qp", duration=1.0, progress=False).metrics
+    m = SCENARIOS["space-ets7"].run("qp", duration=1.0, progress=False).metrics
     print(f"\nets7: base attitude max {m['base_attitude_max_deg']:.2e} deg, tool travel {m['ee_travel_m']:.3f} m")
     assert m["rns_dim_orientation"] == 3 and m["rns_dim_full"] == 0
     assert m["nan_ticks"] == 0
@@ -55,7 +55,7 @@ def test_space_ets7_orientation_rns_keeps_the_attitude():
 
 
 def test_space_attitude_error_is_removed():
-    run = space.run_space_attitude("qp", duration=1.0, progress=False)
+    run = SCENARIOS["space-attitude"].run("qp", duration=1.0, progress=False)
     m = run.metrics
     err = run.log["attitude_error_deg"]
     print(f"\nattitude error {err[0]:.3f} -> {err[-1]:.4f} deg in 1 s")

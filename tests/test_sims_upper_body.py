@@ -12,6 +12,7 @@ import rnsqp
 from rnsqp.controller import Controller
 from rnsqp.laws.equilibrium import QuasiStatic
 from rnsqp.sims import upper_body as ub
+from rnsqp.sims.registry import SCENARIOS
 from rnsqp.tasks import Posture
 from rnsqp.tasks.nullspace_posture import NullSpacePosture
 from rnsqp.tasks.static_balance import StaticBalance
@@ -21,13 +22,13 @@ DUR = 1.0
 
 @pytest.fixture(scope="module")
 def none_run():
-    # the `none` stack does not depend on the scenario (build() makes the same one for both): one run serves both
-    return ub.run_upper_body("none", duration=DUR, progress=False)
+    # the `none` stack does not depend on the scenario (ub.build makes the same one for both): one run serves both
+    return SCENARIOS["upper-body"].run("none", duration=DUR, progress=False)
 
 
 @pytest.fixture(scope="module")
 def left_run():
-    return ub.run_upper_body("qp", duration=DUR, progress=False)
+    return SCENARIOS["upper-body"].run("qp", duration=DUR, progress=False)
 
 
 def _show(name, m):
@@ -92,7 +93,7 @@ def test_qp_equals_eq30_and_closed_form_controller_makes_the_same_motion(left_ru
     # nothing binds (no limits in the file); the stack's rows define Eq. 30's point uniquely: round-off only
     assert not m["binding_ticks"]
     assert m["qp_vs_closed_form_max"] is not None and m["qp_vs_closed_form_max"] < 1e-8
-    cf_run = ub.run_upper_body("closed-form", duration=0.3, progress=False)
+    cf_run = SCENARIOS["upper-body"].run("closed-form", duration=0.3, progress=False)
     n = len(cf_run.t)
     dq = np.max(np.abs(cf_run.log["q"] - left_run.log["q"][:n]))
     print(f"\nclosed-form vs qp controller, 0.3 s in MuJoCo: max |q difference| {dq:.1e} rad")
@@ -102,7 +103,7 @@ def test_qp_equals_eq30_and_closed_form_controller_makes_the_same_motion(left_ru
 
 
 def test_torso_and_left_arm_compensation(none_run):
-    run = ub.run_upper_body_torso("qp", duration=DUR, progress=False)
+    run = SCENARIOS["upper-body-torso"].run("qp", duration=DUR, progress=False)
     m, none = run.metrics, none_run.metrics
     _show("upper-body-torso qp", m)
     assert m["degree_of_redundancy"] == 8 and m["nan_ticks"] == 0 and m["infeasible_ticks"] == 0
@@ -114,7 +115,7 @@ def test_torso_and_left_arm_compensation(none_run):
 
 
 def test_static_balance_keeps_the_spring_load(none_run):
-    run = ub.run_upper_body("qp-balance", duration=DUR, progress=False)
+    run = SCENARIOS["upper-body"].run("qp-balance", duration=DUR, progress=False)
     m, none = run.metrics, none_run.metrics
     _show("upper-body qp-balance", m)
     assert m["nan_ticks"] == 0 and m["qp_vs_closed_form_max"] < 1e-8

@@ -17,7 +17,6 @@ import math
 
 import pytest
 
-from rnsqp.sims import flexible as F
 from rnsqp.sims.registry import SCENARIOS
 
 pytestmark = pytest.mark.slow
@@ -123,7 +122,7 @@ FB_ISSUE_DEFLECTION = [0.01, 0.0, 0.0, 0.0, math.radians(1.0), 0.0]  # bx 1 cm, 
                                        "the sway modes it excites lie in M_bm's weak directions (see issue 10)")
 def test_flexible_base_settles_5x_faster_from_the_issues_1cm_1deg_deflection(full):
     """The same >= 5x settling target from the issue's initial deflection, bx 1 cm + bry 1 deg."""
-    kw = dict(fn=F.run_flexible_base, initial=FB_ISSUE_DEFLECTION)
+    kw = dict(fn=SCENARIOS["flexible-base"].run, initial=FB_ISSUE_DEFLECTION)
     qp = full("flexible-base", "qp", "1cm+1deg", **dict(kw))
     none = full("flexible-base", "none", "1cm+1deg", **dict(kw))
     _healthy(qp)
