@@ -305,11 +305,12 @@ def plot_comparison(scenario: str, runs: Mapping[str, object], path: str | Path)
 
 
 def figures(run: Run, setup: Setup, out: Path) -> None:
-    """``comparison.png``: this run with the sibling runs of the other controllers, when they exist (out/../<scenario>-<c>/)."""
+    """``comparison.png``: this run and the sibling runs of the other controllers that exist (out/../<scenario>-<c>/)."""
     scenario = run.metrics["scenario"]
     runs = {c: r for c, r in sibling_runs(out, scenario, CONTROLLERS).items() if c != run.controller_name}
     runs[run.controller_name] = run
-    plot_comparison(scenario, dict(sorted(runs.items(), key=lambda kv: CONTROLLERS.index(kv[0]))), out / "comparison.png")
+    runs = dict(sorted(runs.items(), key=lambda kv: CONTROLLERS.index(kv[0])))
+    plot_comparison(scenario, runs, out / "comparison.png")
 
 
 SCENARIOS = [
@@ -321,7 +322,8 @@ SCENARIOS = [
                       "damping_ratio_measured": "within 10% of predicted",
                       "settling_time_s": "5% band; >= 5x shorter than none"}),
     Scenario("macro-mini", "macro-mini", CONTROLLERS, 12.0, 2.0, build=build_macro_mini, metrics=macro_mini_metrics,
-             figures=figures, description="S3: macro vibration damped by the mini arm (Eq. 27) during a reactionless swing",
+             figures=figures,
+             description="S3: macro vibration damped by the mini arm (Eq. 27) during a reactionless swing",
              targets={"macro_amplitude_ratio_10s": "<= 10% of the none value", "settling_time_s": "5% band (reported)",
                       "mini_joint_speed_peak_rad_s": "reported", "mini_torque_peak_Nm": "reported"}),
 ]

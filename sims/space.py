@@ -11,6 +11,7 @@ Eq. 18 (:class:`~rnsqp.laws.reactionless.BaseAccelerationLaw`) during a null-spa
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import mujoco
 import numpy as np
@@ -54,37 +55,33 @@ ETS7_SWING = SineSpeed(0.6, 2 * math.pi * 1.5 / (2 * 0.6))  # joint excursion 1.
 
 
 # ---- the scenarios -----------------------------------------------------------------------------
-def _reactionless_build(robot: str, partition_name: str):
-    """build() of space-arm7 / space-ets7: the joints follow the reactionless vector field (``none``: one joint)."""
-
-    def build(controller: str) -> Setup:
-        system = rnsqp.load(robot)
-        p = system.partition(partition_name)
-        state = system.keyframe()
-        swing = swing_profile if robot == "space-arm7" else ETS7_SWING
-        metrics = {"partition": partition_name, "rns_dim_full": system.nu - 6, "rns_dim_orientation": system.nu - 3,
-                   "swing_speed_rad_s": swing.speed, "swing_period_s": swing.period, "kv_per_s": KV}
-        if controller == "none":
-            # the plain joint motion closest to the reactionless one: the joint with the largest share of the
-            # initial reactionless direction n_bm (j7 on space-arm7, ~99%) alone, same signed speed profile
-            dyn = system.dynamics(state.q, state.v)
-            n = reactionless_vector_field(coupling(dyn, p, with_derivative=False).M_bm,
-                                          previous=initial_direction(system, p, robot))
-            k = int(np.argmax(np.abs(n)))
-            d = np.zeros(p.n_active)
-            d[k] = np.sign(n[k])
-            ctrl = Controller(system, JointAcceleration(FixedDirectionField(p.active, d, KV, swing), name="joint_velocity"))
-            joint = system.joint_names[[i for i, sl in enumerate(system.dof_slices.values()) if sl.start == p.active[k]][0]]
-            metrics["none_motion"] = (f"plain joint-velocity loop on joint {joint} alone (the largest component, "
-                                      f"{abs(n[k]):.3f}, of the initial reactionless direction), same speed profile, no RNS level")
-        else:
-            # start toward the side with the most joint range: on space-arm7 that is j7 decreasing (from 0.6 rad)
-            vf = ReactionlessVectorField(p, KV, swing, initial=initial_direction(system, p, robot))
-            ctrl = Controller(system, Reactionless(p) / JointAcceleration(vf, name="ddtheta_a"),
-                              closed_form=ReactionlessLaw(p, vf), mode=controller)
-        return Setup(system, ctrl, state, on_tick=_tool_logger(system), metrics=metrics)
-
-    return build
+def build_reactionless(robot: str, partition_name: str, controller: str) -> Setup:
+    """space-arm7 / space-ets7: the joints follow the reactionless vector field (``none``: one joint alone)."""
+    system = rnsqp.load(robot)
+    p = system.partition(partition_name)
+    state = system.keyframe()
+    swing = swing_profile if robot == "space-arm7" else ETS7_SWING
+    metrics = {"partition": partition_name, "rns_dim_full": system.nu - 6, "rns_dim_orientation": system.nu - 3,
+               "swing_speed_rad_s": swing.speed, "swing_period_s": swing.period, "kv_per_s": KV}
+    if controller == "none":
+        # the plain joint motion closest to the reactionless one: the joint with the largest share of the
+        # initial reactionless direction n_bm (j7 on space-arm7, ~99%) alone, same signed speed profile
+        dyn = system.dynamics(state.q, state.v)
+        n = reactionless_vector_field(coupling(dyn, p, with_derivative=False).M_bm,
+                                      previous=initial_direction(system, p, robot))
+        k = int(np.argmax(np.abs(n)))
+        d = np.zeros(p.n_active)
+        d[k] = np.sign(n[k])
+        ctrl = Controller(system, JointAcceleration(FixedDirectionField(p.active, d, KV, swing), name="joint_velocity"))
+        joint = system.joint_names[[i for i, sl in enumerate(system.dof_slices.values()) if sl.start == p.active[k]][0]]
+        metrics["none_motion"] = (f"plain joint-velocity loop on joint {joint} alone (the largest component, "
+                                  f"{abs(n[k]):.3f}, of the initial reactionless direction), same speed profile, no RNS level")
+    else:
+        # start toward the side with the most joint range: on space-arm7 that is j7 decreasing (from 0.6 rad)
+        vf = ReactionlessVectorField(p, KV, swing, initial=initial_direction(system, p, robot))
+        ctrl = Controller(system, Reactionless(p) / JointAcceleration(vf, name="ddtheta_a"),
+                          closed_form=ReactionlessLaw(p, vf), mode=controller)
+    return Setup(system, ctrl, state, on_tick=_tool_logger(system), metrics=metrics)
 
 
 def initial_direction(system: System, p, robot: str) -> np.ndarray | None:
@@ -173,13 +170,15 @@ def attitude_metrics(run: Run, setup: Setup) -> dict:
 
 
 _REACTIONLESS_TARGET = "<= 1e-3 deg (qp); none for comparison"
+# durations [s]: full-length run, then `run all --quick`
 SCENARIOS = [
-    Scenario("space-arm7", "space-arm7", CONTROLLERS, 16.0, 1.0, build=_reactionless_build("space-arm7", "base"),
-             metrics=reactionless_metrics,
+    Scenario("space-arm7", "space-arm7", CONTROLLERS, 16.0, 1.0,
+             build=partial(build_reactionless, "space-arm7", "base"), metrics=reactionless_metrics,
              description="S1: 7-DOF arm, full spatial RNS (dim 1), reactionless end-effector motion (Eq. 13)",
              targets={"ee_travel_m": ">= 0.10 m (qp)", "base_attitude_max_deg": _REACTIONLESS_TARGET}),
-    Scenario("space-ets7", "space-ets7", CONTROLLERS, 8.0, 1.0, build=_reactionless_build("space-ets7", "attitude"),
-             metrics=reactionless_metrics, description="S1: ETS-VII-class 6-DOF arm, orientation-only RNS (dim 3)",
+    Scenario("space-ets7", "space-ets7", CONTROLLERS, 8.0, 1.0,
+             build=partial(build_reactionless, "space-ets7", "attitude"), metrics=reactionless_metrics,
+             description="S1: ETS-VII-class 6-DOF arm, orientation-only RNS (dim 3)",
              targets={"ee_travel_m": "reported", "base_attitude_max_deg": _REACTIONLESS_TARGET}),
     Scenario("space-attitude", "space-arm7", CONTROLLERS, 4.0, 2.0, build=build_attitude, metrics=attitude_metrics,
              description="S1: 1 deg base attitude error removed by Eq. 18 during a null-space motion",
