@@ -154,7 +154,8 @@ def _setup(system: System, ctrl: Controller, ref: MinJerkLine, state: State, met
     def on_tick(t, st, command, data):
         return {"hand_pos": data.site_xpos[sid].copy(), "hand_ref": ref.sample(t)[0]}
 
-    return Setup(system, ctrl, state, on_tick=on_tick, metrics=metrics, context=ref)
+    return Setup(system, ctrl, state, on_tick=on_tick, metrics=metrics, context=ref,
+                 signals=["q", "v", "tau", "residual", "timing", "closed_form_diff"])
 
 
 def reach_metrics(run: Run, setup: Setup) -> dict:
