@@ -20,6 +20,7 @@ import numpy as np
 from rnsqp.controller import Controller
 from rnsqp.laws.endlink import Eq37Law, NullSpaceDamping
 from rnsqp.sim.loop import simulate
+from rnsqp.sim.metrics import finite_max
 from rnsqp.sim.probes import contacts_world
 from rnsqp.sim.record import Run
 from rnsqp.sim.variant import model_variant
@@ -35,7 +36,6 @@ from rnsqp.tasks.sliding_contact import Plane, SlidingContact
 from rnsqp.tasks.sliding_contact_feedforward import FeedforwardSlidingContact
 
 from . import cleaning_report as report
-from .cleaning_report import finite_max
 from .scenario import Scenario, Setup
 
 ROBOT = "cleaning"

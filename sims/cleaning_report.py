@@ -8,7 +8,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from rnsqp.sim.metrics import base_attitude_deg
+from rnsqp.sim.metrics import base_attitude_deg, finite_max, finite_min, finite_rms
 from rnsqp.sim.record import Run
 from rnsqp.system import System
 
@@ -25,25 +25,6 @@ def foot_motion(system: System, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarra
         yaw[i] = math.degrees(math.atan2(R[3], R[0]))
     slip = np.linalg.norm(qpos[:, a : a + 2] - qpos[0, a : a + 2], axis=1) * 1e3
     return tilt, yaw - yaw[0], slip
-
-
-def finite_rms(x) -> float | None:
-    """RMS of the finite entries (None: none finite); finite_min, finite_max likewise."""
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    return float(np.sqrt(np.mean(x**2))) if x.size else None
-
-
-def finite_min(x) -> float | None:
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    return float(np.min(x)) if x.size else None
-
-
-def finite_max(x) -> float | None:
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    return float(np.max(x)) if x.size else None
 
 
 def metrics(run: Run, system: System, line, plane, force_ref, transient: float, t_ramp: float, settle: float,

@@ -107,3 +107,22 @@ def decay_amplitude(t: np.ndarray, signal: np.ndarray, t_at: float, period: floa
     if not np.any(sel):
         raise ValueError(f"decay_amplitude: no sample within one period ({T:g} s) of t = {t_at:g} s")
     return float(np.max(np.abs(x[sel])))
+
+
+def finite_rms(x) -> float | None:
+    """RMS of the finite entries (None: none finite); finite_min, finite_max likewise."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x**2))) if x.size else None
+
+
+def finite_min(x) -> float | None:
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return float(np.min(x)) if x.size else None
+
+
+def finite_max(x) -> float | None:
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return float(np.max(x)) if x.size else None
