@@ -153,6 +153,8 @@ class _LiftedSole(EndLinkMotion):
 def make_controller(plant: Plant, controller: str, system: System | None = None,
                     abort_deg: float | None = None) -> Parts:
     """The controller of a scenario (``qp``, ``closed-form`` or ``none``), see docs/systems/S6-balance.md."""
+    if controller not in CONTROLLERS:
+        raise ValueError(f"scenario {plant.scenario!r}: controller must be one of {CONTROLLERS}, got {controller!r}")
     system = system or rnsqp.load(plant.robot)
     guard = FallGuard(system, plant.tilt_joint, GIVE_UP_DEG, abort_deg)
     if controller == "none":

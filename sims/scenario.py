@@ -56,7 +56,6 @@ class Scenario:
 
     ``duration`` None in :meth:`run` is the full-length run (``duration_s``); ``quick_duration_s`` is what
     ``rnsqp run all --quick`` uses. ``targets``: metric key -> the target as text (for the report table).
-    ``legacy_run``: a scenario module not yet written as build/metrics/figures gives its own run function.
     """
 
     name: str
@@ -64,30 +63,17 @@ class Scenario:
     controllers: tuple[str, ...]
     duration_s: float
     quick_duration_s: float
-    build: Callable[..., Setup] | None = None
+    build: Callable[..., Setup]
     metrics: Callable[[Run, Setup], dict] | None = None
     figures: Callable[[Run, Setup, Path], Any] | None = None
     description: str = ""
     targets: dict = field(default_factory=dict)
-    legacy_run: Callable[..., Run] | None = None
-
-    def __post_init__(self):
-        if (self.build is None) == (self.legacy_run is None):
-            raise ValueError(f"scenario {self.name!r}: give build (and metrics, figures) or legacy_run, one of them")
-
-    @classmethod
-    def legacy(cls, name: str, robot: str, controllers: tuple[str, ...], run: Callable[..., Run], duration_s: float,
-               quick_duration_s: float, description: str = "", targets: dict | None = None) -> "Scenario":
-        """A scenario module that still writes its own run function (being rewritten as build/metrics/figures)."""
-        return cls(name, robot, tuple(controllers), duration_s, quick_duration_s, description=description,
-                   targets=dict(targets or {}), legacy_run=run)
 
     @property
     def parameters(self) -> tuple[str, ...]:
         """Keyword parameters a run takes beyond the controller (a sweep's ``[grid.params]``)."""
-        fn = self.build if self.build is not None else self.legacy_run
         skip = {"controller", "duration", "out", "progress"}
-        return tuple(p for p in inspect.signature(fn).parameters if p not in skip)
+        return tuple(p for p in inspect.signature(self.build).parameters if p not in skip)
 
     def run(self, controller: str = "qp", duration: float | None = None, out: str | Path | None = None,
             progress: bool = True, **params) -> Run:
@@ -97,8 +83,6 @@ class Scenario:
         unknown = set(params) - set(self.parameters)
         if unknown:
             raise ValueError(f"scenario {self.name!r} takes no parameter {sorted(unknown)} (takes: {list(self.parameters)})")
-        if self.legacy_run is not None:
-            return self.legacy_run(controller=controller, duration=duration, out=out, progress=progress, **params)
         setup = self.build(controller, **params)
         setup.full_length = duration is None
         run = simulate(setup.system, setup.controller, self.duration_s if duration is None else duration,

@@ -128,6 +128,8 @@ class Parts:
 
 def make_controller(controller: str, system: System | None = None) -> Parts:
     """The scenario's controller, ``qp`` or ``none`` (docs/systems/S6-balance.md)."""
+    if controller not in CONTROLLERS:
+        raise ValueError(f"Talos balance: controller must be one of {CONTROLLERS}, got {controller!r}")
     system = system or load_talos()
     cs = contacts(system)
     if controller == "none":
