@@ -55,7 +55,8 @@ def verdicts(name: str, metrics: dict[str, dict], quick: bool) -> list[Verdict]:
     return [evaluate(t, metrics, quick) for t in claim.targets] if claim else []
 
 
-def _fmt(x) -> str:
+def format_value(x, digits: int = 4) -> str:
+    """A metric as the reports print it: ``digits`` significant digits, exponent outside [1e-3, 1e4)."""
     if x is None:
         return "–"
     if isinstance(x, bool):
@@ -65,7 +66,7 @@ def _fmt(x) -> str:
     if isinstance(x, float):
         if not math.isfinite(x):
             return str(x)
-        return f"{x:.4g}" if (x == 0 or 1e-3 <= abs(x) < 1e4) else f"{x:.3e}"
+        return f"{x:.{digits}g}" if (x == 0 or 1e-3 <= abs(x) < 1e4) else f"{x:.{digits - 1}e}"
     if isinstance(x, (list, dict)):
         text = json.dumps(x)
         return text if len(text) < 60 else text[:57] + "..."
@@ -144,7 +145,7 @@ def _headline(name: str, vs: list[Verdict]) -> tuple[str, str, str]:
     if not vs:
         return "no claim", "–", "no entry in jobs/claims.py"
     v = vs[0]
-    return v.status, _fmt(v.value), v.detail if v.status in ("met", "missed") else v.target.text()
+    return v.status, format_value(v.value), v.detail if v.status in ("met", "missed") else v.target.text()
 
 
 def write_report(out: str | Path, quick: bool, failures: dict[str, str] | None = None, wall_s: float | None = None) -> Path:
@@ -210,7 +211,7 @@ def _section(out: Path, name: str, controllers: list[str], ms: dict[str, dict], 
     s.append("<table class='metrics'><tr><th>metric</th>" + "".join(f"<th>{esc(c)}</th>" for c in controllers) + "</tr>")
     for k in keys:
         note = " <small>(timing)</small>" if is_timing(k) else ""
-        s.append(f"<tr><td>{esc(k)}{note}</td>" + "".join(f"<td>{esc(_fmt(ms[c].get(k)))}</td>" for c in controllers) + "</tr>")
+        s.append(f"<tr><td>{esc(k)}{note}</td>" + "".join(f"<td>{esc(format_value(ms[c].get(k)))}</td>" for c in controllers) + "</tr>")
     s.append("</table>")
     for key, why in failures.items():
         if key.startswith(name + "/"):

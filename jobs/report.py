@@ -2,28 +2,19 @@
 
 from __future__ import annotations
 
-import math
 import sys
 import traceback
 from pathlib import Path
 
 from rnsqp.sims.registry import SCENARIOS
 
+from .html import format_value
+
 _CORE = ("duration_s", "ticks", "tick_us_median", "qp_vs_closed_form_max", "nan_ticks", "infeasible_ticks")
 
 
 def _fmt(x) -> str:
-    if x is None:
-        return "–"
-    if isinstance(x, bool):
-        return str(x)
-    if isinstance(x, int):
-        return str(x)
-    if isinstance(x, float):
-        if not math.isfinite(x):
-            return str(x)
-        return f"{x:.3g}" if (x == 0 or 1e-3 <= abs(x) < 1e4) else f"{x:.2e}"
-    return str(x)
+    return format_value(x, 3)
 
 
 def run_all(out: Path, quick: bool) -> int:

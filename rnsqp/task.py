@@ -57,11 +57,10 @@ class TickContext:
     dyn: Dynamics
     layout: Layout
     dt: float  # control period [s]
-    cache: dict[Any, Any] = field(default_factory=dict)  # deprecated free-form memo: use memo() or a named accessor
     limits: Any = None  # the controller's formulation.LimitTables (None: read from the System)
     _couplings: dict[int, Any] = field(default_factory=dict, repr=False)
     _endlinks: dict[str, Any] = field(default_factory=dict, repr=False)
-    _memo: dict[int, tuple[object, Any]] = field(default_factory=dict, repr=False)
+    _memo: dict[tuple[int, str], tuple[object, Any]] = field(default_factory=dict, repr=False)
 
     @property
     def t(self) -> float:
@@ -86,13 +85,15 @@ class TickContext:
             e = self._endlinks[model.link] = model.terms(self.state.q, self.state.v, self.dyn)
         return e
 
-    def memo(self, owner: object, compute: Callable[[], T]) -> T:
-        """``compute()`` once per tick for ``owner`` (a task, a contact, a contact set's tuple): what the owner's
+    def memo(self, owner: object, compute: Callable[[], T], part: str = "") -> T:
+        """``compute()`` once per tick for ``owner`` (a task, a contact, a contact set's list): what the owner's
         methods share on one tick (a contact's Jacobian used by its constraint, force map and torques). The key
-        is the owner itself, not a hand-typed tuple, so two owners never collide and a lookup cannot miss."""
-        got = self._memo.get(id(owner))
+        is the owner itself (plus ``part`` when one owner keeps several things, e.g. a subclass's own on top of
+        its base class's), not a hand-typed tuple, so two owners never collide and a lookup cannot miss."""
+        key = (id(owner), part)
+        got = self._memo.get(key)
         if got is None or got[0] is not owner:
-            got = self._memo[id(owner)] = (owner, compute())
+            got = self._memo[key] = (owner, compute())
         return got[1]
 
     def acc_rows(self, J: np.ndarray) -> np.ndarray:

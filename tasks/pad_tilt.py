@@ -45,19 +45,18 @@ class PadTilt(Contact):
 
     def tangents(self, ctx: TickContext) -> np.ndarray:
         """3 x 2 matrix [t1 t2] of world tangent axes (see the module doc); computed once per tick."""
-        key = ("pad_tilt_tangents", self.name)
-        Tt = ctx.cache.get(key)
-        if Tt is None:
-            y = ctx.dyn.frame_placement(self.frame).rotation[:, 1]
-            t1 = y - (self.n @ y) * self.n
-            norm = np.linalg.norm(t1)
-            if norm < 1e-6:
-                raise TaskError(f"contact {self.name!r}: the frame's y axis is normal to the plane; cannot define the pad axes")
-            t1 = t1 / norm
-            n = self.n
-            t2 = np.array([n[1] * t1[2] - n[2] * t1[1], n[2] * t1[0] - n[0] * t1[2], n[0] * t1[1] - n[1] * t1[0]])
-            Tt = ctx.cache[key] = np.column_stack([t1, t2])
-        return Tt
+        return ctx.memo(self, lambda: self._tangents(ctx), "tangents")
+
+    def _tangents(self, ctx: TickContext) -> np.ndarray:
+        y = ctx.dyn.frame_placement(self.frame).rotation[:, 1]
+        t1 = y - (self.n @ y) * self.n
+        norm = np.linalg.norm(t1)
+        if norm < 1e-6:
+            raise TaskError(f"contact {self.name!r}: the frame's y axis is normal to the plane; cannot define the pad axes")
+        t1 = t1 / norm
+        n = self.n
+        t2 = np.array([n[1] * t1[2] - n[2] * t1[1], n[2] * t1[0] - n[0] * t1[2], n[0] * t1[1] - n[1] * t1[0]])
+        return np.column_stack([t1, t2])
 
     def jacobian_transpose(self, ctx: TickContext) -> np.ndarray:
         return ctx.dyn.frame_jacobian(self.frame)[3:].T @ self.tangents(ctx)

@@ -102,21 +102,19 @@ class SlidingContact(Contact):
     # ---- geometry at the tick (cached: the QP, the tasks and the closed form share one tick) ------
     def geometry(self, ctx: TickContext) -> dict:
         """Point p, velocity dp (world), normal n, tangential velocity v_t, force direction d, Jacobian J (3 x nv)."""
-        key = ("sliding_contact", self.name)
-        g = ctx.cache.get(key)
-        if g is None:
-            dyn = ctx.dyn
-            p = dyn.frame_placement(self.frame).translation.copy()
-            J = dyn.frame_jacobian(self.frame)[:3]
-            drift = dyn.frame_drift(self.frame)[:3]
-            dp = J @ ctx.state.v
-            n = self.surface.normal(p)
-            v_t = dp - (n @ dp) * n
-            t_f = -v_t / np.sqrt(v_t @ v_t + self.slip_speed**2)
-            g = dict(p=p, dp=dp, J=J, drift=drift, n=n, v_t=v_t, d=n + self.mu * t_f, gap=self.surface.gap(p),
-                     curvature=float(dp @ self.surface.hessian(p) @ dp))
-            ctx.cache[key] = g
-        return g
+        return ctx.memo(self, lambda: self._geometry(ctx), "sliding geometry")
+
+    def _geometry(self, ctx: TickContext) -> dict:
+        dyn = ctx.dyn
+        p = dyn.frame_placement(self.frame).translation.copy()
+        J = dyn.frame_jacobian(self.frame)[:3]
+        drift = dyn.frame_drift(self.frame)[:3]
+        dp = J @ ctx.state.v
+        n = self.surface.normal(p)
+        v_t = dp - (n @ dp) * n
+        t_f = -v_t / np.sqrt(v_t @ v_t + self.slip_speed**2)
+        return dict(p=p, dp=dp, J=J, drift=drift, n=n, v_t=v_t, d=n + self.mu * t_f, gap=self.surface.gap(p),
+                    curvature=float(dp @ self.surface.hessian(p) @ dp))
 
     def normal_acceleration(self, ctx: TickContext) -> float:
         """The point's normal acceleration that keeps it on the surface: ``-dp^T H dp - kd g'`` [m/s^2]."""

@@ -34,12 +34,11 @@ class FeedforwardSlidingContact(SlidingContact):
         return np.asarray(v, float).reshape(3)
 
     def geometry(self, ctx: TickContext) -> dict:
-        key = ("sliding_contact_ff", self.name)
-        g = ctx.cache.get(key)
-        if g is None:
-            g = dict(super().geometry(ctx))
-            n, u = g["n"], self.planned_velocity(ctx)
-            u_t = u - (n @ u) * n
-            g["d"] = n - self.mu * u_t / np.sqrt(u_t @ u_t + self.slip_speed**2)
-            ctx.cache[key] = g
+        return ctx.memo(self, lambda: self._feedforward_geometry(ctx), "feedforward geometry")
+
+    def _feedforward_geometry(self, ctx: TickContext) -> dict:
+        g = dict(super().geometry(ctx))
+        n, u = g["n"], self.planned_velocity(ctx)
+        u_t = u - (n @ u) * n
+        g["d"] = n - self.mu * u_t / np.sqrt(u_t @ u_t + self.slip_speed**2)
         return g
