@@ -244,7 +244,7 @@ def _rows_probe(make_ctrl: Callable[[], Any]) -> Callable[[], Callable[[State], 
 
 
 def _s1_law(system: System):
-    """The S1 law of sims/space.py (Eq. 41's form on the reactionless vector field) for ``closed_form=``."""
+    """The S1 law of the space-arm7 scenario (Eq. 41's form on the reactionless vector field) for ``closed_form=``."""
     from rnsqp.laws.reactionless import ReactionlessLaw
     from rnsqp.laws.vector_field import ReactionlessVectorField
 
@@ -267,7 +267,7 @@ def s1_case(name: str, system: System, settings: Settings) -> Case:
     variants = {
         "qp": lambda: controller_runner("qp", make(), {"solver": str(default_solver())}),
         "closed-form": lambda: controller_runner("closed-form", make(mode="closed-form"),
-                                                 {"law": "S1 law of sims/space.py (Eq. 41 form, reactionless vector field)"}),
+                                                 {"law": "rnsqp.laws.reactionless.ReactionlessLaw (Eq. 41 form) on the reactionless vector field, as space-arm7"}),
         **{s: (lambda s=s: controller_runner(s, make(s), {"solver": s})) for s in ("proxsuite", "daqp", "osqp")},
     }
     states = moving_states(system, make(), settings.states)
@@ -289,7 +289,7 @@ def cleaning_case(settings: Settings) -> Case:
     variants = {
         "qp": lambda: controller_runner("qp", make(), {"solver": str(default_solver())}),
         "closed-form": lambda: controller_runner("closed-form", make("closed-form"),
-                                                 {"law": "Eq37Law of sims/cleaning.py", "solver": cleaning.SOLVER}),
+                                                 {"law": "rnsqp.laws.endlink.Eq37Law, as the cleaning scenario", "solver": cleaning.SOLVER}),
         **{s: (lambda s=s: controller_runner(s, make(solver=s), {"solver": s})) for s in ("proxsuite", "daqp", "osqp")},
     }
     states = moving_states(system, make(solver=cleaning.SOLVER), settings.states, joint_speed=0.0)

@@ -1,4 +1,4 @@
-"""``rnsqp bench``'s entry: the cases by name and the run (measurement machinery in :mod:`sims.bench`)."""
+"""``rnsqp bench``'s entry: the cases by name and the run (measurement machinery in :mod:`rnsqp.benchmarks.bench`)."""
 
 from __future__ import annotations
 

@@ -38,7 +38,7 @@ def cmd_list(_args: argparse.Namespace) -> int:
 
 def _scenarios() -> dict[str, list[str]]:
     try:
-        from rnsqp.sims import registry  # the CLI is the one engine module allowed to reach sims/
+        from rnsqp.sims import registry  # the CLI is the one engine module allowed to reach above it
     except ImportError:
         return {}
     return {name: list(s.controllers) for name, s in registry.SCENARIOS.items()}
@@ -92,9 +92,9 @@ def _csv(text: str | None) -> list[str] | None:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     try:
-        from rnsqp.benchmarks import bench, bench_run  # the CLI is the one engine module allowed to reach sims/
+        from rnsqp.benchmarks import bench, bench_run  # the CLI is the one engine module allowed to reach above it
     except ImportError as exc:
-        print(f"rnsqp bench needs the sims package next to rnsqp ({exc})", file=sys.stderr)
+        print(f"rnsqp bench needs rnsqp.benchmarks (benchmarks/) ({exc})", file=sys.stderr)
         return 2
     try:
         doc = bench_run.run_bench(_csv(args.cases), _csv(args.variants), quick=args.quick, json_path=args.json,

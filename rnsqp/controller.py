@@ -63,11 +63,12 @@ class Command:
     unmet: list[int] = field(default_factory=list)  # levels met only in least squares, numbered from 1 as
     # the stack reads (``levels[k].index == k + 1``; ``levels`` itself is a plain 0-based list)
     timing: dict[str, float] = field(default_factory=dict)  # seconds per part: dynamics, hard_rows, task_rows, solve, closed_form
-    saturated: list[str] = field(default_factory=list)  # actuators whose torque was clipped to its motor limit
+    saturated: list[str] = field(default_factory=list)  # actuators beyond their motor limit (clipped unless saturate=False)
     fallback: str | None = None  # what the tick did instead of the plain solve (see Controller._fallback)
     phase: str | None = None  # the controller's phase on this tick (None: a controller without phases)
     law_torque_gap: float | None = None  # max |tau_law - tau from the equation of motion| [N·m], for a law's own torques
     halted: bool = False  # zero torque, no solve (Controller.halt); ddq is None then
+    tau_plan: np.ndarray | None = None  # the plan's torques [N·m], before the hooks and the motor limits changed tau
 
     @property
     def status(self) -> list[tuple[int, str, float]]:
@@ -82,7 +83,8 @@ class LawResult:
     ``ddq``: as a bare law's return (an nu-vector, an nv-vector with NaN where the physics decides, or
     x = [dv; lambda]); ``tau``: the law's own torques in actuator order [N·m] (e.g. Eq. 38), sent in
     closed-form mode instead of those of the equation of motion; ``forces``: contact name -> the law's own
-    contact force (in the contact's frame and order), replacing the ones completed from the physics rows.
+    contact force (in the contact's frame and order), replacing the ones completed from the physics rows in the
+    command of a closed-form-mode tick.
     """
 
     ddq: np.ndarray
@@ -311,6 +313,7 @@ class Controller:
                 cmd.tau, cmd.ddq = cmd.closed_form_tau, cmd.closed_form_ddq
                 cmd.forces = forces
                 cmd.solve_time_s = timing["closed_form"]
+        cmd.tau_plan = cmd.tau.copy()
         for h in self.hooks:
             after = getattr(h, "after_step", None)
             if after is not None:

@@ -3,7 +3,7 @@
 MuJoCo simulates the robot file as written; the controller plans with a model whose every body has
 
     mass        m (1 + e_m),
-    CoM         c ⊙ (1 + e_c)       (each coordinate of the CoM in its joint's frame, so a CoM on a joint axis stays),
+    CoM         c ⊙ (1 + e_c)       (each coordinate of the CoM in its joint's frame: a zero coordinate stays zero),
     inertia     I_c (1 + e_I)       (rotational inertia about the CoM: one scale keeps it a valid inertia),
 
 with e_m, e_c (3) and e_I drawn uniformly in [-P/100, P/100] from a seeded generator, one draw per body in

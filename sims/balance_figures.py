@@ -1,6 +1,6 @@
 """Figures of the S6 balance scenarios (sims/balance.py): stick-figure snapshots and time series.
 
-``plant``: a :class:`sims.balance.Plant` (scenario, axis, sign, soles, push site and direction, liftleg).
+``plant``: a :class:`rnsqp.sims.balance.Plant` (scenario, axis, sign, soles, push site and direction, liftleg).
 """
 
 from __future__ import annotations

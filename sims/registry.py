@@ -1,5 +1,5 @@
 """The scenario registry: every module of sims/ (rnsqp.sims) that defines ``SCENARIOS`` (a list of
-:class:`~sims.scenario.Scenario`) is collected here, so a new scenario module registers itself.
+:class:`~rnsqp.sims.scenario.Scenario`) is collected here, so a new scenario module registers itself.
 """
 
 from __future__ import annotations

@@ -35,7 +35,8 @@ class Setup:
         simulate: other keyword arguments of :func:`rnsqp.sim.loop.simulate` (``rate_hz``, ``log_every``...).
         context: what the scenario's ``metrics``/``figures`` need from the build (a task, a law, a monitor).
         signals: the log signals (keys or group prefixes) to plot with ``out`` (None: every signal).
-        full_length: set by :meth:`Scenario.run`: True for the scenario's own (full-length) duration.
+        full_length: set by :meth:`Scenario.run`: True when no duration was given (the scenario's own, full-length
+            one; an explicit ``duration`` equal to it counts as not full length).
     """
 
     system: System

@@ -1,6 +1,6 @@
 """Inertial damping (Eqs. 22–23, 27) for a free vibration: conditioned rows, gravity-consistent deflection, centering.
 
-:class:`~tasks.damping.InertialDamping` imposes ``F_bm = G V_b`` on every base row (Eq. 22). Run as printed on
+:class:`~rnsqp.tasks.damping.InertialDamping` imposes ``F_bm = G V_b`` on every base row (Eq. 22). Run as printed on
 a flexible base released from a deflection, three things go wrong in MuJoCo (measured on ``flexible-base``
 and ``macro-mini``, sims/flexible.py):
 

@@ -8,8 +8,8 @@ Rows over ``x = [ddθ; f_c]``, for the chosen world directions S (k x 3) of the 
 
 with F_B the base force as the Lagrange multiplier of the fixed base and F_A the contact wrench on A
 (:class:`rnsqp.endlink.EndLinkTerms`, shared per tick through ``ctx.endlink``). The directions not in S (the contact normal of a motion/force task,
-Eq. 35's S-perp) are left to a contact and a :class:`~tasks.force.ContactForce`. The redundancy left
-over is resolved by :class:`~tasks.endlink_reactionless.EndLinkReactionless` at a lower level (Eq. 37's
+Eq. 35's S-perp) are left to a contact and a :class:`~rnsqp.tasks.force.ContactForce`. The redundancy left
+over is resolved by :class:`~rnsqp.tasks.endlink_reactionless.EndLinkReactionless` at a lower level (Eq. 37's
 null-space term; ``ddθ_a = 0`` gives the pseudoinverse solution, "no null-space motion").
 
 ``directions``: a (k x 3) array of world directions, or a callable ``ctx -> (k x 3)`` (e.g. the

@@ -3,7 +3,7 @@
 The paper's "dual-task" scenarios (Eqs. 18, 23 and the note closing Sect. 6.1) put a feedback term into the
 pseudoinverse component: the wanted imposed force depends on the measured state (attitude error, base
 velocity, coupling momentum), not on time alone. ``reference`` is a callable ``ctx -> F_ref`` (n_base values
-in the partition's base-row coordinates, N or N·m); with ``F_ref = 0`` the task is :class:`~tasks.rns.Reactionless`.
+in the partition's base-row coordinates, N or N·m); with ``F_ref = 0`` the task is :class:`~rnsqp.tasks.rns.Reactionless`.
 """
 
 from __future__ import annotations

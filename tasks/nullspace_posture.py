@@ -1,6 +1,6 @@
 """Posture projected onto the null space of a matrix over its own joints: ``P (ddq_j - a_pd) = 0``.
 
-``a_pd`` is :class:`~tasks.posture.Posture`'s PD acceleration and ``P = I - A^+ A`` the projector onto
+``a_pd`` is :class:`~rnsqp.tasks.posture.Posture`'s PD acceleration and ``P = I - A^+ A`` the projector onto
 ker A, where A is a matrix over the same joints, recomputed every tick:
 
 * ``NullSpacePosture.of_frame(frame, joints)``: A = the frame's world Jacobian (selected rows) over

@@ -1,7 +1,7 @@
 """The tilt part of a flat pad's sliding contact: the pad stays flat on a plane, the surface supplies the moments.
 
 A flat pad (a cleaning pad on a hand) pressed on a plane may slide along it and spin about its normal,
-but not tilt. Its normal force and friction are a :class:`~tasks.sliding_contact.SlidingContact` on the
+but not tilt. Its normal force and friction are a :class:`~rnsqp.tasks.sliding_contact.SlidingContact` on the
 pad's centre; this contact adds the rest:
 
   * constraint: the frame's angular acceleration about the two tangent axes t1, t2 of the plane is zero

@@ -1,6 +1,6 @@
 """Sliding contact: a point that stays on a surface but slides freely along it (normal-only constraint).
 
-The :class:`~tasks.contact.PointContact` keeps a point from accelerating in all three axes (a stuck
+The :class:`~rnsqp.tasks.contact.PointContact` keeps a point from accelerating in all three axes (a stuck
 contact). A hand that slides along a wall or around a cylinder needs the normal direction only:
 
   * constraint: the gap ``g(p)`` of the point to the surface does not accelerate,

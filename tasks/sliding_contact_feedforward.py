@@ -1,6 +1,6 @@
 """A sliding contact whose friction model opposes the *intended* sliding velocity (friction feedforward).
 
-:class:`~tasks.sliding_contact.SlidingContact` models kinetic Coulomb friction against the *measured*
+:class:`~rnsqp.tasks.sliding_contact.SlidingContact` models kinetic Coulomb friction against the *measured*
 tangential velocity. A contact that is stuck (static friction, velocity zero) then has no friction in the
 model, and a tracking task must first build up an error large enough to break it free. When the sliding
 velocity is planned (a hand wiping along a path), the friction to expect is the kinetic friction against

@@ -22,18 +22,23 @@ def test_each_inertial_parameter_moves_by_at_most_the_percentage_and_mujoco_keep
     with rnsqp.model_error(5.0, seed=3):
         off = rnsqp.load("space-arm7")
     assert off.model_error.percent == 5.0 and exact.model_error is None
-    changes = []
+    changes, com_moves, inertia_moves = [], [], []
     for (m0, c0, I0), (m1, c1, I1) in zip(_inertias(exact), _inertias(off)):
         assert abs(m1 / m0 - 1.0) <= 0.05 + 1e-12
         assert np.all(np.abs(c1 - c0) <= 0.05 * np.abs(c0) + 1e-15)  # each CoM coordinate scaled by 1 + e
         s = I1 / np.where(I0 == 0.0, 1.0, I0)
         assert np.allclose(s[I0 != 0.0], s[I0 != 0.0].flat[0]) and abs(s[I0 != 0.0].flat[0] - 1.0) <= 0.05 + 1e-12
         changes.append(abs(m1 / m0 - 1.0))
-    assert max(changes) > 0.01, "a uniform draw in [-5 %, 5 %] over 8 bodies moves some mass by more than 1 %"
+        nz = np.abs(c0) > 1e-9
+        com_moves += list(np.abs(c1[nz] / c0[nz] - 1.0))
+        inertia_moves.append(abs(s[I0 != 0.0].flat[0] - 1.0))
+    # a uniform draw in [-5 %, 5 %] stays under 1 % on 8 draws with probability 0.2^8 ~ 3e-6: each kind moves
+    assert max(changes) > 0.01 and max(com_moves) > 0.01 and max(inertia_moves) > 0.01
     # MuJoCo's model is the file's: the physics does not see the error
     assert np.array_equal(off.mj_model.body_mass, exact.mj_model.body_mass)
     assert np.array_equal(off.mj_model.body_inertia, exact.mj_model.body_inertia)
-    # so the control model's mass matrix differs from MuJoCo's, by a few percent
+    # so the control model's mass matrix differs from MuJoCo's: by at most the 5 % (a sum of parameters each off
+    # by <= 5 %, plus the armature, not perturbed), and by more than round-off (1e-3: the parameters move by > 1 %)
     q, v = exact.keyframe().q, np.zeros(exact.nv)
     M0, M1 = exact.dynamics(q, v).M, off.dynamics(q, v).M
     rel = np.linalg.norm(M1 - M0) / np.linalg.norm(M0)

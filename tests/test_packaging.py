@@ -49,7 +49,8 @@ def test_an_installed_copy_loads_a_robot_and_lists_the_scenarios_without_the_sou
     site, _ = unpacked
     code = (
         "import sys; sys.path.insert(0, sys.argv[1])\n"
-        "import rnsqp, rnsqp.tasks, rnsqp.sims.registry as reg\n"
+        "import rnsqp, rnsqp.tasks, rnsqp.laws.balance, rnsqp.jobs.runall, rnsqp.benchmarks.bench_run\n"
+        "import rnsqp.sims.registry as reg\n"
         "from rnsqp.system import ROBOTS_DIR\n"
         "assert str(ROBOTS_DIR).startswith(sys.argv[1]), ROBOTS_DIR\n"
         "s = rnsqp.load('space-arm7'); print(s.nv, len(reg.SCENARIOS), rnsqp.tasks.__file__)\n"
@@ -57,4 +58,6 @@ def test_an_installed_copy_loads_a_robot_and_lists_the_scenarios_without_the_sou
     r = subprocess.run([sys.executable, "-c", code, str(site)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     nv, n_scen, tasks_file = r.stdout.split()
-    assert int(nv) == 13 and int(n_scen) >= 1 and tasks_file.startswith(str(site))
+    from rnsqp.sims.registry import SCENARIOS  # the source tree's registry, for comparison
+
+    assert int(nv) == 13 and int(n_scen) == len(SCENARIOS) and tasks_file.startswith(str(site))

@@ -161,8 +161,8 @@ def test_smoothstep_and_min_jerk_rise_from_rest_to_rest():
 
 
 def test_signal_plots_keep_each_bins_extremes_and_cost_the_same_for_a_long_run(tmp_path):
-    # The envelope keeps the first and last sample and every bin's min and max: the plotted peak is the
-    # signal's peak, exactly, and a plot of 10^5 samples draws at most 2 x 2000 + 2 of them.
+    # The envelope keeps the first and last sample and every bin's min and max (and the remainder's): the
+    # plotted peak is the signal's peak, exactly, and a plot of 10^5 samples draws at most 2 x 2000 + 4 of them.
     import tracemalloc
 
     from rnsqp.sim.record import PLOT_BINS, Run, envelope_indices
@@ -175,8 +175,8 @@ def test_signal_plots_keep_each_bins_extremes_and_cost_the_same_for_a_long_run(t
     assert np.nanmax(y[k]) == np.nanmax(y) and np.nanmin(y[k]) == np.nanmin(y) and k[0] == 0 and k[-1] == len(y) - 1
     assert np.array_equal(envelope_indices(y[:3000], PLOT_BINS), np.arange(3000))  # short: every sample
 
-    # memory of plotting a 10x longer log: the same figure, so the same peak (within 20 MB of matplotlib state,
-    # where the full-resolution lines took ~50 MB more per 10^4 ticks of a 14-coordinate robot)
+    # memory of plotting a 10x longer log: the same figure, so the same traced peak within 10 MB (the envelope's
+    # own index arrays are ~1 MB); drawn at full resolution the 10^5-tick plot peaked 54 MB higher (measured)
     system = rnsqp.load("space-arm7")
 
     def peak(n: int) -> float:
@@ -187,7 +187,8 @@ def test_signal_plots_keep_each_bins_extremes_and_cost_the_same_for_a_long_run(t
         run.plot(tmp_path / str(n))
         top = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
-        return top - sum(a.nbytes for a in log.values())
+        return top
 
+    peak(10_000)  # matplotlib's first figure allocates its caches once
     short, long = peak(10_000), peak(100_000)
-    assert long - short < 20e6, f"plot peak {short / 1e6:.0f} MB for 10^4 ticks, {long / 1e6:.0f} MB for 10^5"
+    assert long - short < 10e6, f"plot peak {short / 1e6:.0f} MB for 10^4 ticks, {long / 1e6:.0f} MB for 10^5"

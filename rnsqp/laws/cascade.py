@@ -5,7 +5,9 @@ least-squares solution is sought in the null space left by levels 1..k-1,
 
     x_k = x_{k-1} + (A_k P_{k-1})^+ (b_k - A_k x_{k-1}),    P_k = P_{k-1} - (A_k P_{k-1})^+ (A_k P_{k-1}),
 
-with P_0 = I (or a given projector, e.g. the reaction null space's P_bm) and x_0 a given particular solution.
+with P_0 = I (or a given orthogonal projector, e.g. the reaction null space's P_bm; the recursion keeps P_k an
+orthogonal projector only if P_0 is one) and x_0 a given particular solution. The code applies the step as
+``x + P (A P)^+ r``, equal to ``x + (A P)^+ r`` for an orthogonal P.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ def pseudoinverse_cascade(levels: Iterable[tuple[np.ndarray, np.ndarray]], x0: n
     Args:
         levels: (A_k, b_k) per level in priority order, each A_k of shape (r_k, n), b_k of shape (r_k,).
         x0: particular solution the cascade starts from (n,), e.g. Eq. 41's reactionless term.
-        P0: projector onto the space the levels may use (n, n), e.g. P_bm; default the identity.
+        P0: orthogonal projector onto the space the levels may use (n, n), e.g. P_bm; default the identity.
     """
     x = np.array(x0, dtype=float)
     n = x.shape[0]

@@ -2,7 +2,7 @@
 
 A speed profile is a callable ``t [s] -> b(t) [rad/s]`` (the signed joint-speed norm along a path, e.g. of
 the reactionless vector field, :class:`rnsqp.laws.vector_field.ReactionlessVectorField`); a swing is a
-trajectory (``sample(t) -> (q, dq, ddq)``) for a :class:`tasks.Posture`-like target.
+trajectory (``sample(t) -> (q, dq, ddq)``) for a :class:`rnsqp.tasks.Posture`-like target.
 """
 
 from __future__ import annotations

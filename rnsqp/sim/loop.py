@@ -248,6 +248,7 @@ def simulate(
                 "closed_form_diff": math.nan if facts.closed_form_diff is None else float(facts.closed_form_diff),
                 "n_binding": float(len(facts.binding)) if command is not None else math.nan,
                 "n_saturated": float(len(facts.saturated)), "fallback": bool(facts.fallback),
+                "plan_sent": _plan_sent(command, tau),
             }
             cf_ddq = getattr(command, "closed_form_ddq", None)
             if cf_ddq is not None:
@@ -321,19 +322,31 @@ def simulate(
     }
     run = Run(system=system, controller_name=controller_name, t=arrays.get("t", np.zeros(0)), log=arrays, metrics=metrics)
     metrics["plan_vs_mujoco_max"], metrics["plan_vs_mujoco_abs_max"] = plan_vs_mujoco(run)
+    metrics["plan_sent_ticks"] = int(np.sum(arrays["plan_sent"])) if "plan_sent" in arrays else 0
     return run
+
+
+def _plan_sent(command, tau: np.ndarray) -> bool:
+    """True if the torques sent are the plan's: no hook changed them and no motor limit clipped them."""
+    plan = getattr(command, "tau_plan", None)
+    if plan is None:  # a controller without hooks (e.g. the operational-space one): its tau is its plan
+        return command is not None
+    return bool(plan.shape == tau.shape and np.all(np.abs(plan - tau) <= 1e-12 * (1.0 + np.abs(plan))))
 
 
 def plan_vs_mujoco(run: Run) -> tuple[float | None, float | None]:
     """The certificate from MuJoCo's own physics: (relative, absolute) largest gap between the planned q̈ and
     MuJoCo's q̈ under the torques sent (its mass matrix, bias and constraint forces, ``mj_forward``), over the
-    logged ticks that have both; relative to the run's largest planned |q̈|. Small where MuJoCo realises the
-    plan (no unplanned force, rigid-enough contacts); large where it does not, e.g. a soft contact sinking.
-    (None, None) if no tick has both."""
+    logged ticks that have both and sent the plan's own torques (ticks where a hook, e.g. a joint impedance, or
+    a motor limit changed them are left out: the plan is not what MuJoCo got); relative to the run's largest
+    planned |q̈|. Small where MuJoCo realises the plan (no unplanned force, rigid-enough contacts); large where
+    it does not, e.g. a soft contact sinking. (None, None) if no tick qualifies."""
     if "qacc" not in run.log or "ddq" not in run.log or not len(run.t):
         return None, None
     plan = np.asarray(run.log["ddq"], dtype=float)
     ok = np.all(np.isfinite(plan), axis=1) & np.all(np.isfinite(run.log["qacc"]), axis=1)
+    if "plan_sent" in run.log:
+        ok &= np.asarray(run.log["plan_sent"], dtype=bool)
     if not ok.any():
         return None, None
     gap = np.linalg.norm(run.ddq_mujoco()[ok] - plan[ok], axis=1)

@@ -146,7 +146,7 @@ class Run:
         skip = {"t", "nan"}
         keys = [k for k in self.log if k not in skip]
         if signals is None:  # default: the Pinocchio-side signals, nothing duplicated, nothing empty
-            dup = {"qpos", "qvel", "ctrl", "qacc"}
+            dup = {"qpos", "qvel", "ctrl", "qacc", "plan_sent"}
             keys = [k for k in keys if k not in dup and np.any(np.isfinite(np.asarray(self.log[k], dtype=float)))
                     and not (k in ("infeasible", "n_binding") and not np.any(np.asarray(self.log[k], dtype=float) > 0))]
         if signals is not None:
