@@ -463,7 +463,7 @@ class Controller:
         return complete_acceleration(hard, full, self.layout), law_out
 
     def describe(self) -> str:
-        """The stack as a table, with row counts from the home state."""
+        """The active phase's stack as a table, with row counts from the home state."""
         ctx = self.context(self.system.keyframe())
         rows = {t.name: t.rows(ctx).A.shape[0] for t in self.stack.tasks}
         return f"solver: {self.solver_name}\n" + self.stack.table(rows)

@@ -44,11 +44,16 @@ def test_a_phase_solves_exactly_what_a_controller_of_that_phase_alone_solves(pan
     st = _state(panda)
     first = ctrl.step(st)
     assert ctrl.phase == "bend" and first.phase == "bend"
+    solver_a = ctrl.qp
     ctrl.switch("unbend")
+    assert ctrl.qp is not solver_a  # each phase its own solver, so its own warm start
     cmd = ctrl.step(st)
     assert cmd.phase == "unbend"
     assert np.max(np.abs(cmd.tau - alone.step(st).tau)) < 1e-9
     assert np.max(np.abs(cmd.tau - first.tau)) > 1.0  # the phases differ by 0.4 rad of target: not the same answer
+    ctrl.switch("bend")
+    assert ctrl.qp is solver_a  # back to phase a: its solver (and warm start) as it left it
+    ctrl.switch("unbend")
     ctrl.reset()
     assert ctrl.phase == "bend", "reset goes back to the first phase"
     with pytest.raises(KeyError, match="'walk'.*bend"):
@@ -56,8 +61,8 @@ def test_a_phase_solves_exactly_what_a_controller_of_that_phase_alone_solves(pan
 
 
 def test_joint_impedance_adds_its_torques_before_the_motor_limits(panda):
-    # tau = tau_plan + K (q_ref - q) - D dq, computed here from the state; beyond a motor limit it is clipped
-    # and the actuator is named (nothing silently clamped).
+    # tau = tau_plan + K (q_ref - q) - D dq, computed here from the state, to round-off (1e-9 N·m against torques
+    # of ~10 N·m); beyond a motor limit it is clipped and the actuator is named (nothing silently clamped).
     K, D = 40.0, 3.0
     plain = rnsqp.Controller(panda, Posture(kp=50.0, kd=14.0))
     stiff = rnsqp.Controller(panda, Posture(kp=50.0, kd=14.0), hooks=[JointImpedance(panda, K, D)])
@@ -78,7 +83,8 @@ def test_joint_impedance_adds_its_torques_before_the_motor_limits(panda):
 
 def test_a_law_that_returns_its_own_torques_is_sent_in_closed_form_mode(panda):
     # The law returns the posture's accelerations and torques offset by 0.5 N·m: closed-form mode sends the
-    # law's torques, and law_torque_gap reports their distance from the equation of motion's (0.5 N·m).
+    # law's torques, and law_torque_gap reports their distance from the equation of motion's (0.5 N·m). Both
+    # are copies and one subtraction of the same numbers: 1e-12 N·m; the gap goes through the completed x, 1e-8.
     task = Posture(kp=50.0, kd=14.0)
     ref = rnsqp.Controller(panda, Posture(kp=50.0, kd=14.0))
     st = _state(panda)
@@ -121,9 +127,24 @@ class _Hook:
         self.resets += 1
 
 
+class _Law:
+    """A closed-form law with state (reset counter): the posture's own accelerations."""
+
+    def __init__(self, task):
+        self.task, self.resets = task, 0
+
+    def __call__(self, ctx):
+        return self.task.rows(ctx).b
+
+    def reset(self):
+        self.resets += 1
+
+
 def test_reset_resets_task_references_and_hooks_and_halt_sends_zero_torque(panda):
     ref, hook = _Counting(_bent(panda, 0.0)), _Hook()
-    ctrl = rnsqp.Controller(panda, Posture(ref, kp=50.0, kd=14.0), hooks=[hook])
+    task = Posture(ref, kp=50.0, kd=14.0)
+    law = _Law(task)
+    ctrl = rnsqp.Controller(panda, task, hooks=[hook], closed_form=law)
     st = _state(panda)
     ctrl.step(st)
     assert hook.ticks == 1
@@ -131,7 +152,7 @@ def test_reset_resets_task_references_and_hooks_and_halt_sends_zero_torque(panda
     cmd = ctrl.step(st)
     assert cmd.halted and cmd.ddq is None and np.all(cmd.tau == 0.0) and hook.ticks == 1  # no solve, no hook
     ctrl.reset()
-    assert ref.resets == 1 and hook.resets == 1 and not ctrl.halted
+    assert ref.resets == 1 and hook.resets == 1 and law.resets == 1 and not ctrl.halted
     assert not ctrl.step(st).halted
 
 
