@@ -37,7 +37,7 @@ from .qp import UNMET_TOL, HardConstraints, LevelReport, Solution, report_soluti
 from .solvers import DEFAULT_SOLVER, make_solver
 from .stack import Stack, as_stack
 from .system import State, System
-from .task import Contact, Layout, TaskError, TaskRows, TickContext
+from .task import Contact, Layout, TaskError, TaskRows, TickContext, reset_once
 
 ClosedFormLaw = Callable[[TickContext], np.ndarray]
 MODES = ("qp", "closed-form")
@@ -198,6 +198,11 @@ class Controller:
         return self._plan.name
 
     @property
+    def _phase_label(self) -> str | None:
+        """The phase a Command reports: None for a controller made from one stack."""
+        return self.phase if self._has_phases else None
+
+    @property
     def phases(self) -> tuple[str, ...]:
         return tuple(self._plans)
 
@@ -289,7 +294,7 @@ class Controller:
             forces={n: sol.x[s].copy() for n, s in self.layout.contacts.items()},
             residuals=sol.residuals, binding=sol.binding, levels=sol.levels, infeasible=sol.infeasible,
             solve_time_s=sol.solve_time_s, rows={n: r.A.shape[0] for lvl in levels for n, r, _ in lvl},
-            unmet=sol.unmet, timing=timing, phase=self.phase if self._has_phases else None,
+            unmet=sol.unmet, timing=timing, phase=self._phase_label,
         )
         if x_cf is not None:
             cmd.closed_form_ddq = x_cf[:nv]
@@ -323,7 +328,7 @@ class Controller:
 
     def _halted_command(self) -> Command:
         return Command(tau=np.zeros(self.system.nu), ddq=None, forces={}, residuals={}, binding=[], levels=[],
-                       infeasible=False, solve_time_s=0.0, phase=self.phase if self._has_phases else None, halted=True)
+                       infeasible=False, solve_time_s=0.0, phase=self._phase_label, halted=True)
 
     # ---- fallbacks: the loop never dies, the torques stay within the motors' limits -------------
     def _solve(self, hard: HardConstraints, levels, notes: list[str]) -> Solution:
@@ -438,9 +443,9 @@ class Controller:
         seen: set[int] = set()
         for plan in self._plans.values():
             for obj in [*plan.stack.tasks, *plan.contacts, plan.closed_form]:
-                _reset_once(obj, seen)
+                reset_once(obj, seen)
         for h in self.hooks:
-            _reset_once(h, seen)
+            reset_once(h, seen)
 
     def closed_form_solution(self, ctx: TickContext, hard=None) -> np.ndarray:
         """x = [dv; lambda] of the closed-form law, completed by the physics (base rows, contacts)."""
@@ -488,15 +493,6 @@ def hard_violations(x: np.ndarray, hard: HardConstraints) -> list[str]:
             bad = (cx > hard.u + _KEEP_TOL * (1 + np.abs(hard.u))) | (cx < hard.l - _KEEP_TOL * (1 + np.abs(hard.l)))
         out += [f"{hard.labels[i]}" for i in np.flatnonzero(bad)]
     return out
-
-
-def _reset_once(obj, seen: set[int]) -> None:
-    if obj is None or id(obj) in seen:
-        return
-    seen.add(id(obj))
-    r = getattr(obj, "reset", None)
-    if callable(r):
-        r()
 
 
 def _relabel(lv: LevelReport, status: str, index: int | None = None) -> LevelReport:

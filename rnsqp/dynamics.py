@@ -18,7 +18,6 @@ import numpy as np
 import pinocchio as pin
 
 
-
 class RobotModel(Protocol):
     """What :class:`Dynamics` needs of a robot (:class:`rnsqp.System` is one; no import of it: no circle)."""
 

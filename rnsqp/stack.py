@@ -13,7 +13,8 @@ from typing import Protocol, runtime_checkable
 
 @runtime_checkable
 class StackTask(Protocol):
-    """What a stack holds: a task with a name, a weight and rows (:class:`rnsqp.task.Task` is one)."""
+    """What a stack holds: a task with a name, a weight and rows (:class:`rnsqp.task.Task` is one; rnsqp.task
+    imports this module, not the other way round)."""
 
     name: str
     weight: float
@@ -21,19 +22,16 @@ class StackTask(Protocol):
     def rows(self, ctx): ...
 
 
-Task = StackTask  # the stack's view of a task (rnsqp.task imports this module, not the other way round)
-
-
 @dataclass
 class Level:
     """Tasks solved together, each weighted by its ``weight``."""
 
-    tasks: list[Task] = field(default_factory=list)
+    tasks: list[StackTask] = field(default_factory=list)
 
     def __add__(self, other) -> "Level":
         if isinstance(other, Level):
             return Level(self.tasks + other.tasks)
-        if isinstance(other, Task):
+        if isinstance(other, StackTask):
             return Level(self.tasks + [other])
         return NotImplemented
 
@@ -56,12 +54,12 @@ class Stack:
             return Stack(self.levels + other.levels)
         if isinstance(other, Level):
             return Stack(self.levels + [other])
-        if isinstance(other, Task):
+        if isinstance(other, StackTask):
             return Stack(self.levels + [Level([other])])
         return NotImplemented
 
     @property
-    def tasks(self) -> list[Task]:
+    def tasks(self) -> list[StackTask]:
         return [t for lvl in self.levels for t in lvl.tasks]
 
     def check_names(self) -> None:
@@ -88,6 +86,6 @@ def as_stack(x) -> Stack:
         return x
     if isinstance(x, Level):
         return Stack([x])
-    if isinstance(x, Task):
+    if isinstance(x, StackTask):
         return Stack([Level([x])])
     raise TypeError(f"cannot make a stack of {type(x).__name__}")

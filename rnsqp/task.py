@@ -58,7 +58,6 @@ class TickContext:
     layout: Layout
     dt: float  # control period [s]
     limits: Any = None  # the controller's formulation.LimitTables (None: read from the System)
-    _couplings: dict[int, Any] = field(default_factory=dict, repr=False)
     _endlinks: dict[str, Any] = field(default_factory=dict, repr=False)
     _memo: dict[tuple[int, str], tuple[object, Any]] = field(default_factory=dict, repr=False)
 
@@ -68,12 +67,9 @@ class TickContext:
 
     def coupling(self, partition) -> "Coupling":
         """The partition's coupling inertia and its derivative at this tick, computed once per tick."""
-        c = self._couplings.get(id(partition))
-        if c is None or c.partition is not partition:
-            from .rns import coupling  # rns builds on dynamics only; imported here to keep task.py light
+        from .rns import coupling  # rns builds on dynamics only; imported here to keep task.py light
 
-            c = self._couplings[id(partition)] = coupling(self.dyn, partition)
-        return c
+        return self.memo(partition, lambda: coupling(self.dyn, partition), "coupling")
 
     def endlink(self, model) -> "EndLinkTerms":
         """End-link A's Sect. 5 terms (:meth:`rnsqp.endlink.EndLinkModel.terms`) at this tick, computed once
@@ -154,6 +150,16 @@ def sample_reference(task_name: str, ref: Trajectory, t: float, size: int) -> tu
     return out  # type: ignore[return-value]
 
 
+def reset_once(obj: object, seen: set[int]) -> None:
+    """``obj.reset()`` if it has one and is not in ``seen`` (by identity), then add it there."""
+    if obj is None or isinstance(obj, type) or id(obj) in seen:
+        return
+    seen.add(id(obj))
+    r = getattr(obj, "reset", None)
+    if callable(r):
+        r()
+
+
 class Task:
     """Base class. Subclasses implement :meth:`rows` (or the motion-task pair below).
 
@@ -174,12 +180,9 @@ class Task:
     def reset(self) -> None:
         """Before a new run (``Controller.reset``): reset the task's stateful references, i.e. every attribute
         that has a ``reset()`` (a trajectory, a vector field, an observer). Override for other state."""
-        done: set[int] = set()
+        done: set[int] = set()  # one object held under two names is reset once
         for v in vars(self).values():
-            r = getattr(v, "reset", None)
-            if callable(r) and not isinstance(v, type) and id(v) not in done:
-                done.add(id(v))  # one object held under two names is reset once
-                r()
+            reset_once(v, done)
 
     # ---- composing stacks: `/` strict priority, `+` weighted sum, `w * task` weight -----------
     def __truediv__(self, other) -> "Stack":

@@ -349,7 +349,7 @@ def plan_vs_mujoco(run: Run) -> tuple[float | None, float | None]:
         ok &= np.asarray(run.log["plan_sent"], dtype=bool)
     if not ok.any():
         return None, None
-    gap = np.linalg.norm(run.ddq_mujoco()[ok] - plan[ok], axis=1)
+    gap = np.linalg.norm(run.ddq_mujoco(rows=ok)[ok] - plan[ok], axis=1)  # convert only the ticks compared
     scale = float(np.max(np.linalg.norm(plan[ok], axis=1)))
     abs_max = float(np.max(gap))
     return abs_max / max(scale, 1e-12), abs_max

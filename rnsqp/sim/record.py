@@ -107,15 +107,16 @@ class Run:
     log: dict[str, np.ndarray]
     metrics: dict
 
-    def ddq_mujoco(self) -> np.ndarray:
+    def ddq_mujoco(self, rows: np.ndarray | None = None) -> np.ndarray:
         """MuJoCo's acceleration at each logged tick in Pinocchio coordinates (compare with ``log["ddq"]``).
 
         Converted after the run through the bridge (the one owner of conversions); the conversion costs
         ~0.1 ms a row for a free-floating model, too much to pay inside the loop.
+        ``rows``: a boolean mask of the logged ticks to convert (the others stay NaN); default all.
         """
         q, v, qacc = self.log["q"], self.log["v"], self.log["qacc"]
         out = np.full(qacc.shape, np.nan)
-        for i in range(len(out)):
+        for i in (range(len(out)) if rows is None else np.flatnonzero(rows)):
             if np.all(np.isfinite(q[i])) and np.all(np.isfinite(v[i])) and np.all(np.isfinite(qacc[i])):
                 out[i] = self.system.bridge.a_from_qacc(q[i], v[i], qacc[i])
         return out
