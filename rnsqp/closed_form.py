@@ -18,12 +18,13 @@ from .rns import pinv, reactionless_projector
 
 
 def rns_acceleration(M_bm: np.ndarray, rhs: np.ndarray, ddtheta_a: np.ndarray | None = None,
-                     inverse: np.ndarray | None = None) -> np.ndarray:
-    """``M_bm^# rhs + P_bm ddtheta_a`` with the pseudoinverse (or a given generalized inverse)."""
+                     inverse: np.ndarray | None = None, projector: np.ndarray | None = None) -> np.ndarray:
+    """``M_bm^# rhs + P_bm ddtheta_a`` with the pseudoinverse (or a given generalized inverse) and the RNS
+    projector (or a given one, e.g. the tick's cached ``I - M_bm^+ M_bm``: no second SVD)."""
     Minv = pinv(M_bm) if inverse is None else inverse
     out = Minv @ rhs
     if ddtheta_a is not None:
-        out = out + reactionless_projector(M_bm) @ ddtheta_a
+        out = out + (reactionless_projector(M_bm) if projector is None else projector) @ ddtheta_a
     return out
 
 
@@ -106,12 +107,13 @@ def eq30_compensating_acceleration(M_bc: np.ndarray, M_br: np.ndarray, ddq_r: np
 # ---- Sect. 5: end-link dynamics ---------------------------------------------------------------
 def eq37_endlink_acceleration(M_Am: np.ndarray, M_A: np.ndarray, F_A: np.ndarray, dV_A: np.ndarray,
                               F_B_at_A: np.ndarray, C_A: np.ndarray, G_A: np.ndarray,
-                              ddtheta_a: np.ndarray | None = None, inverse: np.ndarray | None = None) -> np.ndarray:
+                              ddtheta_a: np.ndarray | None = None, inverse: np.ndarray | None = None,
+                              projector: np.ndarray | None = None) -> np.ndarray:
     """Eq. 37: ``ddtheta = M_Am^# (F_A - M_A dV_A + A_T_B^T F_B - C_A - G_A) + P_Am ddtheta_a``.
 
     ``F_B_at_A`` is the base force already mapped to A (``A_T_B^T F_B``).
     """
-    return rns_acceleration(M_Am, F_A - M_A @ dV_A + F_B_at_A - C_A - G_A, ddtheta_a, inverse)
+    return rns_acceleration(M_Am, F_A - M_A @ dV_A + F_B_at_A - C_A - G_A, ddtheta_a, inverse, projector)
 
 
 def eq38_endlink_torque(M_Am: np.ndarray, M_m: np.ndarray, c_m: np.ndarray, g_m: np.ndarray, J: np.ndarray,

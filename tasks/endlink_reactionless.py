@@ -16,7 +16,6 @@ from __future__ import annotations
 import numpy as np
 
 from rnsqp.endlink import EndLinkModel
-from rnsqp.rns import reactionless_projector
 from rnsqp.task import Task, TaskError, TaskRows, TickContext, as_trajectory, sample_reference
 
 from ._common import resolve_partition, check_gains
@@ -52,7 +51,7 @@ class EndLinkReactionless(Task):
 
     def projector(self, ctx: TickContext) -> np.ndarray:
         """P_Am = I - M_Am^+ M_Am (n x n)."""
-        return reactionless_projector(ctx.endlink(self.model).M_Am)
+        return ctx.endlink(self.model).P_Am  # once a tick, shared with the law on the same tick
 
     def rows(self, ctx: TickContext) -> TaskRows:
         P = self.projector(ctx)

@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 from .. import closed_form as cf
-from ..rns import coupling, pinv, reactionless_projector
+from ..rns import pinv, reactionless_projector
 from ..system import State, System
 from ..trajectory import SmoothstepMove, smoothstep
 from .cascade import pseudoinverse_cascade
@@ -144,7 +144,7 @@ class FootBalance:
     def __call__(self, ctx) -> np.ndarray:
         if self._t == ctx.t and self._c is not None:
             return self.F
-        c = coupling(ctx.dyn, self.p)
+        c = ctx.coupling(self.p)
         # the foot row of M v: coupling momentum (Eq. 9) plus the base's own term. With the joint part alone the
         # observer also sees the soft contact's foot rocking, tick-alternating (measured)
         L = float(ctx.dyn.M[self.p.base[0]] @ ctx.state.v)
@@ -199,7 +199,7 @@ class Eq41Balance:
 
     def __call__(self, ctx) -> np.ndarray:
         act = list(self.p.active)
-        c = coupling(ctx.dyn, self.p)
+        c = ctx.coupling(self.p)
         a = _posture_acceleration(ctx, self.posture)
         dd = cf.eq41_reactionless_acceleration(c.M_bm, c.Mdot_bm, ctx.state.v[act], a[act]) + pinv(c.M_bm) @ self.balance(ctx)
         return _joint_accelerations(ctx, self.p, dd)
@@ -216,7 +216,7 @@ class SingleSupportCascade:
 
     def __call__(self, ctx) -> np.ndarray:
         act = list(self.p.active)
-        c = coupling(ctx.dyn, self.p)
+        c = ctx.coupling(self.p)
         x1 = cf.eq41_reactionless_acceleration(c.M_bm, c.Mdot_bm, ctx.state.v[act]) + pinv(c.M_bm) @ self.balance(ctx)
         rows = self.foot.rows(ctx)
         x2, P2 = pseudoinverse_cascade([(rows.A[:, act], rows.b)], x1, reactionless_projector(c.M_bm))

@@ -32,7 +32,7 @@ from .. import closed_form as cf
 from ..controller import LawResult
 from ..endlink import EndLinkModel, skew
 from ..qp import null_basis
-from ..rns import kernel_basis, pinv, reactionless_projector
+from ..rns import kernel_basis
 from ..system import System
 
 
@@ -150,7 +150,7 @@ class Eq37Law:
             alpha, F_B = u[:3], u[3:]
             dV_A = tm.endlink_velocity_for_point(r, ddp, alpha)
             ddth = cf.eq37_endlink_acceleration(tm.M_Am, tm.M_A, F_A, dV_A, tm.X_T @ F_B, tm.h_A, np.zeros(6),
-                                                ddtheta_a=dd_a, inverse=Mi)
+                                                ddtheta_a=dd_a, inverse=Mi, projector=tm.P_Am)
             return dV_A, ddth
 
         def residual(u):  # fixed base (6 rows) and passive joints (lower part of Eq. 33, τ_p = 0)
@@ -176,7 +176,8 @@ class Eq37Law:
     # ---- B free ---------------------------------------------------------------------------------------
     def _setup(self, ctx) -> dict:
         nv = self.system.nv
-        e = ctx.endlink(self.model).e
+        tm = ctx.endlink(self.model)  # the tick's end-link terms: M_Am's pseudoinverse and projector once
+        e = tm.e
         T = e.T
         # v̇ = T ẇ + d with d = [-X_BA a_A; 0], a_A A's spatial acceleration (own frame) at ẇ = 0
         acc = ctx.dyn.frame_drift(self.model.link, "local")
@@ -199,7 +200,7 @@ class Eq37Law:
             raise RuntimeError(f"Eq37Law: the {W.shape[0]} hand rows have rank {rank}")
         # contact forces in end-link coordinates: Q_w = T^T J_c^T lambda, lambda = [F_B (6); hand forces]
         JcT = np.hstack([self.foot.jacobian_transpose(ctx)] + [c.jacobian_transpose(ctx) for c in self.hand_contacts])
-        return dict(e=e, T=T, d=d, dV0=dV0, Nh=Nh, Phi=T.T @ JcT, JcT=JcT, f_n=float(self.force.rows(ctx).b[0]),
+        return dict(tm=tm, e=e, T=T, d=d, dV0=dV0, Nh=Nh, Phi=T.T @ JcT, JcT=JcT, f_n=float(self.force.rows(ctx).b[0]),
                     foot=self.foot.constraint(ctx))
 
     def _solve(self, ctx, S: dict, ddtheta_a: np.ndarray | None) -> Eq37Solution:
@@ -218,8 +219,7 @@ class Eq37Law:
         l0[6] = f_n
         Sx = np.zeros((nxi, nu_))
         Sx[:, nu_ - nxi :] = np.eye(nxi)
-        Mi = pinv(e.M_Am)
-        P = reactionless_projector(e.M_Am)
+        Mi, P = S["tm"].M_Am_pinv, S["tm"].P_Am
         # Eq. 37: ddθ = g0 + G u, dV_A = dV0 + Nh Sx u
         g0 = Mi @ (Phi[:6] @ l0 - e.M_A @ dV0 - e.h[:6]) + P @ a
         G = Mi @ (Phi[:6] @ Sl - e.M_A @ Nh @ Sx)
@@ -236,7 +236,7 @@ class Eq37Law:
         # Eq. 37 as printed (rnsqp.closed_form), with the multipliers now known
         g_A = e.g[:6]
         ddtheta = cf.eq37_endlink_acceleration(e.M_Am, e.M_A, Phi[:6, 6:] @ lam[6:], dV_A, Phi[:6, :6] @ F_B,
-                                               e.h[:6] - g_A, g_A, a)
+                                               e.h[:6] - g_A, g_A, a, inverse=Mi, projector=P)
         dv = T @ np.concatenate([dV_A, ddtheta]) + d
         # Eq. 38: tau = M_Am^T dV_A + M_m ddθ + c_m + g_m - J^T F_B (the hand's force is on A: no joint rows)
         tau_all = (cf.eq38_endlink_torque(e.M_Am, e.M_m, e.h[6:] - e.g[6:], e.g[6:], Phi[6:, :6].T, dV_A, ddtheta, F_B)
