@@ -16,6 +16,7 @@ absolute tolerance for the gate where its value is round-off (e.g. a base attitu
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -133,20 +134,28 @@ def evaluate(target: Target, metrics: dict[str, dict], quick: bool) -> Verdict:
         return Verdict(target, "no data", value, bound, f"no value for {target.metric} ({missing})")
     ok = _OPS[target.op](value, bound)
     if target.of is not None:
-        detail = f"{_num(value)} {target.op} {target.factor:g} x {_num(ref)} = {_num(bound)}"
+        detail = f"{format_value(value)} {target.op} {target.factor:g} x {format_value(ref)} = {format_value(bound)}"
     else:
-        detail = f"{_num(value)} {target.op} {_num(bound)} {target.unit}".strip()
+        detail = f"{format_value(value)} {target.op} {format_value(bound)} {target.unit}".strip()
     return Verdict(target, "met" if ok else "missed", value, bound, detail)
 
 
-def _num(x) -> str:
-    if isinstance(x, bool) or x is None:
+def format_value(x, digits: int = 4) -> str:
+    """A metric as the reports print it: ``digits`` significant digits, exponent outside [1e-3, 1e4)."""
+    if x is None:
+        return "–"
+    if isinstance(x, bool):
         return str(x).lower()
     if isinstance(x, int):
         return str(x)
-    if x == 0 or 1e-3 <= abs(x) < 1e4:
-        return f"{x:.4g}"
-    return f"{x:.3e}"
+    if isinstance(x, float):
+        if not math.isfinite(x):
+            return str(x)
+        return f"{x:.{digits}g}" if (x == 0 or 1e-3 <= abs(x) < 1e4) else f"{x:.{digits - 1}e}"
+    if isinstance(x, (list, dict)):
+        text = json.dumps(x)
+        return text if len(text) < 60 else text[:57] + "..."
+    return str(x)
 
 
 _SPACE_BETTER = {"base_attitude_max_deg": "lower", "base_attitude_final_deg": "lower", "ee_travel_m": "higher"}

@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import html
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
-from .claims import CLAIMS, Claim, Plot, Verdict, evaluate, is_timing
+from .claims import CLAIMS, Claim, Plot, Verdict, evaluate, format_value, is_timing
 from rnsqp.sims.registry import SCENARIOS
 
 _COLORS = {"qp": "C0", "closed-form": "C2", "none": "C3", "osf": "C3", "qp-balance": "C1"}
@@ -53,24 +52,6 @@ def load_metrics(out: Path) -> dict[str, dict[str, dict]]:
 def verdicts(name: str, metrics: dict[str, dict], quick: bool) -> list[Verdict]:
     claim = CLAIMS.get(name)
     return [evaluate(t, metrics, quick) for t in claim.targets] if claim else []
-
-
-def format_value(x, digits: int = 4) -> str:
-    """A metric as the reports print it: ``digits`` significant digits, exponent outside [1e-3, 1e4)."""
-    if x is None:
-        return "–"
-    if isinstance(x, bool):
-        return str(x).lower()
-    if isinstance(x, int):
-        return str(x)
-    if isinstance(x, float):
-        if not math.isfinite(x):
-            return str(x)
-        return f"{x:.{digits}g}" if (x == 0 or 1e-3 <= abs(x) < 1e4) else f"{x:.{digits - 1}e}"
-    if isinstance(x, (list, dict)):
-        text = json.dumps(x)
-        return text if len(text) < 60 else text[:57] + "..."
-    return str(x)
 
 
 def _cls(status: str) -> str:

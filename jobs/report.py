@@ -8,7 +8,7 @@ from pathlib import Path
 
 from rnsqp.sims.registry import SCENARIOS
 
-from .html import format_value
+from .claims import format_value
 
 _CORE = ("duration_s", "ticks", "tick_us_median", "qp_vs_closed_form_max", "nan_ticks", "infeasible_ticks")
 

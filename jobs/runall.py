@@ -72,13 +72,7 @@ def run_one(name: str, controller: str, out: Path, quick: bool = True, duration:
     scen = SCENARIOS.get(name)
     if scen is None:
         raise ValueError(f"no scenario {name!r} (scenarios: {', '.join(SCENARIOS)})")
-    if controller not in scen.controllers:
-        raise ValueError(f"scenario {name!r} has no controller {controller!r} (controllers: {', '.join(scen.controllers)})")
-    params = dict(params or {})
-    for p in params:
-        if p not in scen.parameters:
-            raise ValueError(f"scenario {name!r}: its run takes no parameter {p!r} "
-                             f"(takes: {', '.join(scen.parameters) or 'none'})")
+    params = dict(params or {})  # Scenario.run refuses an unknown controller or parameter, by name
     if duration is None:
         duration = scenario_duration(name, quick)
     t0 = time.perf_counter()
@@ -87,7 +81,6 @@ def run_one(name: str, controller: str, out: Path, quick: bool = True, duration:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     metrics = dict(run.metrics)
-    metrics.setdefault("scenario", name)
     metrics["run_all_wall_s"] = time.perf_counter() - t0
     if params:
         metrics["params"] = params

@@ -36,13 +36,12 @@ import tomllib
 import traceback
 from pathlib import Path
 
-from rnsqp.sims.registry import SCENARIOS
-
 AXES = ("scenario", "controller", "duration", "model_error", "seed")  # model_error [%], seed: rnsqp.model_error
 
 
 def read_spec(path: str | Path) -> dict:
     """The spec as a dict, checked: unknown keys, scenarios, controllers and parameters are errors naming them."""
+    from rnsqp.sims.registry import SCENARIOS  # here, not at import: every `rnsqp` command registers this module
     path = Path(path)
     try:
         doc = tomllib.loads(path.read_text())
@@ -79,6 +78,7 @@ def read_spec(path: str | Path) -> dict:
 
 def points(spec: dict) -> list[dict]:
     """Every point of the grid, in order: {"scenario", "controller", "duration", "params"}."""
+    from rnsqp.sims.registry import SCENARIOS
     grid = spec["grid"]
     params = grid.get("params", {})
     names = list(params)

@@ -307,7 +307,7 @@ def plot_comparison(scenario: str, runs: Mapping[str, object], path: str | Path)
 def figures(run: Run, setup: Setup, out: Path) -> None:
     """``comparison.png``: this run and the sibling runs of the other controllers that exist (out/../<scenario>-<c>/)."""
     scenario = run.metrics["scenario"]
-    runs = {c: r for c, r in sibling_runs(out, scenario, CONTROLLERS).items() if c != run.controller_name}
+    runs = sibling_runs(out, scenario, [c for c in CONTROLLERS if c != run.controller_name])
     runs[run.controller_name] = run
     runs = dict(sorted(runs.items(), key=lambda kv: CONTROLLERS.index(kv[0])))
     plot_comparison(scenario, runs, out / "comparison.png")
