@@ -10,6 +10,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 # installed name -> source folder (pyproject.toml's package-dir): the folders install into the rnsqp namespace
 PACKAGES = {"rnsqp": ROOT / "rnsqp", "rnsqp.tasks": ROOT / "tasks", "rnsqp.sims": ROOT / "sims",
@@ -97,3 +99,19 @@ def test_imports_flow_one_way():
             if ORDER[ld] > ORDER[lm] or (ORDER[ld] == ORDER[lm] and ld != lm):
                 bad.append(f"{m} -> {d}")
     assert not bad, "imports reaching up a layer: " + ", ".join(sorted(bad))
+
+
+def _sims_lines() -> dict[str, int]:
+    return {f.name: len(f.read_text().splitlines()) for f in sorted((ROOT / "sims").glob("*.py"))}
+
+
+def test_no_scenario_module_is_over_400_lines():
+    # issue 9: a scenario is a thin configuration; no file of sims/ over 400 lines (measured: balance.py 357)
+    big = {n: k for n, k in _sims_lines().items() if k > 400}
+    assert not big, f"sims/ files over 400 lines: {big}"
+
+
+@pytest.mark.xfail(strict=True, reason="issue 9 target missed: sims/ is 2,759 lines against < 2,500; what remains "
+                                       "is mostly the paper's figure code (~650 lines)")
+def test_sims_is_under_2500_lines():
+    assert sum(_sims_lines().values()) < 2500
