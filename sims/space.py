@@ -3,8 +3,10 @@
 Scenarios ``space-arm7`` (7-DOF arm, full partition ``base``, RNS dimension 1), ``space-ets7`` (ETS-VII-class
 6-DOF arm, partition ``attitude``, RNS dimension 3): the joints follow the reactionless vector field (Eq. 13,
 :mod:`rnsqp.laws.vector_field`) under ``Reactionless``; closed form Eq. 41's form
-(:class:`rnsqp.laws.reactionless.ReactionlessLaw`). ``space-attitude``: a 1-deg base attitude error removed by
-Eq. 18 (:class:`~rnsqp.laws.reactionless.BaseAccelerationLaw`) during a null-space motion. Controllers ``qp``,
+(:class:`rnsqp.laws.reactionless.ReactionlessLaw`); space-arm7's ``none`` makes the same tool motion (the
+reactionless path, :class:`rnsqp.laws.vector_field.ReactionlessPath`) with a plain end-link controller.
+``space-attitude``: a 1-deg base attitude error removed by Eq. 18
+(:class:`~rnsqp.laws.reactionless.BaseAccelerationLaw`) during a null-space motion. Controllers ``qp``,
 ``closed-form``, ``none`` (no RNS). Stacks, the ``none`` motions and measurements: docs/systems/S1-space.md.
 """
 
@@ -21,12 +23,12 @@ import rnsqp
 from rnsqp.controller import Controller
 from rnsqp.laws.reactionless import BaseAccelerationLaw, ReactionlessLaw
 from rnsqp.laws.references import SineSpeed, SmoothRamp
-from rnsqp.laws.vector_field import FixedDirectionField, ReactionlessVectorField
+from rnsqp.laws.vector_field import FixedDirectionField, ReactionlessPath, ReactionlessVectorField
 from rnsqp.rns import coupling, reactionless_vector_field
 from rnsqp.sim.metrics import base_attitude_deg, settling_time
 from rnsqp.sim.record import Run
 from rnsqp.system import State, System
-from rnsqp.tasks import BaseAttitude, JointAcceleration, Reactionless
+from rnsqp.tasks import BaseAttitude, EndLinkMotion, JointAcceleration, Posture, Reactionless
 
 from .scenario import Scenario, Setup
 
@@ -35,12 +37,16 @@ SPEED = 0.6  # rad/s: joint-speed norm of space-attitude's null-space motion (as
 RAMP = 0.3  # s: space-attitude's speed profile rises smoothly from 0 to SPEED over this time
 # space-arm7/space-ets7: b(t) = SWING_SPEED sin(2 pi t / SWING_PERIOD), a back-and-forth swing along the
 # reactionless path. Why a swing: on space-arm7 the 1-D RNS is ~99% wrist roll j7 (the tool moves only
-# ~5 mm per rad of joint path), and j7 has +-170 deg of range: a one-way path would reach the j7 limit after
-# ~1.5 cm of tool travel. The swing's joint excursion is 2 SWING_SPEED T / (2 pi) = 3.2 rad (j7 from 0.6 to
-# -2.6 rad, inside its -2.97 limit), and the tool accumulates its >= 10 cm over ~3 swings.
+# ~6 mm per rad of joint path), and j7 has +-170 deg of range: a one-way path reaches the j7 limit with the
+# tool 21 mm from its start (tests/test_sims_space.py). The swing's joint excursion is 2 SWING_SPEED T / (2 pi)
+# = 3.2 rad (j7 from 0.6 to -2.6 rad, inside its -2.97 limit): the tool goes 19 mm from its start and back,
+# ~3 times in 16 s (a 0.12 m path).
 SWING_SPEED = 2.0  # rad/s, peak joint-speed norm
 SWING_PERIOD = 2 * math.pi * 3.2 / (2 * SWING_SPEED)  # s (5.03 s): joint excursion 3.2 rad per half-period
 KV = 40.0  # 1/s: joint-velocity feedback gain (time constant 25 ms)
+PATH_STEP = 0.01  # s: RK4 step of the reactionless path (vs 2.5 ms: 1e-13 m, 1e-6 m/s^2 apart over 16 s)
+TOOL_KP, TOOL_KD = 100.0, 20.0  # 1/s^2, 1/s: space-arm7 none's tool PD, critically damped at 10 rad/s
+POSTURE_KP, POSTURE_KD = 5.0, 4.0  # 1/s^2, 1/s: its posture PD on the 4 dofs the tool position leaves free
 ATT_KP, ATT_KD = 16.0, 8.0  # 1/s^2, 1/s: base attitude PD, critically damped at 4 rad/s (1% at ~1.7 s)
 ATT_ERROR_DEG = 1.0  # initial base attitude error of space-attitude
 ATT_AXIS = np.array([1.0, 2.0, -1.0]) / math.sqrt(6.0)  # axis of the initial attitude error (any axis)
@@ -56,14 +62,29 @@ ETS7_SWING = SineSpeed(0.6, 2 * math.pi * 1.5 / (2 * 0.6))  # joint excursion 1.
 
 # ---- the scenarios -----------------------------------------------------------------------------
 def build_reactionless(robot: str, partition_name: str, controller: str) -> Setup:
-    """space-arm7 / space-ets7: the joints follow the reactionless vector field (``none``: one joint alone)."""
+    """space-arm7 / space-ets7: the joints follow the reactionless vector field.
+
+    ``none``: on space-arm7 the same tool motion without the RNS (the tool tracks the reactionless path);
+    on space-ets7 the joint with the largest share of the initial direction alone, same speed profile.
+    """
     system = rnsqp.load(robot)
     p = system.partition(partition_name)
     state = system.keyframe()
     swing = swing_profile if robot == "space-arm7" else ETS7_SWING
     metrics = {"partition": partition_name, "rns_dim_full": system.nu - 6, "rns_dim_orientation": system.nu - 3,
                "swing_speed_rad_s": swing.speed, "swing_period_s": swing.period, "kv_per_s": KV}
-    if controller == "none":
+    # the full partition keeps the base still, so the perfect reactionless motion is known from kinematics alone:
+    # the integral curve of Eq. 13 from home, the base held; the tool's image of it is the reference of both runs
+    path = None if partition_name != "base" else ReactionlessPath(
+        system, p, swing, "tool", state, initial=initial_direction(system, p, robot), h=PATH_STEP)
+    if controller == "none" and path is not None:
+        # a plain end-link controller, no RNS level: the tool point tracks the reactionless path (world frame, its
+        # acceleration fed forward); the 4 dofs the 3 position rows leave free are held near home by a posture PD
+        ctrl = Controller(system, EndLinkMotion("tool", target=path, kp=TOOL_KP, kd=TOOL_KD)
+                          / Posture(kp=POSTURE_KP, kd=POSTURE_KD))
+        metrics["none_motion"] = ("the same tool motion without the RNS: the tool point tracks the reactionless "
+                                  "path (EndLinkMotion, position rows, feedforward) over a posture PD; no RNS level")
+    elif controller == "none":
         # the plain joint motion closest to the reactionless one: the joint with the largest share of the
         # initial reactionless direction n_bm (j7 on space-arm7, ~99%) alone, same signed speed profile
         dyn = system.dynamics(state.q, state.v)
@@ -81,7 +102,7 @@ def build_reactionless(robot: str, partition_name: str, controller: str) -> Setu
         vf = ReactionlessVectorField(p, KV, swing, initial=initial_direction(system, p, robot))
         ctrl = Controller(system, Reactionless(p) / JointAcceleration(vf, name="ddtheta_a"),
                           closed_form=ReactionlessLaw(p, vf), mode=controller)
-    return Setup(system, ctrl, state, on_tick=_tool_logger(system), metrics=metrics)
+    return Setup(system, ctrl, state, on_tick=_tool_logger(system), metrics=metrics, context=path)
 
 
 def initial_direction(system: System, p, robot: str) -> np.ndarray | None:
@@ -112,13 +133,21 @@ def _path_length(x: np.ndarray) -> float:
 
 
 def reactionless_metrics(run: Run, setup: Setup) -> dict:
-    """Base attitude change [deg] (MuJoCo's base quaternion; logged as ``base_attitude_deg``) and tool travel [m]."""
+    """Base attitude change [deg] (MuJoCo's base quaternion; logged as ``base_attitude_deg``) and the tool [m]:
+    path length, final and largest distance from its start, and (space-arm7) the largest distance from the
+    reactionless path at the same time (``tool_path_error_max_m``, MuJoCo's tool site vs the kinematic path)."""
     att = base_attitude_deg(setup.system, run.log["qpos"])
     run.log["base_attitude_deg"] = att
     tool = run.log["tool_pos"]
-    return {"base_attitude_max_deg": float(np.nanmax(att)) if att.size else None,
-            "base_attitude_final_deg": float(att[-1]) if att.size else None,
-            "ee_travel_m": _path_length(tool), "ee_displacement_m": float(np.linalg.norm(tool[-1] - tool[0]))}
+    reach = np.linalg.norm(tool - tool[0], axis=1)
+    out = {"base_attitude_max_deg": float(np.nanmax(att)) if att.size else None,
+           "base_attitude_final_deg": float(att[-1]) if att.size else None,
+           "ee_travel_m": _path_length(tool), "ee_displacement_m": float(reach[-1]),
+           "ee_reach_max_m": float(np.nanmax(reach))}
+    if setup.context is not None:  # NaN ticks (a diverged run) make the error NaN, never hide it
+        ref = np.array([setup.context.sample(t)[0] for t in run.t])
+        out["tool_path_error_max_m"] = float(np.max(np.linalg.norm(tool - ref, axis=1)))
+    return out
 
 
 def rotated_home(system: System, angle_deg: float, axis: np.ndarray) -> tuple[State, np.ndarray]:
@@ -175,7 +204,8 @@ SCENARIOS = [
     Scenario("space-arm7", "space-arm7", CONTROLLERS, 16.0, 1.0,
              build=partial(build_reactionless, "space-arm7", "base"), metrics=reactionless_metrics,
              description="S1: 7-DOF arm, full spatial RNS (dim 1), reactionless end-effector motion (Eq. 13)",
-             targets={"ee_travel_m": ">= 0.10 m (qp)", "base_attitude_max_deg": _REACTIONLESS_TARGET}),
+             targets={"base_attitude_max_deg": _REACTIONLESS_TARGET, "tool_path_error_max_m": "<= 1 mm (qp, none)",
+                      "ee_reach_max_m": "reported (19 mm; the path allows 21 mm)", "ee_travel_m": "reported"}),
     Scenario("space-ets7", "space-ets7", CONTROLLERS, 8.0, 1.0,
              build=partial(build_reactionless, "space-ets7", "attitude"), metrics=reactionless_metrics,
              description="S1: ETS-VII-class 6-DOF arm, orientation-only RNS (dim 3)",

@@ -17,9 +17,9 @@ import pytest
 
 import rnsqp
 from rnsqp.laws.reactionless import BaseAccelerationLaw, ReactionlessLaw
-from rnsqp.laws.references import SineSquaredSwing, SmoothRamp
-from rnsqp.laws.vector_field import ReactionlessVectorField
-from rnsqp.rns import coupling_bias, reactionless_projector
+from rnsqp.laws.references import SineSpeed, SineSquaredSwing, SmoothRamp
+from rnsqp.laws.vector_field import ReactionlessPath, ReactionlessVectorField
+from rnsqp.rns import coupling, coupling_bias, reactionless_projector
 from rnsqp.system import State
 from rnsqp.tasks import Reactionless
 
@@ -107,3 +107,34 @@ def test_references_rates_are_the_derivatives_of_their_values():
     assert ramp(0.15) == pytest.approx(0.3)  # smoothstep is symmetric about the middle
     with pytest.raises(ValueError, match="ramp"):
         SmoothRamp(1.0, 0.0)
+
+
+def test_reactionless_path_is_the_integral_curve_of_eq13_and_its_tool_image(arm7):
+    """ReactionlessPath: theta(t) moves along b(t) n_bm(theta) (so M_bm dtheta = 0: the base stays still) and
+    sample(t) is the tool's position on it, with the rate J_tool dtheta.
+
+    Tolerances: RK4 at h = 10 ms on a field that turns on a ~1 s time scale is exact to ~h^4 ~ 1e-8 relative
+    over the run; the cubic splines' derivatives are off by ~h^3 |d^4 x| / 24 ~ 1e-7 (|d^4 theta| ~ B w^3 ~ 4
+    rad/s^4 at B = 2 rad/s, w = 1.25 rad/s), their values by 5 h^4 |d^4 x| / 384 ~ 1e-12 m, the central
+    difference (delta 1e-4 s) by delta^2 |d^3 theta| ~ 1e-8.
+    1e-5 relative leaves a margin; a wrong sign, scale or a missing b(t) is O(1)."""
+    p, st = arm7.partition("base"), arm7.keyframe()
+    b = SineSpeed(2.0, 5.0)
+    path = ReactionlessPath(arm7, p, b, "tool", st, h=0.01)
+    d = 1e-4
+    assert np.allclose(path.theta(0.0), st.q[7:], rtol=0, atol=1e-15)  # starts at the given joints
+    for t in (0.8037, 2.1051, 3.7093):  # between the RK4 nodes: the splines interpolate
+        th = path.theta(t)
+        q = st.q.copy()
+        q[7:] = th  # the free joint's 7 coordinates come first
+        dyn = arm7.dynamics(q, np.zeros(arm7.nv))
+        M = coupling(dyn, p, with_derivative=False).M_bm
+        rate = (path.theta(t + d) - path.theta(t - d)) / (2 * d)
+        assert np.linalg.norm(M @ rate) <= 1e-5 * np.linalg.norm(M) * np.linalg.norm(rate)  # reactionless
+        assert abs(np.linalg.norm(rate) - abs(b(t))) <= 1e-5 * abs(b(t))  # at speed |b(t)| (n_bm is unit)
+        x, dx, _ = path.sample(t)
+        assert np.allclose(x, dyn.frame_placement("tool").translation, rtol=0, atol=1e-9)
+        J = dyn.frame_jacobian("tool")[:3, list(p.active)]
+        assert np.linalg.norm(dx - J @ rate) <= 1e-5 * np.linalg.norm(J @ rate)
+    with pytest.raises(ValueError, match="t must be"):
+        path.sample(-1.0)

@@ -69,12 +69,20 @@ def test_without_the_rns_the_same_bound_is_broken(full, name):
     assert m["base_attitude_max_deg"] > 1e-3
 
 
-def test_space_arm7_tool_travels_10_cm_reactionlessly(full):
-    """The reactionless motion is a real end-effector motion: the tool's path length over the run is
-    >= 0.10 m (target; MuJoCo's tool site)."""
-    m = full("space-arm7", "qp")
-    print(f"space-arm7: tool path length {m['ee_travel_m']:.3f} m (target 0.10)")
-    assert m["ee_travel_m"] >= 0.10
+def test_space_arm7_same_tool_motion_with_and_without_the_rns(full):
+    """Like with like (issue 10): over the 16 s both runs' tools (MuJoCo's site) stay within 1 mm of the
+    reactionless path (Eq. 13's integral curve from home, kinematics), qp by its joint-velocity loop, none by
+    tracking it without any RNS row; the RNS turns the base 100x less (targets in jobs/claims.py). The tool
+    gets ~19 mm from its start (``ee_reach_max_m``, reported): issue 4's 0.10 m is not reachable on this path
+    (tests/test_sims_space.py shows why); the 0.10 m of path length was a back-and-forth sum, no longer a target."""
+    qp, none = full("space-arm7", "qp"), full("space-arm7", "none")
+    _healthy(none)
+    print(f"space-arm7: tool vs path qp {qp['tool_path_error_max_m'] * 1e3:.3f} mm, none "
+          f"{none['tool_path_error_max_m'] * 1e3:.2e} mm; base qp {qp['base_attitude_max_deg']:.2e} deg, none "
+          f"{none['base_attitude_max_deg']:.2e} deg; reach {qp['ee_reach_max_m'] * 1e3:.1f} mm, "
+          f"path {qp['ee_travel_m']:.3f} m")
+    assert qp["tool_path_error_max_m"] <= 1e-3 and none["tool_path_error_max_m"] <= 1e-3
+    assert qp["base_attitude_max_deg"] <= 0.01 * none["base_attitude_max_deg"]
 
 
 def test_space_attitude_error_is_removed_to_1_percent(full):
