@@ -190,6 +190,12 @@ class Controller:
         self.compare = (mode == "qp") if compare is None else bool(compare)
         self.workspace = Workspace(system.model)  # Pinocchio Data reused every tick
         self.limits = LimitTables(system)
+        # the motor limits the torques are clipped to, read now as the limit rows are; round-off past a
+        # bound the QP kept (~1e-15 N·m, measured) is clipped but is no saturation: the scale of that test
+        self._tau_lo, self._tau_hi = system.torque_lower.copy(), system.torque_upper.copy()
+        with np.errstate(invalid="ignore"):
+            self._tau_tol = 1e-9 * (1.0 + np.maximum(np.abs(np.where(np.isfinite(self._tau_lo), self._tau_lo, 0.0)),
+                                                     np.abs(np.where(np.isfinite(self._tau_hi), self._tau_hi, 0.0))))
 
     # ---- the active phase ------------------------------------------------------------------------
     @property
@@ -406,15 +412,15 @@ class Controller:
 
     def _fallback(self, cmd: Command, notes: list[str]) -> None:
         """Torques within the motor limits, always: clip, name the clipped actuators, say what happened."""
-        lo, hi = self.system.torque_lower, self.system.torque_upper
+        lo, hi = self._tau_lo, self._tau_hi
         excess = np.maximum(cmd.tau - hi, lo - cmd.tau)
-        if self.saturate and np.any(excess > 0.0):
-            cmd.tau = np.clip(cmd.tau, lo, hi)
-        # round-off past a bound the QP kept (~1e-15 N·m, measured) is clipped but is no saturation
-        with np.errstate(invalid="ignore"):
-            scale = 1.0 + np.maximum(np.abs(np.where(np.isfinite(lo), lo, 0.0)), np.abs(np.where(np.isfinite(hi), hi, 0.0)))
-        over = excess > 1e-9 * scale
-        if over.any():
+        if excess.max(initial=0.0) > 0.0:
+            if self.saturate:
+                cmd.tau = np.clip(cmd.tau, lo, hi)
+            over = excess > self._tau_tol
+        else:
+            over = None
+        if over is not None and over.any():
             cmd.saturated = [self.system.actuator_names[i] for i in np.flatnonzero(over)]
             worst = float(np.max(excess))
             if self.saturate:

@@ -149,16 +149,18 @@ def _upper_bound(D: np.ndarray, v: np.ndarray, a_b: np.ndarray, v_max: np.ndarra
     the bound counts on, and MuJoCo's limit may then act (the probe reports it).
     """
     disc = a_b * (a_b * T * T + 8.0 * D - 4.0 * v * T)
-    with np.errstate(invalid="ignore"):
-        root = (-2.0 * v - a_b * T + np.sqrt(np.maximum(disc, 0.0))) / (2.0 * T)
-    # past the end (by the margin, normally: MuJoCo's integrator is not the held-acceleration model):
-    # back at the speed from which a_b stops over |D|, but decelerating at most a_b, the braking counted on
-    back = np.maximum((-np.minimum(np.sqrt(2.0 * a_b * np.maximum(-D, 0.0)), v_max) - v) / T, -a_b)
+    root = (-2.0 * v - a_b * T + np.sqrt(np.maximum(disc, 0.0))) / (2.0 * T)
     # too fast to be stopped at a_b (a contact or a disturbance pushed it there): brake at a_b. Stopping
     # within one tick instead asked Talos's rocking ankles for 3e3-1e4 rad/s² (measured), which made the
     # hard rows infeasible and the fallback's least squares threw the robot over
-    stop = -a_b
-    return np.where(D < 0.0, back, np.where(disc >= 0.0, root, stop))
+    out = np.where(disc >= 0.0, root, -a_b)
+    past = D < 0.0
+    if past.any():
+        # past the end (by the margin, normally: MuJoCo's integrator is not the held-acceleration model):
+        # back at the speed from which a_b stops over |D|, but decelerating at most a_b, the braking counted on
+        Dp, vp, abp = D[past], v[past], a_b[past]
+        out[past] = np.maximum((-np.minimum(np.sqrt(-2.0 * abp * Dp), v_max[past]) - vp) / T, -abp)
+    return out
 
 
 def viable_acceleration_bounds(q: np.ndarray, v: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray,
@@ -173,17 +175,22 @@ def viable_acceleration_bounds(q: np.ndarray, v: np.ndarray, q_lower: np.ndarray
     return _viable(q, v, ends, np.isfinite(ends), np.tile(a_brake, 2), np.tile(v_max, 2), v_max, a_brake, a_box, T)
 
 
-def _viable(q, v, ends, finite_ends, ab2, vmax2, v_max, a_brake, a_box, T):
-    """The bounds, with the lower range end as the upper end's mirror image (q -> -q): one vectorised call."""
+def _viable(q, v, ends, finite_ends, ab2, vmax2, v_max, a_brake, a_box, T, rate_limited: bool = True):
+    """The bounds, with the lower range end as the upper end's mirror image (q -> -q): one vectorised call.
+
+    ``rate_limited=False`` says no joint has a finite velocity or acceleration limit (the rows below are
+    then infinite and are skipped)."""
+    n = q.size
+    with np.errstate(invalid="ignore"):  # an infinite range end gives an infinite bound, never NaN
+        b = _upper_bound(ends - np.concatenate([q, -q]), np.concatenate([v, -v]), ab2, vmax2, T)
+    b[~finite_ends] = np.inf
+    if not rate_limited:
+        return -b[n:], b[:n]
     # velocity: back under v_max within one tick, but a joint already faster than v_max (a contact or a
     # disturbance pushed it) is braked at a_brake, not within one tick: measured on Talos, whose feet rock on
     # MuJoCo's floor, one-tick recovery asked for 3e3 rad/s² and made the hard rows infeasible
     hi = np.minimum(np.maximum((v_max - v) / T, -a_brake), a_box)
     lo = np.maximum(np.minimum((-v_max - v) / T, a_brake), -a_box)
-    n = q.size
-    with np.errstate(invalid="ignore"):  # an infinite range end gives an infinite bound, never NaN
-        b = _upper_bound(ends - np.concatenate([q, -q]), np.concatenate([v, -v]), ab2, vmax2, T)
-    b[~finite_ends] = np.inf
     return np.maximum(lo, -b[n:]), np.minimum(hi, b[:n])
 
 
@@ -225,11 +232,12 @@ class LimitTables:
         self._ends = np.concatenate([self.q_upper - LIMIT_MARGIN, -(self.q_lower + LIMIT_MARGIN)])
         self._finite_ends = np.isfinite(self._ends)
         self._ab2, self._vmax2 = np.tile(self.a_brake, 2), np.tile(self.v_max, 2)
+        self._rate_limited = bool(np.isfinite(self.v_max).any() or np.isfinite(self.a_box).any())
 
     def viable_bounds(self, q: np.ndarray, v: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
         """:func:`viable_acceleration_bounds` for these joints, with the constant parts kept."""
         return _viable(q, v, self._ends, self._finite_ends, self._ab2, self._vmax2, self.v_max, self.a_brake,
-                       self.a_box, T)
+                       self.a_box, T, self._rate_limited)
 
 
 def _default_braking(sys_, idx: np.ndarray) -> np.ndarray:

@@ -27,6 +27,7 @@ small to hold gravity), the tick is solved again without the limits and reported
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -53,12 +54,14 @@ class SequentialDAQP:
     def solve(self, hard: HardConstraints, levels: list[Level]) -> Solution:
         t_start = time.perf_counter()
         nx = hard.nx if hard.nx is not None else next(r.A.shape[1] for lvl in levels for _, r, _ in lvl)
+        physics = scale = None
         if self.exact and self.last_path != "qp":
-            x = _exact(np.zeros(nx), hard, levels, *_no_active(hard), inequality_tasks=False)
-            if _keeps_limits(x, hard, levels):
+            physics, scale = _physics_stage(hard, nx), _scale(hard)  # shared by both exact attempts
+            x = _exact(np.zeros(nx), hard, levels, *_no_active(hard), inequality_tasks=False, physics=physics)
+            if _keeps_limits(x, hard, levels, scale):
                 self.last_path = "exact"
                 return report_solution(x, hard, levels, time.perf_counter() - t_start, 0, "ok")
-            x1 = _one_limit(x, hard, levels)
+            x1 = _one_limit(x, hard, levels, physics, scale)
             if x1 is not None:
                 self.last_path = "exact, one limit"
                 return report_solution(x1, hard, levels, time.perf_counter() - t_start, 0, "ok")
@@ -74,7 +77,7 @@ class SequentialDAQP:
             status = "failed"
             x = np.linalg.lstsq(hard.E, hard.f, rcond=None)[0] if hard.E.shape[0] else np.zeros(nx)
         elif status == "ok" and self.exact:
-            x = exact_on_active_set(x, hard, levels)
+            x = exact_on_active_set(x, hard, levels, physics=physics, scale=scale)
         sol = report_solution(x, hard, levels, time.perf_counter() - t_start, iters, status)
         if len(sol.binding) <= 1:  # the next tick tries the exact paths first again
             self.last_path = "qp, at most one limit bound"
@@ -161,23 +164,25 @@ class SequentialDAQP:
 
 _RANK_RTOL = 1e-10  # relative singular-value threshold (as the cascade's null spaces)
 _QR_RTOL = 1e-8  # QR's diagonal is no rank test: below this ratio the SVD decides
+_GAP_RTOL = 1e-12  # pivoted QR: dropped diagonal entries below this ratio (with kept ones above _QR_RTOL) are a clear gap
 _ACTIVE_RTOL = 1e-7  # a limit within this (relative to 1 + |bound|) of its bound counts as active
 _KEEP_RTOL = 1e-9  # the exact point must keep every limit to this (relative to 1 + |bound|)
 
 
-def _lstsq_null(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _lstsq_null(A: np.ndarray, b: np.ndarray, want_null: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """Minimum-norm least-squares solution of ``A z = b`` and an orthonormal basis of ker A.
 
-    A QR factorisation (LAPACK directly: numpy's wrapper costs twice the factorisation at these sizes,
-    measured) when A has full rank, an SVD with a relative rank threshold otherwise."""
+    LAPACK directly (numpy's wrappers cost more than the factorisations at these sizes, measured): a QR
+    factorisation when A has full rank; a QR with column pivoting when it does not and its diagonal shows a
+    clear rank gap (kept entries above _QR_RTOL, dropped ones below _GAP_RTOL of the largest: an SVD would
+    decide the same), which costs a sixth of the SVD on Talos's rank-deficient level; an SVD with a relative
+    rank threshold otherwise. ``want_null=False``: the basis is not needed (the last level), None instead."""
     r, n = A.shape
     if 0 < r <= n:  # wide: A^T = Q R, A z = b solved exactly, ker A = the last n - r columns of Q
         qr, tau, _, info = _lapack.dgeqrf(A.T)
         d = np.abs(qr.diagonal())
         if info == 0 and d.min() > _QR_RTOL * d.max():
-            Q, _, _ = _lapack.dorgqr(np.hstack([qr, np.zeros((n, n - r))]) if n > r else qr, tau)
-            y, _ = _lapack.dtrtrs(qr[:r], b, lower=0, trans=1)
-            return Q[:, :r] @ y, Q[:, r:]
+            return _wide_solve(qr, tau, b, r, n, want_null)
     elif r > n > 0:  # tall: A = Q R, least squares, ker A = {0}
         qr, tau, _, info = _lapack.dgeqrf(A)
         d = np.abs(qr.diagonal())
@@ -185,28 +190,75 @@ def _lstsq_null(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             Q, _, _ = _lapack.dorgqr(qr[:, :n], tau)
             z, _ = _lapack.dtrtrs(qr[:n], Q.T @ b, lower=0)
             return z, np.zeros((n, 0))
-    U, s, Vt = np.linalg.svd(A, full_matrices=True)
+    if r and n:
+        out = _pivoted(A, b, want_null)
+        if out is not None:
+            return out
+    if not (r and n):
+        return np.zeros(n), (np.eye(n) if want_null else None)
+    U, s, Vt, info = _lapack.dgesdd(A)  # numpy's svd wrapper costs more than the factorisation here
+    if info != 0:
+        U, s, Vt = np.linalg.svd(A, full_matrices=True)
     rank = int(np.count_nonzero(s > _RANK_RTOL * s[0])) if s.size and s[0] > 0 else 0
     z = Vt[:rank].T @ ((U[:, :rank].T @ b) / s[:rank])
-    return z, Vt[rank:].T
+    return z, (Vt[rank:].T if want_null else None)
 
 
-def exact_on_active_set(x: np.ndarray, hard: HardConstraints, levels: list[Level], repairs: int = 4) -> np.ndarray:
+def _wide_solve(qr: np.ndarray, tau: np.ndarray, b: np.ndarray, r: int, n: int, want_null: bool):
+    """From the QR of A^T (r <= n, full rank): the minimum-norm solution of A z = b and ker A."""
+    y, _ = _lapack.dtrtrs(qr[:r], b, lower=0, trans=1)
+    if not want_null or n == r:
+        Q, _, _ = _lapack.dorgqr(qr, tau)  # the first r columns suffice
+        return Q @ y, (np.zeros((n, 0)) if want_null else None)
+    full = np.zeros((n, n), order="F")  # Fortran order: LAPACK takes it without a copy
+    full[:, :r] = qr
+    Q, _, _ = _lapack.dorgqr(full, tau, overwrite_a=1)
+    return Q[:, :r] @ y, Q[:, r:]
+
+
+def _pivoted(A: np.ndarray, b: np.ndarray, want_null: bool):
+    """Rank-deficient A by a QR with column pivoting, ``A P = Q [R1; 0]``, when its diagonal has a clear gap:
+    then A z = b in least squares is ``R1 P^T z = (Q^T b)[:rank]``, full row rank, solved as the wide case
+    (same minimum-norm solution and kernel). None when the gap is not clear (the caller's SVD decides)."""
+    r, n = A.shape
+    qr, jpvt, tau, _, info = _lapack.dgeqp3(A)
+    d = np.abs(qr.diagonal())
+    if info != 0 or not d[0] > 0:
+        return None
+    rank = int(np.count_nonzero(d > _QR_RTOL * d[0]))
+    if np.any(d[:rank] <= _QR_RTOL * d[0]) or (rank < d.size and d[rank:].max() > _GAP_RTOL * d[0]):
+        return None
+    qtb, _, info2 = _lapack.dormqr("L", "T", qr[:, : tau.size], tau, b.reshape(-1, 1), max(1, 64 * n))
+    if info2 != 0:
+        return None
+    W = np.zeros((rank, n))
+    W[:, jpvt - 1] = np.triu(qr[:rank])  # R1 P^T
+    qr2, tau2, _, info3 = _lapack.dgeqrf(W.T)
+    if info3 != 0:
+        return None
+    return _wide_solve(qr2, tau2, qtb[:rank, 0], rank, n, want_null)
+
+
+def exact_on_active_set(x: np.ndarray, hard: HardConstraints, levels: list[Level], repairs: int = 4,
+                        physics: "_Stage | None" = None, scale: np.ndarray | None = None) -> np.ndarray:
     """The lexicographic minimum-norm solution with the limits active at ``x`` held at their bounds.
 
     Inequality task rows that ``x`` leaves tight or violated are least-squares rows of their level;
     the others are dropped. If the exact point breaks a limit that ``x`` did not hold (DAQP's active
     set was off, e.g. on a badly conditioned tick), that limit joins the active set and the point is
     recomputed, up to ``repairs`` times; if it still breaks a limit, ``x`` itself is returned.
+    ``physics``/``scale``: this tick's :func:`_physics_stage` and :func:`_scale`, if already computed.
     """
+    physics = physics if physics is not None else _physics_stage(hard, x.size)
     if not hard.C.shape[0]:
-        return _exact(x, hard, levels, *_no_active(hard))
+        return _exact(x, hard, levels, *_no_active(hard), physics=physics)
     # within _ACTIVE_RTOL of a bound counts as at it (an infinite bound never is: its gap is infinite)
-    scale, cx = _scale(hard), hard.C @ x
+    scale = scale if scale is not None else _scale(hard)
+    cx = hard.C @ x
     at_hi = hard.u - cx <= _ACTIVE_RTOL * scale
     at_lo = (cx - hard.l <= _ACTIVE_RTOL * scale) & ~at_hi
     for _ in range(repairs + 1):
-        xe = _exact(x, hard, levels, at_hi, at_lo)
+        xe = _exact(x, hard, levels, at_hi, at_lo, physics=physics)
         over, under = _outside(hard.C @ xe, hard, _KEEP_RTOL, scale)
         if not (over.any() or under.any()):
             return xe
@@ -219,10 +271,10 @@ def _scale(hard: HardConstraints) -> np.ndarray:
     return 1.0 + np.abs(np.where(np.isfinite(hard.l), hard.l, 0.0)) + np.abs(np.where(np.isfinite(hard.u), hard.u, 0.0))
 
 
-def _outside(cx: np.ndarray, hard: HardConstraints, rtol: float, scale: np.ndarray | None = None):
+def _outside(cx: np.ndarray, hard: HardConstraints, rtol: float, scale: np.ndarray):
     """(over, under): rows of ``cx = C x`` beyond their upper / lower bound by more than ``rtol * scale``
     (an infinite bound never is)."""
-    tol = rtol * (_scale(hard) if scale is None else scale)
+    tol = rtol * scale
     return cx - hard.u > tol, hard.l - cx > tol
 
 
@@ -231,7 +283,8 @@ def _no_active(hard: HardConstraints) -> tuple[np.ndarray, np.ndarray]:
     return none, none
 
 
-def _one_limit(x: np.ndarray, hard: HardConstraints, levels: list[Level]) -> np.ndarray | None:
+def _one_limit(x: np.ndarray, hard: HardConstraints, levels: list[Level], physics: "_Stage",
+               scale: np.ndarray) -> np.ndarray | None:
     """The answer when the unconstrained optimum x breaks exactly one limit (and no task is an inequality).
 
     Then that limit is active at the constrained optimum (were it slack there, the segment towards x would
@@ -240,17 +293,17 @@ def _one_limit(x: np.ndarray, hard: HardConstraints, levels: list[Level]) -> np.
     82 % of the benchmark's space-arm7 ticks; each such tick was a DAQP sequence plus an exact step."""
     if not hard.C.shape[0] or any(r.kind != "eq" for lvl in levels for _, r, _ in lvl):
         return None
-    over, under = _outside(hard.C @ x, hard, _KEEP_RTOL)  # the same test _keeps_limits applies
+    over, under = _outside(hard.C @ x, hard, _KEEP_RTOL, scale)  # the same test _keeps_limits applies
     if int(over.sum() + under.sum()) != 1:
         return None
-    x1 = _exact(x, hard, levels, over, under, inequality_tasks=False)
-    return x1 if _keeps_limits(x1, hard, levels) else None
+    x1 = _exact(x, hard, levels, over, under, inequality_tasks=False, physics=physics)
+    return x1 if _keeps_limits(x1, hard, levels, scale) else None
 
 
-def _keeps_limits(x: np.ndarray, hard: HardConstraints, levels: list[Level]) -> bool:
+def _keeps_limits(x: np.ndarray, hard: HardConstraints, levels: list[Level], scale: np.ndarray) -> bool:
     """x keeps every limit and every inequality task (to _KEEP_RTOL relative)."""
     if hard.C.shape[0]:
-        over, under = _outside(hard.C @ x, hard, _KEEP_RTOL)
+        over, under = _outside(hard.C @ x, hard, _KEEP_RTOL, scale)
         if over.any() or under.any():
             return False
     for level in levels:
@@ -260,26 +313,33 @@ def _keeps_limits(x: np.ndarray, hard: HardConstraints, levels: list[Level]) -> 
     return True
 
 
-def _exact(x: np.ndarray, hard: HardConstraints, levels: list[Level], at_hi: np.ndarray, at_lo: np.ndarray,
-           inequality_tasks: bool = True) -> np.ndarray:
-    """Successive null spaces over the physics rows and the limits held at their bounds (see above).
+_Stage = tuple[np.ndarray, np.ndarray]  # (x_e, N): a particular solution and an orthonormal basis of what is left
 
-    ``inequality_tasks=False`` leaves the inequality tasks out (the caller checks them afterwards)."""
-    rows0, rhs0 = [hard.E], [hard.f]
+
+def _physics_stage(hard: HardConstraints, nx: int) -> _Stage:
+    """The minimum-norm solution of the physics rows ``E x = f`` and an orthonormal basis of ker E: the
+    first stage of every exact attempt on a tick, computed once."""
+    if hard.E.shape[0]:
+        return _lstsq_null(hard.E, hard.f)
+    return np.zeros(nx), np.eye(nx)
+
+
+def _exact(x: np.ndarray, hard: HardConstraints, levels: list[Level], at_hi: np.ndarray, at_lo: np.ndarray,
+           inequality_tasks: bool = True, physics: _Stage | None = None) -> np.ndarray:
+    """Successive null spaces (see above): the physics rows, the limits held at their bounds, then the levels.
+
+    The limits come after the physics rows, in their null space: where both can be kept this is the same
+    point as taking them together; where they cannot, the physics is kept and the limits met in least
+    squares (the caller's checks then reject the point). ``inequality_tasks=False`` leaves the inequality
+    tasks out (the caller checks them afterwards)."""
+    xe, N = physics if physics is not None else _physics_stage(hard, x.size)
     act = at_hi | at_lo
-    if act.any():
-        rows0.append(hard.C[act])
-        rhs0.append(np.where(at_hi, hard.u, hard.l)[act])
-    A0 = np.vstack(rows0) if len(rows0) > 1 else rows0[0]
-    b0 = np.concatenate(rhs0) if len(rhs0) > 1 else rhs0[0]
-    nx = x.size
-    if A0.shape[0]:
-        xe, N = _lstsq_null(A0, b0)
-    else:
-        xe, N = np.zeros(nx), np.eye(nx)
+    if act.any() and N.shape[1]:
+        Ca = hard.C[act]
+        z, K = _lstsq_null(Ca @ N, np.where(at_hi, hard.u, hard.l)[act] - Ca @ xe)
+        xe, N = xe + N @ z, N @ K
+    stages = []
     for level in levels:
-        if not N.shape[1]:
-            break
         blocks_A, blocks_b = [], []
         for _, rows, w in level:
             if not rows.A.shape[0]:
@@ -290,16 +350,19 @@ def _exact(x: np.ndarray, hard: HardConstraints, levels: list[Level], at_hi: np.
                     continue
                 tight = A @ x >= b - _ACTIVE_RTOL * (1.0 + np.abs(b))
                 A, b = A[tight], b[tight]
-            sw = np.sqrt(w)
+            sw = math.sqrt(w)
             blocks_A.append(sw * A if sw != 1.0 else A)
             blocks_b.append(sw * b if sw != 1.0 else b)
-        if not blocks_A:
-            continue
-        A = np.vstack(blocks_A) if len(blocks_A) > 1 else blocks_A[0]
-        b = np.concatenate(blocks_b) if len(blocks_b) > 1 else blocks_b[0]
-        if not A.shape[0]:
-            continue
-        z, K = _lstsq_null(A @ N, b - A @ xe)
+        if blocks_A:
+            A = np.vstack(blocks_A) if len(blocks_A) > 1 else blocks_A[0]
+            if A.shape[0]:
+                stages.append((A, np.concatenate(blocks_b) if len(blocks_b) > 1 else blocks_b[0]))
+    for k, (A, b) in enumerate(stages):
+        if not N.shape[1]:
+            break
+        last = k == len(stages) - 1  # no lower level: its kernel is not needed
+        z, K = _lstsq_null(A @ N, b - A @ xe, want_null=not last)
         xe = xe + N @ z
-        N = N @ K
+        if not last:
+            N = N @ K
     return xe

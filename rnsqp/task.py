@@ -39,7 +39,11 @@ class Layout:
 
     @property
     def nx(self) -> int:
-        return self.nv + sum(s.stop - s.start for s in self.contacts.values())
+        """nv plus every contact's force dimension (read on every row of every tick: kept, keyed by the contacts)."""
+        key = tuple(self.contacts.values())
+        if self.__dict__.get("_nx_key") != key:
+            self.__dict__["_nx_key"], self.__dict__["_nx"] = key, self.nv + sum(s.stop - s.start for s in key)
+        return self.__dict__["_nx"]
 
     def force(self, contact: str) -> slice:
         try:

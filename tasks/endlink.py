@@ -27,6 +27,7 @@ class EndLinkMotion(MotionTask):
         if self.sel.size == 0 or self.sel.min() < 0 or self.sel.max() > 5:
             raise TaskError(f"task {name or frame!r}: rows must be in 0..5, got {rows!r}")
         self.reference = reference
+        self._position_only = bool(self.sel.max() < 3)
         self.name, self.weight = name or f"endlink:{frame}", weight
         check_gains(self.name, kp=kp, kd=kd, weight=weight)
 
@@ -48,6 +49,12 @@ class EndLinkMotion(MotionTask):
     def compute_error(self, ctx: TickContext):
         M = ctx.dyn.frame_placement(self.frame)
         p, v, a = sample_reference(self.name, self._pos, ctx.t, 3)
+        if self._position_only:  # no orientation row: its error (a log3) is not needed
+            e = M.translation - p
+            if self.reference == "local":
+                R = M.rotation
+                e, v, a = R.T @ e, R.T @ v, R.T @ a
+            return e[self.sel], v[self.sel], a[self.sel]
         e_rot = M.rotation @ pin.log3(self._rot.T @ M.rotation)  # world axes
         e = np.concatenate([M.translation - p, e_rot])
         v_ref = np.concatenate([v, np.zeros(3)])
