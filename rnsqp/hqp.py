@@ -36,6 +36,7 @@ from scipy.linalg import lapack as _lapack
 from .qp import HardConstraints, Level, Solution, report_solution
 
 _BIG = 1e30  # DAQP's infinity
+_PHYSICS_TOL = 1e-9  # E x = f counts as inconsistent beyond this residual (relative to 1 + |f|): DAQP's primal tolerance
 _EPS_REL = 1e-9  # minimum-norm regularisation of a level's QP, relative to the largest diagonal entry of its Hessian
 
 
@@ -67,11 +68,12 @@ class SequentialDAQP:
                 return report_solution(x1, hard, levels, time.perf_counter() - t_start, 0, "ok")
         self.last_path = "qp"
         status = "ok"
-        x, iters = self._sequence(hard, levels, nx)
+        physics = physics if physics is not None else _physics_stage(hard, nx)
+        x, iters = self._sequence(hard, levels, nx, physics)
         if x is None:  # the hard rows cannot all be kept: without the limits, reported as relaxed
             status = "relaxed"
             free = HardConstraints(hard.E, hard.f, np.zeros((0, nx)), np.zeros(0), np.zeros(0), [])
-            x, more = self._sequence(free, levels, nx)
+            x, more = self._sequence(free, levels, nx, physics)
             iters += more
         if x is None:  # not even the physics rows: their least squares
             status = "failed"
@@ -83,31 +85,47 @@ class SequentialDAQP:
             self.last_path = "qp, at most one limit bound"
         return sol
 
-    def _sequence(self, hard: HardConstraints, levels: list[Level], nx: int) -> tuple[np.ndarray | None, int]:
-        """Level by level, each a dense QP with the higher levels held; None if the hard rows are infeasible."""
-        blocks = [hard.E, hard.C] + [r.A for lvl in levels for _, r, _ in lvl if r.A.shape[0]]
-        A = np.vstack([b for b in blocks if b.shape[0]]) if any(b.shape[0] for b in blocks) else np.zeros((0, nx))
+    def _sequence(self, hard: HardConstraints, levels: list[Level], nx: int, physics: "_Stage") -> tuple[np.ndarray | None, int]:
+        """Level by level, each a dense QP with the higher levels held; None if the hard rows are infeasible.
+
+        The QPs are over z in ``x = x_e + N z`` (``physics``: E's minimum-norm solution and orthonormal kernel),
+        so the physics rows hold by construction and each QP has nx - rank(E) variables instead of nx
+        (Talos in double support: 32 instead of 50; DAQP's set-up grows with the square). The objective is
+        the same: ``|x|^2 = |x_e|^2 + |z|^2`` as x_e is orthogonal to ker E."""
+        xe, N = physics
+        if hard.E.shape[0]:  # E x = f inconsistent: no QP over x could keep it either
+            d = hard.E @ xe - hard.f
+            if math.sqrt(float(d @ d)) > _PHYSICS_TOL * (1.0 + math.sqrt(float(hard.f @ hard.f))):
+                return None, 0
+        nz = N.shape[1]
+        Cz, shift = hard.C @ N, hard.C @ xe
+        tasks = [[(r.A @ N, r.b - r.A @ xe, r.kind, w) for _, r, w in lvl if r.A.shape[0]] for lvl in levels]
+        if not nz:  # nothing left to choose: x_e, if it keeps the limits
+            inside = np.all(shift <= hard.u + _KEEP_RTOL * (1 + np.abs(hard.u))) and np.all(shift >= hard.l - _KEEP_RTOL * (1 + np.abs(hard.l)))
+            return (xe.copy() if inside else None), 0
+        blocks = [Cz] + [Az for lvl in tasks for Az, _, _, _ in lvl]
+        A = np.vstack(blocks) if len(blocks) > 1 else Cz
         m = A.shape[0]
         bl, bu = np.empty(m), np.empty(m)
-        nE, nC = hard.E.shape[0], hard.C.shape[0]
-        bl[:nE] = bu[:nE] = hard.f
-        np.clip(hard.l, -_BIG, _BIG, out=bl[nE : nE + nC])
-        np.clip(hard.u, -_BIG, _BIG, out=bu[nE : nE + nC])
+        nC = Cz.shape[0]
+        np.clip(hard.l - shift, -_BIG, _BIG, out=bl[:nC])
+        np.clip(hard.u - shift, -_BIG, _BIG, out=bu[:nC])
         sense = np.zeros(m, dtype=np.int32)
-        held = nE + nC  # rows [0, held) are constraints of the next QP
-        x, iters = None, 0
-        for level in levels:
-            live = [(r, w) for _, r, w in level if r.A.shape[0]]
+        held = nC  # rows [0, held) are constraints of the next QP
+        z, iters = None, 0
+        for live in tasks:
             if not live:
                 continue
-            eqs = [(r, w) for r, w in live if r.kind == "eq"]
-            ineqs = [(r, w) for r, w in live if r.kind != "eq"]
-            H = np.zeros((nx, nx))
-            f = np.zeros(nx)
-            for r, w in eqs:
-                H += w * (r.A.T @ r.A)
-                f -= w * (r.A.T @ r.b)
-            H[np.diag_indices(nx)] += _EPS_REL * max(1.0, float(H.diagonal().max()))
+            H = np.zeros((nz, nz))
+            f = np.zeros(nz)
+            ineqs = []
+            for Az, bz, kind, w in live:
+                if kind == "eq":
+                    H += w * (Az.T @ Az)
+                    f -= w * (Az.T @ bz)
+                else:
+                    ineqs.append((Az, bz, w))
+            H[np.diag_indices(nz)] += _EPS_REL * max(1.0, float(H.diagonal().max()))
             if ineqs:
                 y, flag, it = self._with_slacks(H, f, A[:held], bu[:held], bl[:held], sense[:held], ineqs)
             else:
@@ -116,35 +134,35 @@ class SequentialDAQP:
                 it = int(info.get("iterations", 0))
             iters += it
             if flag < 0:
-                if x is None:
+                if z is None:
                     return None, iters  # the first QP: the hard rows themselves are infeasible
                 break  # a lower level's QP failed numerically: keep what the higher levels gave
-            x = np.asarray(y)[:nx]
-            for r, _ in live:  # hold this level at what it achieved
-                k = r.A.shape[0]
-                ax = r.A @ x
-                if r.kind == "eq":
-                    bl[held : held + k] = bu[held : held + k] = ax
+            z = np.asarray(y)[:nz]
+            for Az, bz, kind, _ in live:  # hold this level at what it achieved
+                k = Az.shape[0]
+                az = Az @ z
+                if kind == "eq":
+                    bl[held : held + k] = bu[held : held + k] = az
                 else:
                     bl[held : held + k] = -_BIG
-                    bu[held : held + k] = np.maximum(r.b, ax)
+                    bu[held : held + k] = np.maximum(bz, az)
                 held += k
-        if x is None:  # no task rows at all: the minimum-norm point of the hard rows
-            H = np.eye(nx)
-            y, _, flag, info = self._daqp.solve(H, np.zeros(nx), A[:held], bu[:held], bl[:held], sense[:held],
+        if z is None:  # no task rows at all: the minimum-norm point of the hard rows
+            y, _, flag, info = self._daqp.solve(np.eye(nz), np.zeros(nz), A[:held], bu[:held], bl[:held], sense[:held],
                                                 primal_tol=self.primal_tol)
             iters += int(info.get("iterations", 0))
             if flag < 0:
                 return None, iters
-            x = np.asarray(y)[:nx]
-        return x, iters
+            z = np.asarray(y)[:nz]
+        return xe + N @ z, iters
 
     def _with_slacks(self, H, f, A, bu, bl, sense, ineqs):
-        """A level with inequality tasks ``G x <= h``: slacks s >= 0 with ``G x - s <= h``, ``w |s|^2``."""
+        """A level with inequality tasks ``G x <= h`` (``ineqs``: (G, h, weight)): slacks s >= 0 with
+        ``G x - s <= h``, ``w |s|^2``."""
         nx = H.shape[0]
-        G = np.vstack([r.A for r, _ in ineqs])
-        h = np.concatenate([r.b for r, _ in ineqs])
-        ws = np.concatenate([np.full(r.A.shape[0], w) for r, w in ineqs])
+        G = np.vstack([g for g, _, _ in ineqs])
+        h = np.concatenate([hh for _, hh, _ in ineqs])
+        ws = np.concatenate([np.full(g.shape[0], w) for g, _, w in ineqs])
         ns = G.shape[0]
         Hy = np.zeros((nx + ns, nx + ns))
         Hy[:nx, :nx] = H
