@@ -174,6 +174,9 @@ _BALANCE_TARGETS = (
 )
 _BALANCE_BETTER = {"survived": "higher", "foot_tilt_max_deg": "lower", "cop_margin_min_m": "higher",
                    "max_push_survived_N": "higher", "recovered": "higher"}
+# a CoM lean is mm-scale; below a micrometre it is round-off (it read exactly 0 and then 2.7e-10 m on the
+# symmetric lift-leg start when the QP's order of operations changed)
+_BALANCE_FLOOR = {"foot_tilt_max_deg": 1e-3, "com_lean_max_m": 1e-6}
 _BALANCE_PLOTS = (Plot("foot_tilt_deg", "stance-foot tilt [deg]", reduce="abs", logy=True, title="foot tilt (fell: > 0.5 deg)"),
                   Plot("cop_margin_m", "CoP margin [mm]", scale=1e3, title="CoP distance to the sole's edge"),
                   Plot("com_u_m", "CoM offset [mm]", scale=1e3, title="CoM over the foot axis"))
@@ -279,17 +282,17 @@ CLAIMS: dict[str, Claim] = {c.scenario: c for c in (
           "Hip strategy by reactionless motion w.r.t. the foot moment (Eq. 41): a continuous push on the back "
           "is absorbed with the foot kept flat.", "Sect. 4, Eq. 41; Fig. 11",
           _BALANCE_TARGETS + (Target("recovered", "qp", "==", True, full_only=True),),
-          _BALANCE_PLOTS, _BALANCE_BETTER, {"foot_tilt_max_deg": 1e-3}, camera=(90.0, -5.0)),
+          _BALANCE_PLOTS, _BALANCE_BETTER, _BALANCE_FLOOR, camera=(90.0, -5.0)),
     Claim("balance-frontal",
           "Ankle strategy in the frontal plane (three links, two joints, Eq. 41) under a push on the shoulder.",
           "Sect. 4, Eq. 41; Fig. 12 a-c", _BALANCE_TARGETS, _BALANCE_PLOTS, _BALANCE_BETTER,
-          {"foot_tilt_max_deg": 1e-3}, camera=(0.0, -5.0)),
+          _BALANCE_FLOOR, camera=(0.0, -5.0)),
     Claim("balance-frontal-liftleg",
           "Ankle strategy on both feet, then the lift-leg strategy on one foot when the push persists "
           "(four links, three joints).", "Sect. 4, Eq. 41; Fig. 12 d-h",
           (Target("survived", "qp", "==", True), Target("foot_tilt_max_deg", "qp", "<=", 0.5, unit="deg"),
            Target("max_push_survived_N", "qp", ">=", of="none", factor=1.2, full_only=True)),
-          _BALANCE_PLOTS, _BALANCE_BETTER, {"foot_tilt_max_deg": 1e-3}, camera=(0.0, -5.0)),
+          _BALANCE_PLOTS, _BALANCE_BETTER, _BALANCE_FLOOR, camera=(0.0, -5.0)),
     Claim("cleaning",
           "A small humanoid wipes a wall: the hand follows a 30 mm line down at 5 N with end-link RNS "
           "motion/force control (Eq. 37), the foot flat.", "Sect. 5, Eq. 37; Figs. 13, 14",
