@@ -10,9 +10,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from rnsqp.sim import plots
 from rnsqp.sim.record import Run
 from rnsqp.system import System
-
 from rnsqp.trajectory import ForcePulse
 
 
@@ -58,7 +58,6 @@ def _points(system: System, plant, data: mujoco.MjData, line) -> np.ndarray:
 
 def plot_snapshots(run: Run, plant, path: Path, push: ForcePulse, times: list[float] | None = None) -> Path:
     """Stick figures at several instants side by side (like Figs. 11-12): push arrow, CoM and CoP on the floor."""
-    from matplotlib.figure import Figure
     from matplotlib.patches import Circle
 
     system = run.system
@@ -70,8 +69,7 @@ def plot_snapshots(run: Run, plant, path: Path, push: ForcePulse, times: list[fl
     times = [x for x in times if x <= t[-1] + 1e-9]
     data = mujoco.MjData(system.mj_model)
     gap = 0.3 if plant.axis == 0 else 0.4
-    fig = Figure(figsize=(1.6 * len(times) + 1.0, 3.6), layout="constrained")
-    ax = fig.add_subplot()
+    fig, ax = plots.figure((1.6 * len(times) + 1.0, 3.6))
     for k, tk in enumerate(times):
         i = int(min(np.searchsorted(t, tk), len(t) - 1))
         data.qpos[:] = run.log["qpos"][i]
@@ -107,24 +105,19 @@ def plot_snapshots(run: Run, plant, path: Path, push: ForcePulse, times: list[fl
     ax.set_title(f"{plant.scenario} / {run.controller_name}: push {plant.nominal_push_N:g} N at '{plant.push_site}' "
                  f"({'survived' if m.get('survived') else 'fell'}); blue: CoM and its floor projection, red: CoP",
                  fontsize=9)
-    fig.savefig(path, dpi=110)
-    return path
+    return plots.save(fig, path, 110)
 
 
 def plot_timeseries(run: Run, plant, path: Path, tilt_limit_deg: float) -> Path:
     """Push [N], foot tilt [deg], CoP along the balance axis [m] (with the sole edges), joint angles [deg]."""
-    from matplotlib.figure import Figure
-
     system, t, lg = run.system, run.t, run.log
-    fig = Figure(figsize=(9, 9), layout="constrained")
-    axs = fig.subplots(4, 1, sharex=True)
+    fig, axs = plots.figure((9, 9), 4, 1, sharex=True)
     axs[0].plot(t, lg["push_N"], color="tab:orange")
-    axs[0].set_ylabel("push [N]")
+    plots.label(axs[0], ylabel="push [N]")
     axs[1].plot(t, lg["foot_tilt_deg"], color="tab:red")
     axs[1].axhline(tilt_limit_deg, color="0.4", ls="--", lw=0.8, label=f"{tilt_limit_deg} deg (fell)")
-    axs[1].set_ylabel("foot tilt [deg]")
     axs[1].set_yscale("symlog", linthresh=0.05)
-    axs[1].legend(fontsize=7)
+    plots.label(axs[1], ylabel="foot tilt [deg]", legend=7)
     ax = axs[2]
     ax.plot(t, lg["cop_axis_m"], label="CoP (MuJoCo contacts)", color="tab:red")
     if "com_u_m" in lg:
@@ -142,20 +135,13 @@ def plot_timeseries(run: Run, plant, path: Path, tilt_limit_deg: float) -> Path:
             for a in axs:
                 a.fill_between(t, 0, 1, where=np.asarray(ss) > 0.5, color="tab:green", alpha=0.08,
                                transform=a.get_xaxis_transform(), label=None)
-    ax.set_ylabel(f"{'x' if plant.axis == 0 else 'y'} from sole centre [m]")
-    ax.legend(fontsize=7, ncol=2)
-    names = [system.actuator_names[i] for i in range(system.nu)]
+    plots.label(ax, ylabel=f"{'x' if plant.axis == 0 else 'y'} from sole centre [m]", legend=7, ncol=2)
     q = np.degrees(np.array([system.joint_positions(qq)[system.actuated] for qq in lg["q"]]))
-    for j, n in enumerate(names):
+    for j, n in enumerate(system.actuator_names):
         axs[3].plot(t, q[:, j], label=n)
-    axs[3].set_ylabel("joint angle [deg]")
-    axs[3].set_xlabel("time [s]")
-    axs[3].legend(fontsize=7)
-    for a in axs:
-        a.grid(True, alpha=0.3)
+    plots.label(axs[3], "time [s]", "joint angle [deg]", legend=7)
     m = run.metrics
     fig.suptitle(f"{plant.scenario} / {run.controller_name}: push {plant.nominal_push_N:g} N — "
                  f"{'survived' if m.get('survived') else 'fell'}, tilt max {m.get('foot_tilt_max_deg', float('nan')):.3f} deg"
                  + (" (shaded: single support)" if plant.liftleg else ""), fontsize=10)
-    fig.savefig(path, dpi=110)
-    return path
+    return plots.save(fig, path, 110)

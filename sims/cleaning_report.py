@@ -8,6 +8,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from rnsqp.sim import plots
 from rnsqp.sim.metrics import base_attitude_deg, finite_max, finite_min, finite_rms
 from rnsqp.sim.record import Run
 from rnsqp.system import System
@@ -90,62 +91,33 @@ def metrics(run: Run, system: System, line, plane, force_ref, transient: float, 
 def plot_fig14(run: Run, system: System, line, hand: str, out: Path, f_ref: float, sole_length: float) -> Path:
     """Fig. 14-like panels: hand path (y-z; ``line``: its reference, ``hand``: the hand's name), normal force
     (``f_ref`` [N]), path error, CoP (the sole's ``sole_length`` [m]), joint speeds, torques."""
-    from matplotlib.figure import Figure
-
     s, log, t = system, run.log, run.t
-    fig = Figure(figsize=(13, 7.5), layout="constrained")
-    axs = fig.subplots(2, 3)
+    fig, axs = plots.figure((13, 7.5), 2, 3)
     scen = run.metrics.get("scenario", "cleaning")
     fig.suptitle(f"{scen} / {run.controller_name}: hand ({hand}) 30 mm down the wall, {f_ref:g} N normal force (MuJoCo)")
     ref = np.array([line.sample(tt)[0] for tt in t])
     ax = axs[0, 0]
     ax.plot(ref[:, 1] * 1e3, ref[:, 2] * 1e3, "k--", lw=1, label="reference")
     ax.plot(log["hand_pos"][:, 1] * 1e3, log["hand_pos"][:, 2] * 1e3, lw=1.2, label="MuJoCo")
-    ax.set_xlabel("hand y [mm]")
-    ax.set_ylabel("hand z [mm]")
-    ax.set_title("hand path in the wall plane")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(fontsize=8)
+    plots.label(ax, "hand y [mm]", "hand z [mm]", "hand path in the wall plane", legend=8)
     ax = axs[0, 1]
     ax.plot(t, log["hand_force_ref_N"], "k--", lw=1, label="reference")
     ax.plot(t, log["hand_normal_force_N"], lw=1, label="MuJoCo contact")
     ax.plot(t, log["planned_f_n"], lw=1, alpha=0.7, label="controller f_n")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("normal force [N]")
-    ax.set_title("hand force on the wall (normal)")
-    ax.legend(fontsize=8)
-    ax = axs[0, 2]
-    ax.plot(t, log["path_error_mm"], lw=1)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("path error y-z [mm]")
-    ax.set_title("hand path error")
-    ax2 = axs[1, 0]
-    ax2.plot(t, log["cop_mm"][:, 0], lw=1, label="CoP x")
-    ax2.plot(t, log["cop_mm"][:, 1], lw=1, label="CoP y")
-    ax2.axhline(-sole_length / 2 * 1e3, color="k", lw=0.8, ls=":", label="sole edge (x)")
-    ax2.set_xlabel("time [s]")
-    ax2.set_ylabel("CoP - sole centre [mm]")
-    ax2.set_title("foot centre of pressure (MuJoCo)")
-    ax2.legend(fontsize=8)
-    names = [n for n, sl in s.dof_slices.items() if sl.stop - sl.start == 1]
-    joints = [s.dof_slices[n].start for n in names]
-    ax = axs[1, 1]
-    for n, j in zip(names, joints):
-        ax.plot(t, log["v"][:, j], lw=1, label=n)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("joint speed [rad/s]")
-    ax.set_title("joint speeds")
-    ax.legend(fontsize=7, ncol=2)
-    ax = axs[1, 2]
+    plots.label(ax, "time [s]", "normal force [N]", "hand force on the wall (normal)", legend=8)
+    axs[0, 2].plot(t, log["path_error_mm"], lw=1)
+    plots.label(axs[0, 2], "time [s]", "path error y-z [mm]", "hand path error")
+    ax = axs[1, 0]
+    ax.plot(t, log["cop_mm"][:, 0], lw=1, label="CoP x")
+    ax.plot(t, log["cop_mm"][:, 1], lw=1, label="CoP y")
+    ax.axhline(-sole_length / 2 * 1e3, color="k", lw=0.8, ls=":", label="sole edge (x)")
+    plots.label(ax, "time [s]", "CoP - sole centre [mm]", "foot centre of pressure (MuJoCo)", legend=8)
+    for n, sl in s.dof_slices.items():
+        if sl.stop - sl.start == 1:
+            axs[1, 1].plot(t, log["v"][:, sl.start], lw=1, label=n)
+    plots.label(axs[1, 1], "time [s]", "joint speed [rad/s]", "joint speeds", legend=7, ncol=2)
     for k, n in enumerate(s.actuator_names):
-        ax.plot(t, log["tau"][:, k], lw=1, label=n)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("joint torque [N·m]")
-    ax.set_title("joint torques")
-    ax.legend(fontsize=7, ncol=2)
-    for a in axs.flat:
-        a.grid(True, alpha=0.3)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "fig14.png"
-    fig.savefig(path, dpi=110)
-    return path
+        axs[1, 2].plot(t, log["tau"][:, k], lw=1, label=n)
+    plots.label(axs[1, 2], "time [s]", "joint torque [N·m]", "joint torques", legend=7, ncol=2)
+    return plots.save(fig, out / "fig14.png", 110)

@@ -257,8 +257,8 @@ def metrics(run: Run, setup: Setup) -> dict:
 def figures(run: Run, setup: Setup, out: Path) -> None:
     """snapshots.png, and fig10.png (qp beside osf) when the sibling run's folder exists."""
     spec = setup.context
-    report.write_figures(run, out, lambda traces, path: report.plot_snapshots(
-        traces, path, spec, setup.system, hand_path(spec), (T_RAMP, T_RAMP + T_PATH),
+    report.write_figures(run, out, lambda runs, path: report.plot_snapshots(
+        runs, path, spec, setup.system, hand_path(spec), (T_RAMP, T_RAMP + T_PATH),
         ["link1", "link2", "link3", LINK_A, HAND], SPHERE_RADIUS))
 
 

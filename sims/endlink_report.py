@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 
-from rnsqp.sim.record import Run, read_run
+from rnsqp.sim import plots
+from rnsqp.sim.record import Run, sibling_runs
 from rnsqp.system import System
 
 
@@ -60,58 +60,37 @@ def metrics(run: Run, system: System, t_still: float) -> dict:
     return m
 
 
-@dataclass
-class Trace:
-    """What a snapshot panel needs from a run (a Run or a saved log.npz + metrics.json)."""
-
-    label: str
-    t: np.ndarray
-    q: np.ndarray
-    hand: np.ndarray
-    metrics: dict
-
-    @classmethod
-    def of(cls, run: Run) -> "Trace":
-        return cls(run.controller_name, run.t, run.log["q"], run.log["hand_pos"], run.metrics)
-
-    @classmethod
-    def load(cls, folder: Path) -> "Trace | None":
-        saved = read_run(folder, ("t", "q", "hand_pos"))
-        return None if saved is None else cls(saved.controller_name, saved.t, saved.log["q"], saved.log["hand_pos"],
-                                              saved.metrics)
-
-
-def plot_snapshots(traces: list[Trace], path: Path, spec, system: System, ref, window: tuple[float, float],
+def plot_snapshots(runs: list, path: Path, spec, system: System, ref, window: tuple[float, float],
                    names: Sequence[str], sphere_radius: float, times: int = 7) -> Path:
     """Fig.-10-like snapshots: the arm's stick figure (frames ``names``) at several times of ``window`` [s],
-    one panel per run, round the cylinder of ``spec`` (``center`` (x, z), ``radius`` [m]).
+    one panel per run (a :class:`Run` or a :class:`SavedRun` with ``t``, ``q``, ``hand_pos``), round the
+    cylinder of ``spec`` (``center`` (x, z), ``radius`` [m]).
 
     Blue arrows: the wanted hand velocity (direction) at the reference point of ``ref``; red: the wanted
     force the hand presses on the surface (direction), at the contact of the hand sphere (``sphere_radius``).
     """
     from matplotlib import cm
-    from matplotlib.figure import Figure
     from matplotlib.patches import Circle
 
-    pts_all = [arm_points(system, tr.q[j], names) for tr in traces for j in (0, len(tr.t) - 1)]
+    pts_all = [arm_points(system, r.log["q"][j], names) for r in runs for j in (0, len(r.t) - 1)]
     lo = np.min([p.min(axis=0) for p in pts_all] + [np.asarray(spec.center) - spec.radius, np.zeros(2)], axis=0) - 0.05
     hi = np.max([p.max(axis=0) for p in pts_all] + [np.asarray(spec.center) + spec.radius], axis=0) + 0.05
     width = 4.6
     height = max(2.5, width * (hi[1] - lo[1]) / (hi[0] - lo[0])) + 1.6
-    fig = Figure(figsize=(width * len(traces), height), layout="constrained")
+    fig, axs = plots.figure((width * len(runs), height), 1, len(runs), squeeze=False)
     c = np.asarray(spec.center, float)
     pr = np.array([ref.sample(t)[0][[0, 2]] for t in np.linspace(window[0], window[1], 100)])
-    for k, tr in enumerate(traces):
-        ax = fig.add_subplot(1, len(traces), k + 1)
+    for k, r in enumerate(runs):
+        ax = axs[0, k]
         ax.add_patch(Circle(tuple(c), spec.radius, facecolor="0.85", edgecolor="0.4", zorder=0, label="surface"))
         ax.plot(pr[:, 0], pr[:, 1], "k--", lw=0.8, label="hand reference")
-        ax.plot(tr.hand[:, 0], tr.hand[:, 2], color="tab:green", lw=1.0, label="hand (MuJoCo)")
-        for i, t in enumerate(np.linspace(window[0], min(tr.t[-1], window[1]), times)):
-            j = int(np.argmin(np.abs(tr.t - t)))
-            pts = arm_points(system, tr.q[j], names)
+        ax.plot(r.log["hand_pos"][:, 0], r.log["hand_pos"][:, 2], color="tab:green", lw=1.0, label="hand (MuJoCo)")
+        for i, t in enumerate(np.linspace(window[0], min(r.t[-1], window[1]), times)):
+            j = int(np.argmin(np.abs(r.t - t)))
+            pts = arm_points(system, r.log["q"][j], names)
             ax.plot(pts[:, 0], pts[:, 1], "-o", color=cm.viridis(i / max(times - 1, 1)), ms=3, lw=2,
-                    label=f"t = {tr.t[j]:.2f} s")
-            p, v, _ = ref.sample(tr.t[j])
+                    label=f"t = {r.t[j]:.2f} s")
+            p, v, _ = ref.sample(r.t[j])
             if np.linalg.norm(v) > 1e-6:
                 d = 0.04 * v[[0, 2]] / np.linalg.norm(v)
                 ax.arrow(p[0], p[2], d[0], d[1], color="tab:blue", width=0.0015, head_width=0.008, zorder=5)
@@ -122,35 +101,30 @@ def plot_snapshots(traces: list[Trace], path: Path, spec, system: System, ref, w
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("z [m]")
-        m = tr.metrics
-        ax.set_title(f"{m.get('scenario')} / {tr.label}: joint speed peak {m.get('joint_speed_peak_rad_s', float('nan')):.2f} "
+        plots.label(ax, "x [m]", "z [m]")
+        m = r.metrics
+        ax.set_title(f"{m.get('scenario')} / {r.controller_name}: joint speed peak {m.get('joint_speed_peak_rad_s', float('nan')):.2f} "
                      f"rad/s,\nexcursion {m.get('joint_excursion_max_rad', float('nan')):.2f} rad, "
                      f"shoulder a1 moved {m.get('a1_excursion_rad', float('nan')):.3f} rad", fontsize=8)
-        ax.grid(True, alpha=0.3)
     fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=6, fontsize=6)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    return path
+    return plots.save(fig, path, 120)
 
 
-def write_figures(run: Run, out: Path, draw: Callable[[list[Trace], Path], Path]) -> list[Path]:
+def write_figures(run: Run, out: Path, draw: Callable[[list, Path], Path]) -> list[Path]:
     """snapshots.png of this run, and fig10.png (qp beside osf) when the sibling run's folder exists;
-    ``draw(traces, path)`` draws one figure (:func:`plot_snapshots` with the scenario's geometry).
+    ``draw(runs, path)`` draws one figure (:func:`plot_snapshots` with the scenario's geometry).
 
     ``rnsqp run NAME --controller C`` writes to out/NAME-C; with out/NAME-qp and out/NAME-osf both present
     the comparison of Fig. 10 is drawn into each of them.
     """
     out = Path(out)
-    paths = [draw([Trace.of(run)], out / "snapshots.png")]
+    paths = [draw([run], out / "snapshots.png")]
     scenario = run.metrics.get("scenario")
     if run.controller_name in ("qp", "osf") and out.name == f"{scenario}-{run.controller_name}":
         other = "osf" if run.controller_name == "qp" else "qp"
-        sib = Trace.load(out.parent / f"{scenario}-{other}")
+        sib = sibling_runs(out, scenario, [other], ("t", "q", "hand_pos")).get(other)
         if sib is not None and sib.metrics.get("duration_s") == run.metrics.get("duration_s"):
-            pair = [Trace.of(run), sib] if run.controller_name == "qp" else [sib, Trace.of(run)]
+            pair = [run, sib] if run.controller_name == "qp" else [sib, run]
             for folder in (out, out.parent / f"{scenario}-{other}"):
                 paths.append(draw(pair, folder / "fig10.png"))
     return paths

@@ -23,6 +23,7 @@ from rnsqp.laws.compensation import CompensationLaw
 from rnsqp.laws.equilibrium import QuasiStatic
 from rnsqp.laws.modes import axis_damping_gain, axis_damping_ratio
 from rnsqp.rns import pinv
+from rnsqp.sim import plots
 from rnsqp.sim.record import Run, sibling_runs
 from rnsqp.system import State, System
 from rnsqp.trajectory import MinJerkLine
@@ -197,42 +198,31 @@ def reach_metrics(run: Run, setup: Setup) -> dict:
 
 
 def reach_figures(run: Run, setup: Setup, out: Path) -> list[Path]:
-    """``base_compare.png`` and ``hand_path.png``: this run and its siblings (:func:`plot_comparison`)."""
-    return plot_comparison(out, run.metrics["scenario"])
-
-
-def plot_comparison(out: Path, scenario: str) -> list[Path]:
-    """Base pitch/roll vs time and the hand path for every controller of ``scenario`` found next to ``out``.
+    """``base_compare.png`` (base pitch/roll vs time) and ``hand_path.png`` (the hand path) for every controller
+    of the scenario found next to ``out``, this run's included (saved before its figures).
 
     Reads ``<out.parent>/<scenario>-<controller>/log.npz`` (the layout of ``rnsqp run`` and ``rnsqp report``),
     so after running all three controllers the last run's folder holds the full comparison.
     """
-    from matplotlib.figure import Figure
-
-    out = Path(out)
+    out, scenario = Path(out), run.metrics["scenario"]
     keys = ("t", "base_deflection_deg", "base_static_sag_deg", "hand_pos", "hand_ref")
     logs = {c: r.log for c, r in sibling_runs(out, scenario, CONTROLLERS, keys).items()}
     if not logs:
         return []
     colors = {"qp": "C0", "closed-form": "C2", "none": "C3", "qp-balance": "C1"}
-    fig = Figure(figsize=(9, 6), layout="constrained")
-    axes = fig.subplots(2, 1, sharex=True)
+    fig, axes = plots.figure((9, 6), 2, 1, sharex=True)
     for k, (ax, label) in enumerate(zip(axes, ("pitch", "roll"))):
         for c, lg in logs.items():
             ls = "--" if c == "closed-form" else "-"
             ax.plot(lg["t"], lg["base_deflection_deg"][:, k], ls, color=colors[c], lw=1.2, label=f"{c}")
             ax.plot(lg["t"], lg["base_static_sag_deg"][:, k], ":", color=colors[c], lw=1.0,
                     label=f"{c}: quasi-static sag")
-        ax.set_ylabel(f"base {label} [deg]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, ncol=3)
+        plots.label(ax, ylabel=f"base {label} [deg]", legend=7, ncol=3)
     axes[1].set_xlabel("time [s]")
     axes[0].set_title(f"{scenario}: base deflection (MuJoCo), right hand reaches {REACH_M * 100:.0f} cm in {REACH_TIME_S:g} s")
-    paths = [out / "base_compare.png"]
-    fig.savefig(paths[0], dpi=110)
+    paths = [plots.save(fig, out / "base_compare.png", 110)]
 
-    fig = Figure(figsize=(12, 4.2), layout="constrained")
-    axes = fig.subplots(1, 3)
+    fig, axes = plots.figure((12, 4.2), 1, 3)
     first = next(iter(logs.values()))
     p0, p1 = first["hand_ref"][0], first["hand_ref"][-1]
     d = (p1 - p0) / max(np.linalg.norm(p1 - p0), 1e-12)  # the line's direction
@@ -246,20 +236,11 @@ def plot_comparison(out: Path, scenario: str) -> list[Path]:
         axes[1].plot(lg["t"], along * 100, ls, color=colors[c], lw=1.0, label=c)
         axes[2].plot(lg["t"], err * 1e3, ls, color=colors[c], lw=1.0, label=c)
     axes[1].plot(first["t"], (first["hand_ref"] - p0) @ d * 100, "k:", lw=1.0, label="reference")
-    axes[0].set_xlabel("hand position along the line [cm]")
-    axes[0].set_ylabel("distance from the line [mm]")
-    axes[0].set_title(f"{scenario}: right hand path")
-    axes[1].set_xlabel("time [s]")
-    axes[1].set_ylabel("hand position along the line [cm]")
-    axes[1].set_title("progress (min-jerk reference)")
-    axes[2].set_xlabel("time [s]")
-    axes[2].set_ylabel("|hand - reference| [mm]")
-    axes[2].set_title("tracking error (MuJoCo site)")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
-    paths.append(out / "hand_path.png")
-    fig.savefig(paths[1], dpi=110)
+    plots.label(axes[0], "hand position along the line [cm]", "distance from the line [mm]",
+                f"{scenario}: right hand path", legend=7)
+    plots.label(axes[1], "time [s]", "hand position along the line [cm]", "progress (min-jerk reference)", legend=7)
+    plots.label(axes[2], "time [s]", "|hand - reference| [mm]", "tracking error (MuJoCo site)", legend=7)
+    paths.append(plots.save(fig, out / "hand_path.png", 110))
     return paths
 
 
