@@ -11,6 +11,7 @@ module configures them. Design, measurements and definitions: docs/systems/S6-ba
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +31,7 @@ from rnsqp.tasks import EndLinkMotion, PlanarContact, Posture
 from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .balance_figures import plot_snapshots, plot_timeseries
-from .balance_monitors import BoxSoleMonitor, bisect_push, finite, simulate_trial
+from .balance_monitors import BoxSoleMonitor, PushTrials, finite
 from .scenario import Scenario, Setup
 
 CONTROLLERS = ("qp", "closed-form", "none")
@@ -110,7 +111,6 @@ FRONTAL = Plant("balance-frontal", "balance-frontal-ankle", "foot_roll", 1, -1.0
 LIFTLEG = Plant("balance-frontal-liftleg", "balance-frontal-liftleg", "foot_roll", 1, -1.0,
                 (Sole("sole_center", "sole", 0.095, 0.065), Sole("l_sole_center", "l_sole", 0.095, 0.065)),
                 "upper_body", "shoulder", (0.0, -1.0, 0.0), 6.0, liftleg=True)
-PLANTS = {p.scenario: p for p in (SAGITTAL, FRONTAL, LIFTLEG)}
 
 
 def push_profile(magnitude: float, direction) -> ForcePulse:
@@ -167,14 +167,13 @@ def make_controller(plant: Plant, controller: str, system: System | None = None,
                           contacts=sole_contacts(plant.soles, kd=KD_DS if two else 0.0), hooks=hooks + [guard])
         return Parts(ctrl, guard.bind(ctrl))
     p = system.partition("foot-moment")
-    mode = "qp" if controller == "qp" else "closed-form"
     balance = FootBalance(system, p, plant.soles[0].site, plant.axis, plant.sign, plant.half, kp_com=KP_COM,
                           kd_l=KD_L, k_o=K_O, cop_margin=COP_MARGIN, lean_margin=LEAN_MARGIN, shift_s=SHIFT_S)
     if not plant.liftleg:
         posture = Posture(kp=POSTURE_KP, kd=POSTURE_KD, name="posture")
         ctrl = Controller(system, ImposedForceFeedback(p, balance, name="foot_moment") / posture,
                           contacts=sole_contacts(plant.soles), closed_form=Eq41Balance(p, balance, posture),
-                          mode=mode, hooks=[guard, balance])
+                          mode=controller, hooks=[guard, balance])
         return Parts(ctrl, guard.bind(ctrl), balance)
     # lift-leg: double support (locked by the two soles; Eq. 41 has no meaning there, so the QP runs it in
     # both modes: PhaseQP in closed-form mode), single support on the right foot (the left sole lifted at level 2)
@@ -185,14 +184,14 @@ def make_controller(plant: Plant, controller: str, system: System | None = None,
     foot = _LiftedSole(system.dynamics(st.q, st.v).frame_placement("l_sole_center"), lift)
     posture_ss = Posture(kp=SS_POSTURE_KP, kd=SS_POSTURE_KD, name="posture")
     phases = {
-        "double": Phase(ds_stack, ds_contacts, PhaseQP(ds_stack, ds_contacts) if mode == "closed-form" else None),
+        "double": Phase(ds_stack, ds_contacts, PhaseQP(ds_stack, ds_contacts) if controller == "closed-form" else None),
         "single": Phase(ImposedForceFeedback(p, balance, name="foot_moment") / foot / posture_ss,
                         sole_contacts(plant.soles[:1]), SingleSupportCascade(p, balance, foot, posture_ss)),
     }
     switch = LiftLegSwitch(balance, lift, plant.push_dir, total_mass(system) * G, switch_shift=SWITCH_SHIFT,
                            touchdown_fraction=TOUCHDOWN_FRACTION, lift_height=LIFT_HEIGHT, lower_to=LOWER_TO,
                            mu_gone=MU_GONE, quiet_s=QUIET_S, min_single_s=SS_MIN_S)
-    ctrl = Controller(system, phases=phases, mode=mode, hooks=[guard, balance, switch])
+    ctrl = Controller(system, phases=phases, mode=controller, hooks=[guard, balance, switch])
     return Parts(ctrl, guard.bind(ctrl), balance, switch)
 
 
@@ -253,23 +252,15 @@ def build_push(plant: Plant, controller: str, push_N: float, abort: bool = False
                  signals=("tau", "residual", "timing"))
 
 
-def run_push(plant: Plant, controller: str, push_N: float, duration: float | None = None, progress: bool = False,
-             log_every: int = 1, abort: bool = False) -> tuple[Run | None, Outcome]:
-    """One closed-loop run with a push of ``push_N`` (None duration: full length); run None if it aborted."""
-    s = build_push(plant, controller, push_N, abort)
-    run = simulate_trial(s, controller, full_duration() if duration is None else duration, progress, log_every)
-    return run, _outcome(push_N, run, s.context)
-
-
 def full_duration() -> float:
+    """The full-length run [s]: the push and the recovery after it."""
     return PUSH_T0 + PUSH_DURATION + RECOVERY
 
 
-def max_push_survived(plant: Plant, controller: str, hi: float = BISECT_HI_N, iters: int = BISECT_ITERS,
-                      progress: bool = False) -> tuple[float, float, list[Outcome]]:
-    """Bisection over the push magnitude: (largest survived, smallest fallen, the trials)."""
-    return bisect_push(lambda P: run_push(plant, controller, P, log_every=1000, abort=True)[1], hi, iters,
-                       f"{plant.scenario}/{controller}", progress)
+def trials(plant: Plant) -> PushTrials:
+    """The push trials of ``plant``'s scenario: ``.run(controller, push_N, ...)`` -> (run, :class:`Outcome`), and
+    the bisection over the push in [0, BISECT_HI_N] N."""
+    return PushTrials(plant.scenario, partial(build_push, plant), _outcome, full_duration(), BISECT_HI_N, BISECT_ITERS)
 
 
 def metrics(run: Run, setup: Setup) -> dict:
@@ -312,12 +303,10 @@ def metrics(run: Run, setup: Setup) -> dict:
     if not setup.full_length:
         m["max_push_survived_N"] = None  # bisection: full-length runs only (rnsqp run without --duration)
         return m
-    lo, hi, trials = max_push_survived(plant, run.controller_name)
-    m["max_push_survived_N"] = lo
-    m["max_push_fell_N"] = hi
-    m["bisection"] = [{"push_N": o.push_N, "survived": o.survived, "foot_tilt_max_deg": o.foot_tilt_max_deg,
-                       "cop_margin_min_m": o.cop_margin_min_m, "recovered": o.recovered} for o in trials]
-    best = [o for o in trials if o.survived and o.push_N == lo]
+    bisection, outcomes = trials(plant).bisection(run.controller_name, setup.progress, (
+        "push_N", "survived", "foot_tilt_max_deg", "cop_margin_min_m", "recovered"))
+    m.update(bisection)
+    best = [o for o in outcomes if o.survived and o.push_N == bisection["max_push_survived_N"]]
     if best:
         m["foot_tilt_max_deg_at_max_push"] = best[0].foot_tilt_max_deg
         m["cop_margin_min_m_at_max_push"] = best[0].cop_margin_min_m

@@ -2,20 +2,22 @@
 
 The monitors (``on_tick``) of the planar models (:class:`BoxSoleMonitor`) and of Talos (:class:`MeshFootMonitor`),
 built on the runner's probes (:mod:`rnsqp.sim.probes`: sole loads, windowed CoP, support margins), and the
-bisection over the push (the push itself: :class:`rnsqp.sim.disturbance.SitePush`).
+push trials (:class:`PushTrials`: one run at a push, the bisection over the push of
+:mod:`rnsqp.sim.bisection`; the push itself: :class:`rnsqp.sim.disturbance.SitePush`).
 Definitions: docs/systems/S6-balance.md.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Callable
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
 
 import mujoco
 import numpy as np
 
 from rnsqp.laws.balance import Fell
-from rnsqp.sim.loop import simulate
+from rnsqp.sim.bisection import bisect_push
 from rnsqp.sim.record import Run
 from rnsqp.sim.disturbance import SitePush
 from rnsqp.sim.probes import (CopWindow, box_corners, centre_of_pressure, hull, normal_loads, polygon_margin,
@@ -40,21 +42,26 @@ class BoxSoleMonitor:
         self.cop_window = CopWindow(cop_filter_s, m.opt.timestep)
         self.lost_contact = False
 
-    def support_margin(self, data, fn: np.ndarray, cop: np.ndarray) -> float:
-        """Distance [m] of the CoP to the edge of the bounding rectangle of the soles in contact (>0 inside)."""
-        corners = [c for k, g in enumerate(self.geoms) if fn[k] >= self.contact_min_n
-                   for c in box_corners(self.system.mj_model, data, g)]
-        if not corners or not np.all(np.isfinite(cop)):
+    def support_corners(self, data, fn: np.ndarray) -> np.ndarray:
+        """The corners (world, m) of the box soles carrying >= ``contact_min_n`` (normal loads ``fn`` [N])."""
+        return np.array([c for k, g in enumerate(self.geoms) if fn[k] >= self.contact_min_n
+                         for c in box_corners(self.system.mj_model, data, g)])
+
+    @staticmethod
+    def support_margin(corners: np.ndarray, cop: np.ndarray) -> float:
+        """Distance [m] of the CoP to the edge of the bounding rectangle of ``corners`` (>0 inside; NaN: none)."""
+        if not len(corners) or not np.all(np.isfinite(cop)):
             return math.nan
-        return rectangle_margin(np.array(corners), cop)
+        return rectangle_margin(corners, cop)
 
     def __call__(self, t, state, command, data) -> dict:
         self.push.bind(data)
         fn, moment = normal_loads(self.system.mj_model, data, self.floor, self.geom_sole, len(self.geoms))
         cop = centre_of_pressure(moment, fn.sum())
-        raw = self.support_margin(data, fn, cop)
+        corners = self.support_corners(data, fn)
+        raw = self.support_margin(corners, cop)
         cop_f = self.cop_window.add(moment, float(fn.sum()))
-        margin = self.support_margin(data, fn, cop_f)
+        margin = self.support_margin(corners, cop_f)
         tilt = self.parts.guard.tilt_deg(state.q)
         self.tilt_max = max(self.tilt_max, tilt)
         if fn[0] < self.contact_min_n:
@@ -134,26 +141,40 @@ def finite(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
-def bisect_push(trial: Callable[[float], object], hi: float, iters: int, label: str = "",
-                progress: bool = False) -> tuple[float, float, list]:
-    """Bisection over the push magnitude [N] in [0, hi]: (largest survived, smallest fallen, the trials).
-    ``trial(P)`` runs one push and returns an outcome with ``.survived``."""
-    lo, trials = 0.0, []
-    for _ in range(iters):
-        mid = 0.5 * (lo + hi)
-        oc = trial(mid)
-        trials.append(oc)
-        if progress:
-            print(f"  {label}: push {mid:.3f} N -> {'survived' if oc.survived else 'fell'}", flush=True)
-        lo, hi = (mid, hi) if oc.survived else (lo, mid)
-    return lo, hi, trials
+@dataclass(frozen=True)
+class PushTrials:
+    """The push trials of a balance scenario: one run at a push, and the bisection over the push.
 
+    ``build(controller, push_N, abort)``: the run's :class:`~rnsqp.sims.scenario.Setup`, its ``context`` the
+    monitor; ``outcome(push_N, run, monitor)``: what the run did (``run`` None: it aborted, :class:`Fell`);
+    ``duration`` [s]: the full-length run; the bisection tries ``iters`` pushes in [0, ``hi``] [N].
+    """
 
-def simulate_trial(setup, controller: str, duration: float, progress: bool = False, log_every: int = 1) -> Run | None:
-    """Simulate a scenario's :class:`~rnsqp.sims.scenario.Setup` as ``Scenario.run`` does; None if it raised Fell."""
-    try:
-        return simulate(setup.system, setup.controller, duration, state=setup.state, disturbances=setup.disturbances,
-                        on_tick=setup.on_tick, progress=progress, controller_name=controller, log_every=log_every,
-                        **setup.simulate)
-    except Fell:
-        return None
+    label: str
+    build: Callable[[str, float, bool], Any]
+    outcome: Callable[[float, Run | None, Any], Any]
+    duration: float
+    hi: float
+    iters: int
+
+    def run(self, controller: str, push_N: float, duration: float | None = None, progress: bool = False,
+            log_every: int = 1, abort: bool = False) -> tuple[Run | None, Any]:
+        """One closed-loop run with a push of ``push_N`` [N] (None duration: full length); run None if it aborted."""
+        setup = self.build(controller, push_N, abort)
+        try:
+            run = setup.simulate(controller, self.duration if duration is None else duration, progress, log_every)
+        except Fell:
+            run = None
+        return run, self.outcome(push_N, run, setup.context)
+
+    def max_survived(self, controller: str, progress: bool = False) -> tuple[float, float, list]:
+        """The bisection over the push (aborted trials): (largest survived, smallest fallen [N], the outcomes)."""
+        return bisect_push(lambda P: self.run(controller, P, log_every=1000, abort=True)[1], self.hi, self.iters,
+                           f"{self.label}/{controller}", progress)
+
+    def bisection(self, controller: str, progress: bool = False, fields: Sequence[str] | None = None) -> tuple[dict, list]:
+        """The bisection's metrics (``max_push_survived_N``, ``max_push_fell_N``, ``bisection``: each trial's
+        outcome, its ``fields`` or all) and the outcomes."""
+        lo, hi, trials = self.max_survived(controller, progress)
+        rows = [dict(vars(o)) if fields is None else {k: getattr(o, k) for k in fields} for o in trials]
+        return {"max_push_survived_N": lo, "max_push_fell_N": hi, "bisection": rows}, trials

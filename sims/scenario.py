@@ -32,11 +32,12 @@ class Setup:
         disturbances: :class:`rnsqp.sim.disturbance.Disturbance` s applied in MuJoCo.
         on_tick: ``(t, state, command, data) -> dict`` of extra log signals read from MuJoCo's data.
         metrics: descriptive metrics known at build time (gains, stack, model notes), added to the run's.
-        simulate: other keyword arguments of :func:`rnsqp.sim.loop.simulate` (``rate_hz``, ``log_every``...).
         context: what the scenario's ``metrics``/``figures`` need from the build (a task, a law, a monitor).
         signals: the log signals (keys or group prefixes) to plot with ``out`` (None: every signal).
         full_length: set by :meth:`Scenario.run`: True when no duration was given (the scenario's own, full-length
             one; an explicit ``duration`` equal to it counts as not full length).
+        progress: set by :meth:`Scenario.run`: whether the run shows its progress (so may the work its
+            ``metrics`` do, e.g. a bisection's trials).
     """
 
     system: System
@@ -45,10 +46,16 @@ class Setup:
     disturbances: Sequence[Any] = ()
     on_tick: Callable | None = None
     metrics: dict = field(default_factory=dict)
-    simulate: dict = field(default_factory=dict)
     context: Any = None
     signals: Sequence[str] | None = None
     full_length: bool = False
+    progress: bool = False
+
+    def simulate(self, controller: str, duration: float, progress: bool = False, log_every: int = 1) -> Run:
+        """The closed loop of this set-up for ``duration`` [s], recorded as ``controller`` (log one tick in
+        ``log_every``): :func:`rnsqp.sim.loop.simulate` from the state with the disturbances and ``on_tick``."""
+        return simulate(self.system, self.controller, duration, state=self.state, disturbances=self.disturbances,
+                        on_tick=self.on_tick, progress=progress, controller_name=controller, log_every=log_every)
 
 
 @dataclass(frozen=True)
@@ -73,8 +80,7 @@ class Scenario:
     @property
     def parameters(self) -> tuple[str, ...]:
         """Keyword parameters a run takes beyond the controller (a sweep's ``[grid.params]``)."""
-        skip = {"controller", "duration", "out", "progress"}
-        return tuple(p for p in inspect.signature(self.build).parameters if p not in skip)
+        return tuple(p for p in inspect.signature(self.build).parameters if p != "controller")
 
     def run(self, controller: str = "qp", duration: float | None = None, out: str | Path | None = None,
             progress: bool = True, **params) -> Run:
@@ -85,10 +91,8 @@ class Scenario:
         if unknown:
             raise ValueError(f"scenario {self.name!r} takes no parameter {sorted(unknown)} (takes: {list(self.parameters)})")
         setup = self.build(controller, **params)
-        setup.full_length = duration is None
-        run = simulate(setup.system, setup.controller, self.duration_s if duration is None else duration,
-                       state=setup.state, disturbances=setup.disturbances, on_tick=setup.on_tick, progress=progress,
-                       controller_name=controller, **setup.simulate)
+        setup.full_length, setup.progress = duration is None, progress
+        run = setup.simulate(controller, self.duration_s if duration is None else duration, progress)
         if self.metrics is not None:
             run.metrics.update(self.metrics(run, setup))
         run.metrics["scenario"] = self.name

@@ -28,7 +28,7 @@ from rnsqp.tasks import CenterOfMass, EndLinkMotion, PlanarContact, Posture
 from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .balance import GIVE_UP_DEG, PUSH_DURATION, PUSH_RAMP, PUSH_T0, SETTLE_S, TILT_LIMIT_DEG, full_duration, push_profile
-from .balance_monitors import MeshFootMonitor, bisect_push, finite, simulate_trial
+from .balance_monitors import MeshFootMonitor, PushTrials, finite
 from .scenario import Scenario, Setup
 
 CONTROLLERS = ("qp", "none")
@@ -110,10 +110,11 @@ def floor_friction(system: System) -> float:
     return float(min(mus))
 
 
-def contacts(system: System, kd: float | None = None) -> list[PlanarContact]:
-    length, width = sole_rectangle(system)
+def contacts(system: System, kd: float = CONTACT_KD, sole: tuple[float, float] | None = None) -> list[PlanarContact]:
+    """The soles as PlanarContacts: ``sole`` (length, width) [m] (None: :func:`sole_rectangle`), the floor's
+    friction, ``kd`` [1/s] on their drift."""
+    length, width = sole_rectangle(system) if sole is None else sole
     mu = floor_friction(system)
-    kd = CONTACT_KD if kd is None else kd
     return [PlanarContact(s, length=length, width=width, mu=mu, name=f"contact:{s}", kd=kd) for s in SOLES]
 
 
@@ -126,12 +127,12 @@ class Parts:
     balance: SupportBalance | None = None
 
 
-def make_controller(controller: str, system: System | None = None) -> Parts:
-    """The scenario's controller, ``qp`` or ``none`` (docs/systems/S6-balance.md)."""
+def make_controller(controller: str, system: System | None = None, sole: tuple[float, float] | None = None) -> Parts:
+    """The scenario's controller, ``qp`` or ``none`` (docs/systems/S6-balance.md); ``sole``: as :func:`contacts`."""
     if controller not in CONTROLLERS:
         raise ValueError(f"Talos balance: controller must be one of {CONTROLLERS}, got {controller!r}")
     system = system or load_talos()
-    cs = contacts(system)
+    cs = contacts(system, sole=sole)
     if controller == "none":
         ctrl = Controller(system, Posture(kp=STIFF_KP, kd=STIFF_KD, name="posture"), contacts=cs,
                           limit_horizon=LIMIT_HORIZON, hooks=[JointImpedance(system, JOINT_K, JOINT_D)])
@@ -204,31 +205,20 @@ def build_push(controller: str, push_N: float, abort: bool = False) -> Setup:
     """A run with a push of ``push_N`` [N] on the torso from the settled stance; ``abort``: raise Fell beyond the
     tilt limit. ``context``: the :class:`MeshFootMonitor`; ``metrics``: the push's description."""
     system = load_talos()
-    parts = make_controller(controller, system)
     length, width = sole_rectangle(system)
+    parts = make_controller(controller, system, (length, width))
     mon = MeshFootMonitor(system, parts, FEET, SOLES, length, width, contact_min_n=CONTACT_MIN_N,
                           cop_filter_s=COP_FILTER_S, give_up_deg=GIVE_UP_DEG, tilt_limit_deg=TILT_LIMIT_DEG, abort=abort)
     push = push_profile(push_N, PUSH_DIR)
     dist = Disturbance(PUSH_BODY, lambda t: (push.force(t), np.zeros(3)), t0=push.t0, t1=push.t1)
     described = {"push_N": push_N, "push_body": PUSH_BODY, "push_direction": list(PUSH_DIR), "push_t0_s": PUSH_T0,
-                 "push_duration_s": PUSH_DURATION, "push_ramp_s": PUSH_RAMP}
+                 "push_duration_s": PUSH_DURATION, "push_ramp_s": PUSH_RAMP, "sole_rectangle_m": [length, width]}
     return Setup(system, parts.ctrl, settled_state(), [dist], mon, metrics=described, context=mon,
                  signals=("tau", "residual", "timing", "sole_tilt_deg", "cop_margin_m"))
 
 
-def run_push(controller: str, push_N: float, duration: float | None = None, progress: bool = False,
-             log_every: int = 1, abort: bool = False) -> tuple[Run | None, Outcome]:
-    """One closed-loop run with a push of ``push_N`` [N] (None duration: full length); run None if it aborted."""
-    s = build_push(controller, push_N, abort)
-    run = simulate_trial(s, controller, full_duration() if duration is None else duration, progress, log_every)
-    return run, _outcome(push_N, run, s.context)
-
-
-def max_push_survived(controller: str, hi: float = BISECT_HI_N, iters: int = BISECT_ITERS,
-                      progress: bool = False) -> tuple[float, float, list[Outcome]]:
-    """Bisection over the push magnitude [N]: (largest survived, smallest fallen, the trials)."""
-    return bisect_push(lambda P: run_push(controller, P, log_every=1000, abort=True)[1], hi, iters,
-                       f"talos-balance/{controller}", progress)
+# ``TRIALS.run(controller, push_N, ...)`` -> (run, Outcome); the bisection over the push in [0, BISECT_HI_N] N
+TRIALS = PushTrials("talos-balance", build_push, _outcome, full_duration(), BISECT_HI_N, BISECT_ITERS)
 
 
 # ---- scenarios ------------------------------------------------------------------------------------------
@@ -239,7 +229,6 @@ def metrics(run: Run, setup: Setup) -> dict:
         "survived": oc.survived, "foot_tilt_max_deg": oc.sole_tilt_max_deg, "cop_margin_min_m": oc.cop_margin_min_m,
         "recovered": oc.recovered, "relaxed_ticks": oc.relaxed_ticks, "com_drift_max_m": oc.com_drift_max_m,
         "com_offset_final_m": oc.com_offset_final_m, "joint_error_final_deg": oc.joint_error_final_deg,
-        "sole_rectangle_m": list(sole_rectangle(run.system)),
         "fell_definition": f"a sole tilts > {TILT_LIMIT_DEG} deg, or carries < {CONTACT_MIN_N} N, or a NaN tick",
         "recovered_definition": f"survived and, at the end, CoM within {RECOVERED_COM_M} m of its rest place "
                                 f"(horizontal) and every actuated joint within {RECOVERED_DEG} deg of half_sitting",
@@ -251,9 +240,7 @@ def metrics_pushed(run: Run, setup: Setup) -> dict:
     """:func:`metrics`; full length: + the bisection over the push."""
     m = metrics(run, setup)
     if setup.full_length:
-        lo, hi, trials = max_push_survived(run.controller_name)
-        m["max_push_survived_N"], m["max_push_fell_N"] = lo, hi
-        m["bisection"] = [vars(o) for o in trials]
+        m.update(TRIALS.bisection(run.controller_name, setup.progress)[0])
     return m
 
 

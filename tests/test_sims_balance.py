@@ -57,13 +57,13 @@ def pure_eq41_drift(plant: b.Plant, push_N: float, duration: float = 0.6) -> dic
 @pytest.fixture(scope="module")
 def sagittal_qp():
     # the nominal push (11 N), full length: push and 2.5 s of recovery
-    return b.run_push(b.SAGITTAL, "qp", b.SAGITTAL.nominal_push_N)
+    return b.trials(b.SAGITTAL).run("qp", b.SAGITTAL.nominal_push_N)
 
 
 def test_standing_cop_is_the_com_projection_and_the_floor_carries_the_weight():
     # static stance, no push: MuJoCo's sole forces sum to m g and their CoP lies under the CoM. Tolerances:
     # 1 % of the weight and 1 mm (the soft contact settles in 0.3 s; residual motion is ~1e-5 m/s)
-    run, oc = b.run_push(b.SAGITTAL, "qp", 0.0, duration=0.1)
+    run, oc = b.trials(b.SAGITTAL).run("qp", 0.0, duration=0.1)
     system = run.system
     weight = total_mass(system) * GRAVITY
     fn = run.log["sole_force_N"][-1].sum()
@@ -88,7 +88,7 @@ def test_pure_eq41_cannot_stand_a_continuous_push():
 
 def test_sagittal_qp_survives_and_recovers_from_a_push_that_fells_none(sagittal_qp):
     run, oc = sagittal_qp
-    _, none = b.run_push(b.SAGITTAL, "none", b.SAGITTAL.nominal_push_N, abort=True)
+    _, none = b.trials(b.SAGITTAL).run("none", b.SAGITTAL.nominal_push_N, abort=True)
     q = np.degrees(np.array([run.system.joint_positions(x)[run.system.actuated] for x in run.log["q"]]))
     print(f"\n11 N on the back: qp tilt max {oc.foot_tilt_max_deg:.3f} deg, CoP margin min {oc.cop_margin_min_m * 1e3:.1f} mm, "
           f"hip max {q[:, 1].max():.1f} deg, ankle min {q[:, 0].min():.1f} deg, final error {oc.joint_error_final_deg:.3f} deg; "
@@ -119,8 +119,8 @@ def test_frontal_ankle_strategy_survives_a_push_that_fells_none():
     # 15 N towards -y at the shoulder, to the end of the push (2.3 s): the robot leans into the push (CoM towards
     # +y) and keeps the foot flat; the stiff posture controller tips over the sole's edge (stopped at 0.5 deg)
     P = b.FRONTAL.nominal_push_N
-    run, oc = b.run_push(b.FRONTAL, "qp", P, duration=b.PUSH_T0 + b.PUSH_DURATION, log_every=10)
-    _, none = b.run_push(b.FRONTAL, "none", P, abort=True)
+    run, oc = b.trials(b.FRONTAL).run("qp", P, duration=b.PUSH_T0 + b.PUSH_DURATION, log_every=10)
+    _, none = b.trials(b.FRONTAL).run("none", P, abort=True)
     lean = -np.min(run.log["com_u_m"])  # u = -y: the CoM's largest move towards +y, into the push [m]
     print(f"\n15 N at the shoulder: qp tilt max {oc.foot_tilt_max_deg:.3f} deg, lean {lean * 1e3:.0f} mm; "
           f"none tilt {none.foot_tilt_max_deg:.2f} deg")
@@ -135,7 +135,7 @@ def test_liftleg_lifts_the_left_foot_when_the_push_persists():
     # the switching rule: once MuJoCo's CoP of both soles has moved 25 mm towards the push, the left contact is
     # released and the left sole lifted; from then on the right sole carries the whole weight (1 N: the support
     # polygon's contact threshold), and up to 1.0 s the right foot stays flat (0.5 deg)
-    run, oc = b.run_push(b.LIFTLEG, "qp", 6.0, duration=1.0, log_every=1)
+    run, oc = b.trials(b.LIFTLEG).run("qp", 6.0, duration=1.0, log_every=1)
     t_lift = next(t for t, ph in oc.switches if ph == "single")
     fn = np.asarray(run.log["sole_force_N"])
     after = run.t > t_lift + 0.1

@@ -23,7 +23,7 @@ def test_sole_rectangle_inside_the_mesh_bottom():
 
 def test_standing_qp_no_relaxed_tick_feet_flat():
     """1.5 s unpushed from the settled stance: no relaxed or infeasible tick, soles flat and loaded, CoM still."""
-    run, oc = talos.run_push("qp", 0.0, 1.5)
+    run, oc = talos.TRIALS.run("qp", 0.0, 1.5)
     m = run.metrics
     assert oc.relaxed_ticks == 0 and m["infeasible_ticks"] == 0 and m["nan_ticks"] == 0
     # MuJoCo's sole bodies: the fall rule's 0.5 deg (the meshes' bottoms rock by ~0.2 deg on their vertices)
@@ -56,9 +56,9 @@ def test_push_qp_survives_where_none_falls():
     """At the nominal push (40 N on the torso, 2 s) the stiff posture tips a sole beyond 0.5 deg; the RNS stack
     leans into the push and keeps both soles flat (runs until 0.5 s after the push; none stops at its fall)."""
     P = talos.NOMINAL_PUSH_N
-    _, none = talos.run_push("none", P, abort=True, log_every=100)
+    _, none = talos.TRIALS.run("none", P, abort=True, log_every=100)
     assert not none.survived and none.sole_tilt_max_deg > talos.TILT_LIMIT_DEG
-    run, qp = talos.run_push("qp", P, talos.PUSH_T0 + talos.PUSH_DURATION + 0.5, log_every=10)
+    run, qp = talos.TRIALS.run("qp", P, talos.PUSH_T0 + talos.PUSH_DURATION + 0.5, log_every=10)
     assert qp.survived and qp.sole_tilt_max_deg < talos.TILT_LIMIT_DEG
     assert qp.relaxed_ticks == 0 and run.metrics["infeasible_ticks"] == 0
     assert qp.cop_margin_min_m > 0.0  # MuJoCo's CoP stayed inside the support polygon
@@ -67,6 +67,6 @@ def test_push_qp_survives_where_none_falls():
 @pytest.mark.slow
 def test_max_push_ratio_qp_over_none():
     """Bisection (5 runs each, 10 N resolution): qp stands a larger push than none."""
-    lo_qp, _, _ = talos.max_push_survived("qp")
-    lo_none, hi_none, _ = talos.max_push_survived("none")
+    lo_qp, _, _ = talos.TRIALS.max_survived("qp")
+    lo_none, hi_none, _ = talos.TRIALS.max_survived("none")
     assert lo_qp >= hi_none  # beyond the bisection's resolution
