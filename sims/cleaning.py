@@ -19,7 +19,6 @@ import numpy as np
 
 from rnsqp.controller import Controller
 from rnsqp.laws.endlink import Eq37Law, NullSpaceDamping
-from rnsqp.sim.loop import simulate
 from rnsqp.sim.metrics import finite_max
 from rnsqp.sim.probes import contacts_world
 from rnsqp.sim.record import Run
@@ -40,9 +39,9 @@ from .scenario import Scenario, Setup
 
 ROBOT = "cleaning"
 LINK_A, FOOT = "hand_link", "sole_center"
-HANDS = ("ball", "pad")
-POINT = {"ball": "ball_center", "pad": "hand"}  # the point that follows the line
-CONTACT_FRAME = {"ball": "ball_center", "pad": "pad_center"}
+HANDS = ("ball", "pad")  # the scenario's hands; "sphere": only for run_sphere_check
+POINT = {"ball": "ball_center", "pad": "hand", "sphere": "hand"}  # the point that follows the line
+CONTACT_FRAME = {"ball": "ball_center", "pad": "pad_center", "sphere": "hand"}
 CONTROLLERS = ("qp", "closed-form")
 F_REF = 5.0  # N, normal force on the wall
 # N: the ramp's start. Not zero: at f_n = 0 the pad's CoP box admits no tilt moment (the pad variant's last
@@ -54,6 +53,7 @@ TRANSIENT = 0.5  # s: force errors are taken after it (the issue's "after a 0.5 
 SETTLE = 0.01  # s: MuJoCo's first contact resolution of the soles (the CoP margin is taken after it)
 MU_WALL = 0.3  # the wall's and the hand's friction in the robot file
 BALL_RADIUS = 0.046  # m: the ball geom hand_ball of robots/cleaning.xml (on the U-joint centre)
+SPHERE_RADIUS = 0.01  # m: run_sphere_check's hand sphere (_SPHERE_XML)
 PAD_HALF, PAD_SPHERE, PAD_FACE = 0.025, 0.004, 0.046  # m (chosen): the pad variant's contact spheres
 SLIP_SPEED = 0.001  # m/s: the pad variant's friction-direction smoothing (of the planned velocity)
 SOLE_LENGTH, SOLE_WIDTH = 0.095, 0.143  # m: the two soles' convex hull (0.095 x 0.065 each at y = +-0.039)
@@ -156,8 +156,9 @@ def build(controller: str = "qp", balance: bool = False, hand: str = "ball", nul
     foot = PlanarContact(FOOT, length=SOLE_LENGTH, width=SOLE_WIDTH, mu=FLOOR_MU, name="foot", kd=KD_FOOT)
     motion = EndLinkMotion(point, line, kp=KP_HAND, kd=KD_HAND, rows=(1, 2), name="hand_yz")
     force = ContactForce("wall", ramp, rows=(0,), name="hand_force")
-    if hand == "ball":
-        surface = Plane(plane.point + BALL_RADIUS * plane.n, plane.n)  # the ball centre's surface
+    if hand != "pad":  # a ball: the surface of its centre, a normal-only contact
+        radius = BALL_RADIUS if hand == "ball" else SPHERE_RADIUS
+        surface = Plane(plane.point + radius * plane.n, plane.n)
         wall = SlidingContact(cframe, surface, mu=0.0, name="wall", kd=KD_NORMAL)
         hand_contacts = [wall]
         level2 = EndLinkMotion(LINK_A, None, kp=0.0, kd=KD_ROLL, rows=(3,), reference="local", name="hand_roll")
@@ -245,17 +246,8 @@ def run_sphere_check(duration: float = 0.4, progress: bool = False) -> Run:
     the ball): the same QP, a normal-only contact on the sphere centre. Documents why the robot's hand is the
     ball (docs/systems/S7-cleaning.md): the wrist tips over."""
     system = System(_model_file("sphere"), partition="endlink", name="cleaning-sphere")
-    plane = wall_plane(system)
-    surface = Plane(plane.point + 0.01 * plane.n, plane.n)  # the sphere centre's surface (radius 0.01 m)
-    foot = PlanarContact(FOOT, length=SOLE_LENGTH, width=SOLE_WIDTH, mu=FLOOR_MU, name="foot", kd=KD_FOOT)
-    wall = SlidingContact("hand", surface, mu=0.0, name="wall", kd=KD_NORMAL)
-    stack = ((EndLinkMotion("hand", hand_line(system, "hand"), kp=KP_HAND, kd=KD_HAND, rows=(1, 2), name="hand_yz")
-              + ContactForce("wall", force_ramp(), rows=(0,), name="hand_force"))
-             / EndLinkMotion(LINK_A, None, kp=0.0, kd=KD_ROLL, rows=(3,), reference="local", name="hand_roll")
-             / EndLinkReactionless("endlink", acceleration=NullSpaceDamping(NULL_DAMPING), name="null_space_damping"))
-    ctrl = Controller(system, stack, contacts=[foot, wall], solver=SOLVER)
+    run = build("qp", hand="sphere", system=system).simulate("qp", duration, progress)
     w2 = system.dof_slices["w2"].start
-    run = simulate(system, ctrl, duration, progress=progress, controller_name="qp")
     q = np.array([system.joint_positions(x)[w2] for x in run.log["q"]])
     run.metrics["scenario"] = "cleaning-sphere-check"
     run.metrics["w2_excursion_max_rad"] = finite_max(np.abs(q - q[0]))

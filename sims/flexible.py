@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
@@ -24,6 +23,7 @@ from rnsqp.laws.modes import (BaseModel, base_model, dominant_mode, eq24_mode, e
                               modal_gain)
 from rnsqp.laws.references import SineSquaredSwing
 from rnsqp.rns import coupling, reactionless_vector_field
+from rnsqp.sim import plots
 from rnsqp.sim.metrics import decay_amplitude, settling_time
 from rnsqp.sim.record import Run, sibling_runs
 from rnsqp.system import State, System
@@ -185,15 +185,11 @@ def swing_direction(system: System, partition) -> np.ndarray:
     return reactionless_vector_field(M_Mm, preferred=np.ones(partition.n_active))
 
 
-def macro_mini_gain(model: BaseModel) -> np.ndarray:
-    """G_M adding MM_DELTA_ZETA to each macro mode."""
-    return modal_gain(model, MM_DELTA_ZETA)
-
-
 def build_macro_mini(controller: str) -> Setup:
     """S3: macro vibration from a 2-mrad deflection damped by the mini arm (Eq. 27) during a reactionless swing.
 
-    ``context``: the macro joints' linear model (:class:`BaseModel`).
+    ``context``: the macro joints' linear model (:class:`BaseModel`) and the gain G_M injected (adding
+    MM_DELTA_ZETA to each macro mode; zero for ``none``).
     """
     system = rnsqp.load("macro-mini")
     p = system.partition("macro")
@@ -209,25 +205,25 @@ def build_macro_mini(controller: str) -> Setup:
                "swing_direction": swing.direction.tolist(), "posture_kp_per_s2": POSTURE_KP, "posture_kd_per_s": POSTURE_KD}
     if controller == "none":
         metrics["none_motion"] = "the same swing through the RNS (zero imposed force on the macro joints), no damping injection"
-        return Setup(system, Controller(system, Reactionless(p) / posture), state, metrics=metrics, context=model)
-    G = macro_mini_gain(model)
+        return Setup(system, Controller(system, Reactionless(p) / posture), state, metrics=metrics,
+                     context=(model, np.zeros((p.n_base, p.n_base))))
+    G = modal_gain(model, MM_DELTA_ZETA)
     task = CenteredInertialDamping(p, G, centering=MM_CENTERING)
     ctrl = Controller(system, task / posture, closed_form=DampingInjectionLaw(task, posture, G, macro=True), mode=controller)
     metrics.update({"centering_kp_per_s2": MM_CENTERING[0], "centering_kd_per_s": MM_CENTERING[1],
                     "delta_zeta_nominal": list(MM_DELTA_ZETA)})
-    return Setup(system, ctrl, state, metrics=metrics, context=model)
+    return Setup(system, ctrl, state, metrics=metrics, context=(model, G))
 
 
 def macro_mini_metrics(run: Run, setup: Setup) -> dict:
     """Macro deflection [mrad], its amplitude at 10 s and settling, the mini arm's effort (module doc)."""
-    system, model, m = setup.system, setup.context, {}
+    system, (model, G), m = setup.system, setup.context, {}
     p = system.partition("macro")
     b, a = list(p.base), list(p.active)
     qM = run.log["q"][:, b]
     run.log["macro_deflection_mrad"] = 1e3 * qM
     nrm = 1e3 * np.linalg.norm(qM, axis=1)
     run.log["macro_deflection_norm_mrad"] = nrm
-    G = macro_mini_gain(model) if run.controller_name != "none" else np.zeros((len(b), len(b)))
     z24 = eq24_modes(model, G)[1]
     period = 2 * math.pi / model.omega.min()  # the slowest macro mode (3.3 s)
     m.update({
@@ -268,19 +264,17 @@ _COLORS = {"qp": "tab:blue", "closed-form": "tab:orange", "none": "tab:gray"}
 _STYLES = {"qp": {"lw": 2.2}, "closed-form": {"lw": 1.0, "ls": "--"}, "none": {"lw": 1.0}}  # qp and closed-form coincide
 
 
-def plot_comparison(scenario: str, runs: Mapping[str, object], path: str | Path) -> Path:
-    """One PNG comparing controllers: the deflection norm (with the 5% band) and one coordinate vs time.
-
-    ``runs``: controller name -> a :class:`Run` or anything with ``t`` and ``log`` (e.g. :func:`rnsqp.sim.record.sibling_runs`).
-    """
-    from matplotlib.figure import Figure
-
+def figures(run: Run, setup: Setup, out: Path) -> Path:
+    """``comparison.png``: this run and the sibling runs of the other controllers that exist (out/../<scenario>-<c>/),
+    the deflection norm (with the 5% band) and one coordinate vs time."""
+    scenario = run.metrics["scenario"]
+    runs = sibling_runs(out, scenario, [c for c in CONTROLLERS if c != run.controller_name])
+    runs[run.controller_name] = run
     key, label, comp_key, col, comp_label = _PLOT_SIGNAL[scenario]
-    fig = Figure(figsize=(9, 6.5), layout="constrained")
-    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    fig, (ax1, ax2) = plots.figure((9, 6.5), 2, 1, sharex=True)
     e0 = None
-    for name, r in runs.items():
-        t, log = np.asarray(r.t), r.log
+    for name in sorted(runs, key=CONTROLLERS.index):
+        t, log = np.asarray(runs[name].t), runs[name].log
         e = np.asarray(log[key])
         e0 = e[0] if e0 is None else e0
         style = _STYLES.get(name, {"lw": 1.0})
@@ -291,26 +285,9 @@ def plot_comparison(scenario: str, runs: Mapping[str, object], path: str | Path)
                      ls=":", label=f"{name}: from the static equilibrium of the arm posture")
     if e0 is not None:
         ax1.axhline(FB_SETTLE_BAND * e0, color="k", lw=0.7, ls="--", label="5% of initial")
-    ax1.set_ylabel(label)
-    ax2.set_ylabel(comp_label)
-    ax2.set_xlabel("time [s]")
-    ax1.set_title(f"{scenario}: deflection after release, by controller")
-    for ax in (ax1, ax2):
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    return path
-
-
-def figures(run: Run, setup: Setup, out: Path) -> None:
-    """``comparison.png``: this run and the sibling runs of the other controllers that exist (out/../<scenario>-<c>/)."""
-    scenario = run.metrics["scenario"]
-    runs = sibling_runs(out, scenario, [c for c in CONTROLLERS if c != run.controller_name])
-    runs[run.controller_name] = run
-    runs = dict(sorted(runs.items(), key=lambda kv: CONTROLLERS.index(kv[0])))
-    plot_comparison(scenario, runs, out / "comparison.png")
+    plots.label(ax1, ylabel=label, title=f"{scenario}: deflection after release, by controller", legend=8)
+    plots.label(ax2, "time [s]", comp_label, legend=8)
+    return plots.save(fig, out / "comparison.png", 110)
 
 
 SCENARIOS = [
