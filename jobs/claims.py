@@ -102,10 +102,6 @@ class Claim:
     quick_s: float | None = None
     camera: tuple[float, float] = (135.0, -20.0)
 
-    @property
-    def headline(self) -> Target:
-        return self.targets[0]
-
 
 # every scenario: a run that went NaN or had to drop its limits is worse
 COMMON_BETTER = {"nan_ticks": "lower", "infeasible_ticks": "lower", "qp_vs_closed_form_max": "lower"}

@@ -121,12 +121,11 @@ def comparison_plots(out: Path, name: str, controllers: list[str]) -> list[Path]
     return paths
 
 
-def _headline(name: str, vs: list[Verdict]) -> tuple[str, str, str]:
-    """(status, number, target text) of the scenario's headline target."""
+def _headline(vs: list[Verdict]) -> tuple[str, str]:
+    """(status, number) of the scenario's headline target (the first)."""
     if not vs:
-        return "no claim", "–", "no entry in jobs/claims.py"
-    v = vs[0]
-    return v.status, format_value(v.value), v.detail if v.status in ("met", "missed") else v.target.text()
+        return "no claim", "–"
+    return vs[0].status, format_value(vs[0].value)
 
 
 def write_report(out: str | Path, quick: bool, failures: dict[str, str] | None = None, wall_s: float | None = None) -> Path:
@@ -149,7 +148,7 @@ def write_report(out: str | Path, quick: bool, failures: dict[str, str] | None =
         scen = SCENARIOS.get(name)
         controllers = [c for c in (scen.controllers if scen else ()) if c in ms] + [c for c in ms if not scen or c not in scen.controllers]
         vs = verdicts(name, ms, quick)
-        status, number, text = _headline(name, vs)
+        status, number = _headline(vs)
         counts = {k: sum(v.status == k for v in vs) for k in ("met", "missed", "not decided", "no data")}
         tally = ", ".join(f"{n} {k}" for k, n in counts.items() if n) or "–"
         worst = "missed" if counts["missed"] else "met" if counts["met"] else "nd"

@@ -107,10 +107,9 @@ class EndLinkModel:
         qf = np.concatenate([[0, 0, 0, 0, 0, 0, 1.0], q])
         return qf, np.concatenate([np.zeros(6), v])
 
-    def dynamics(self, q: np.ndarray, v: np.ndarray, dyn=None) -> EndLinkDynamics:
-        """End-link dynamics at the system state (q, v); ``dyn``: the tick's system Dynamics at (q, v),
-        whose M, h and g are reused when the end-link model is the system's own (B free)."""
-        return self.terms(q, v, dyn).e
+    def dynamics(self, q: np.ndarray, v: np.ndarray) -> EndLinkDynamics:
+        """End-link dynamics at the system state (q, v) (a tick shares its terms: ``ctx.endlink(model)``)."""
+        return self.terms(q, v).e
 
     def terms(self, q: np.ndarray, v: np.ndarray, dyn=None) -> "EndLinkTerms":
         """Everything Sect. 5 needs at the system state (q, v), from one CRBA of the floating-chain model

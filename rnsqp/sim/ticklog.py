@@ -17,6 +17,11 @@ import numpy as np
 __all__ = ["DiskLog", "MemoryLog"]
 
 
+def _blank(shape: tuple[int, ...], dtype) -> np.ndarray:
+    """What stands where a signal was not logged: NaN, or False for a flag."""
+    return np.zeros(shape, dtype=bool) if dtype == bool else np.full(shape, np.nan)
+
+
 class MemoryLog:
     """Column store: each key a list of rows; keys that appear late are back-filled with NaN."""
 
@@ -29,14 +34,12 @@ class MemoryLog:
             v = np.array(v, dtype=bool if isinstance(v, (bool, np.bool_)) else float)
             col = self.cols.get(k)
             if col is None:
-                fill = np.full(v.shape, np.nan) if v.dtype != bool else np.zeros(v.shape, dtype=bool)
-                col = self.cols[k] = [fill] * self.n
+                col = self.cols[k] = [_blank(v.shape, v.dtype)] * self.n
             col.append(v)
         self.n += 1
         for k, col in self.cols.items():
             if len(col) < self.n:  # missing on this row
-                ref = col[-1]
-                col.append(np.zeros(ref.shape, dtype=bool) if ref.dtype == bool else np.full(ref.shape, np.nan))
+                col.append(_blank(col[-1].shape, col[-1].dtype))
 
     def arrays(self) -> dict[str, np.ndarray]:
         out = {}
@@ -80,16 +83,14 @@ class DiskLog:
                 f = open(self.dir / f"{len(self.cols)}.bin", "wb")
                 entry = self.cols[k] = (f, a.shape[1:], a.dtype)
                 if self.n:  # a key first seen after earlier chunks: back-fill them on disk
-                    fill = np.zeros((self.n, *a.shape[1:]), dtype=bool) if a.dtype == bool else np.full((self.n, *a.shape[1:]), np.nan)
-                    f.write(fill.tobytes())
+                    f.write(_blank((self.n, *a.shape[1:]), a.dtype).tobytes())
             f, shape, dtype = entry
             if a.shape[1:] != shape:
                 raise ValueError(f"logged signal {k!r} changes shape between ticks")
             f.write(np.ascontiguousarray(a, dtype=dtype).tobytes())
         for k, (f, shape, dtype) in self.cols.items():
             if k not in block:  # a key absent for a whole chunk
-                fill = np.zeros((rows, *shape), dtype=bool) if dtype == bool else np.full((rows, *shape), np.nan)
-                f.write(fill.tobytes())
+                f.write(_blank((rows, *shape), dtype).tobytes())
         self.n += rows
         self.buf = MemoryLog()
 
