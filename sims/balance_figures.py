@@ -51,7 +51,7 @@ def _points(system: System, plant, data: mujoco.MjData, line) -> np.ndarray:
     m = system.mj_model
     out = []
     for body, p in line:
-        b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)
+        b = m.body(body).id
         out.append(data.xpos[b] + data.xmat[b].reshape(3, 3) @ np.asarray(p, float))
     return np.array(out)
 
@@ -85,12 +85,12 @@ def plot_snapshots(run: Run, plant, path: Path, push: ForcePulse, times: list[fl
         ax.plot(com[plant.axis] + off, com[2], "o", color="tab:blue", ms=5)
         ax.plot(com[plant.axis] + off, 0.0, "^", color="tab:blue", ms=5)
         cop = run.log["cop_axis_m"][i]
-        centre = data.site_xpos[mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_SITE, plant.soles[0].site)]
+        centre = data.site_xpos[system.mj_model.site(plant.soles[0].site).id]
         if np.isfinite(cop):
             ax.plot(centre[plant.axis] + cop + off, -0.004, "s", color="tab:red", ms=4)
         P = float(run.log["push_N"][i])
         if P > 0.05:
-            sid = mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_SITE, plant.push_site)
+            sid = system.mj_model.site(plant.push_site).id
             x = data.site_xpos[sid]
             d = np.asarray(plant.push_dir, float)[plant.axis] * 0.006 * P
             ax.annotate("", xy=(x[plant.axis] + off, x[2]), xytext=(x[plant.axis] + off - d, x[2]),

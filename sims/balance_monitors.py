@@ -13,7 +13,6 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
-import mujoco
 import numpy as np
 
 from rnsqp.laws.balance import Fell
@@ -33,10 +32,10 @@ class BoxSoleMonitor:
     def __init__(self, system: System, plant, push: SitePush, parts, contact_min_n: float, cop_filter_s: float):
         self.system, self.plant, self.push, self.parts, self.contact_min_n = system, plant, push, parts, contact_min_n
         m = system.mj_model
-        self.geoms = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, s.geom) for s in plant.soles]
+        self.geoms = [m.geom(s.geom).id for s in plant.soles]
         self.geom_sole = {g: k for k, g in enumerate(self.geoms)}
-        self.floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-        self.sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, s.site) for s in plant.soles]
+        self.floor = m.geom("floor").id
+        self.sites = [m.site(s.site).id for s in plant.soles]
         self.tilt_max = 0.0
         self.margin_min = self.margin_min_raw = math.inf
         self.cop_window = CopWindow(cop_filter_s, m.opt.timestep)
@@ -94,10 +93,10 @@ class MeshFootMonitor:
         self.system, self.parts, self.abort = system, parts, abort
         self.contact_min_n, self.give_up, self.tilt_limit = contact_min_n, give_up_deg, tilt_limit_deg
         m = system.mj_model
-        self.floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-        bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f) for f in feet]
+        self.floor = m.geom("floor").id
+        bodies = [m.body(f).id for f in feet]
         self.geom_foot = {g: k for g in range(m.ngeom) for k, b in enumerate(bodies) if m.geom_bodyid[g] == b}
-        self.soles = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, s) for s in soles]
+        self.soles = [m.body(s).id for s in soles]
         self.corners = np.array([[sx * 0.5 * length, sy * 0.5 * width, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
         self.cop_window = CopWindow(cop_filter_s, m.opt.timestep)
         self.tilt_max = 0.0

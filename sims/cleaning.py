@@ -107,8 +107,8 @@ def scenario_system(hand: str = "ball") -> System:
 def wall_plane(system: System) -> Plane:
     """The wall face that the robot touches, from the MuJoCo model (box ``wall``): a Plane, normal toward the robot."""
     m = system.mj_model
-    gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "wall")
-    if gid < 0 or m.geom_type[gid] != mujoco.mjtGeom.mjGEOM_BOX:
+    gid = m.geom("wall").id
+    if m.geom_type[gid] != mujoco.mjtGeom.mjGEOM_BOX:
         raise KeyError(f"robot {system.name!r}: no box geom 'wall'")
     d = mujoco.MjData(m)
     mujoco.mj_kinematics(m, d)
@@ -199,11 +199,11 @@ def build(controller: str = "qp", balance: bool = False, hand: str = "ball", nul
 def _measurements(system: System, point: str):
     """``data -> dict``: what MuJoCo says at a tick: the hand point, hand-wall and sole-floor contact forces, CoP."""
     m = system.mj_model
-    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, point)
-    wall = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "wall")
-    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-    link = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, LINK_A)
-    foot = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "foot")
+    site = m.site(point).id
+    wall = m.geom("wall").id
+    floor = m.geom("floor").id
+    link = m.body(LINK_A).id
+    foot = m.body("foot").id
     hand_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == link and m.geom_contype[g]}
     sole_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == foot and m.geom_contype[g]}
 

@@ -17,7 +17,7 @@ from rnsqp.system import System
 def foot_motion(system: System, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per row of MuJoCo qpos: the foot's tilt (its z axis from the vertical, roll/pitch only) [deg], its yaw
     relative to the first row [deg], and its horizontal slip from the first row [mm]."""
-    a = system.mj_model.jnt_qposadr[mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_JOINT, "foot_free")]
+    a = system.mj_model.jnt_qposadr[system.mj_model.joint("foot_free").id]
     tilt, yaw = np.zeros(len(qpos)), np.zeros(len(qpos))
     R = np.zeros(9)
     for i, row in enumerate(qpos):

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from rnsqp.controller import Controller
@@ -187,20 +186,17 @@ def make_controller(system: System, spec: PathSpec, controller: str, mu: float =
 
 
 def hand_geom(system: System) -> int:
-    """MuJoCo id of the hand sphere's geom."""
-    gid = mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_GEOM, SPHERE)
-    if gid < 0:
-        raise KeyError(f"robot {system.name!r} has no geom {SPHERE!r}")
-    return gid
+    """MuJoCo id of the hand sphere's geom (MuJoCo's KeyError names it if the model has none)."""
+    return system.mj_model.geom(SPHERE).id
 
 
 LINK_RADII = (0.025, 0.022, 0.02)  # m, the capsule radii of links 1-3 in the robot file
 
 
 def _logger(system: System, spec: PathSpec, path: Arc, force_ref: MinJerkLine):
-    sid = mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_SITE, HAND)
-    bid = mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_BODY, "endlink")
-    chain = [mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_BODY, b) for b in ("link1", "link2", "link3", "endlink")]
+    sid = system.mj_model.site(HAND).id
+    bid = system.mj_model.body("endlink").id
+    chain = [system.mj_model.body(b).id for b in ("link1", "link2", "link3", "endlink")]
     c2 = np.asarray(spec.center, float)
     gid = hand_geom(system)
     surf = surface(spec)

@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 from functools import partial
 
-import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -94,9 +93,7 @@ def initial_direction(system: System, p, robot: str) -> np.ndarray | None:
 
 
 def _tool_logger(system: System):
-    sid = mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_SITE, "tool")
-    if sid < 0:
-        raise KeyError(f"robot {system.name!r} has no site 'tool'")
+    sid = system.mj_model.site("tool").id  # KeyError naming the site if the robot has none
 
     def on_tick(t, state, command, data):
         return {"tool_pos": data.site_xpos[sid].copy()}

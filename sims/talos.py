@@ -85,7 +85,7 @@ def sole_rectangle(system: System) -> tuple[float, float]:
     mujoco.mj_kinematics(m, d)
     hx = hy = math.inf
     for foot, sole in zip(FEET, SOLES):
-        bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, foot)
+        bid = m.body(foot).id
         geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == bid and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
         if not geoms:
             raise ValueError(f"robot {system.name!r}: foot body {foot!r} has no collision mesh")
@@ -93,7 +93,7 @@ def sole_rectangle(system: System) -> tuple[float, float]:
         k = m.geom_dataid[g]
         v = m.mesh_vert[m.mesh_vertadr[k]: m.mesh_vertadr[k] + m.mesh_vertnum[k]]
         w = d.geom_xpos[g] + v @ d.geom_xmat[g].reshape(3, 3).T
-        sb = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, sole)
+        sb = m.body(sole).id
         r = (w - d.xpos[sb]) @ d.xmat[sb].reshape(3, 3)  # sole axes
         bottom = r[r[:, 2] < r[:, 2].min() + FLAT_TOL]
         hx = min(hx, -bottom[:, 0].min(), bottom[:, 0].max())
@@ -104,8 +104,8 @@ def sole_rectangle(system: System) -> tuple[float, float]:
 def floor_friction(system: System) -> float:
     """Sliding friction of the sole-floor contacts: MuJoCo takes the larger of the two geoms' coefficients."""
     m = system.mj_model
-    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-    feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f) for f in FEET]
+    floor = m.geom("floor").id
+    feet = [m.body(f).id for f in FEET]
     mus = [max(m.geom_friction[floor][0], m.geom_friction[g][0]) for g in range(m.ngeom) if m.geom_bodyid[g] in feet]
     return float(min(mus))
 

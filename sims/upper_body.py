@@ -14,7 +14,6 @@ import math
 from functools import partial
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 import rnsqp
@@ -150,7 +149,7 @@ def _pd(posture: Posture):
 
 def _setup(system: System, ctrl: Controller, ref: MinJerkLine, state: State, metrics: dict) -> Setup:
     """The run logs MuJoCo's hand site and the reference of each tick."""
-    sid = mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_SITE, HAND)
+    sid = system.mj_model.site(HAND).id
 
     def on_tick(t, st, command, data):
         return {"hand_pos": data.site_xpos[sid].copy(), "hand_ref": ref.sample(t)[0]}
@@ -167,8 +166,7 @@ def reach_metrics(run: Run, setup: Setup) -> dict:
     the equilibrium base angles of each measured joint posture (:class:`QuasiStatic`), same reference.
     """
     system, m = setup.system, {}
-    qadr = [int(system.mj_model.jnt_qposadr[mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_JOINT, j)])
-            for j in BASE]
+    qadr = [int(system.mj_model.jnt_qposadr[system.mj_model.joint(j).id]) for j in BASE]
     qpos = run.log["qpos"]
     base = qpos[:, qadr]
     qs = QuasiStatic(system, BASE)
