@@ -8,7 +8,9 @@
 - :mod:`rnsqp.sim.ticklog`: the tick log, in memory or streamed to disk;
 - :mod:`rnsqp.sim.record`: :class:`~rnsqp.sim.record.Run` (save, load, plot) and runs read back from disk;
 - :mod:`rnsqp.sim.metrics`: signal metrics over a log (base attitude, settling, period, decay);
-- :mod:`rnsqp.sim.variant`: a model file with named elements replaced (a scenario's scene).
+- :mod:`rnsqp.sim.variant`: a model file with named elements replaced (a scenario's scene);
+- :mod:`rnsqp.sim.plots`: what the scenarios' figures share (figure and axes, labels, saving);
+- :mod:`rnsqp.sim.bisection`: the bisection over a push's magnitude (S6's push trials).
 
 ``rnsqp.simulate``, ``rnsqp.Run`` and ``rnsqp.Disturbance`` are the same objects. Units: SI.
 """
