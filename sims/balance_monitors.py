@@ -23,6 +23,8 @@ from rnsqp.sim.probes import (CopWindow, box_corners, centre_of_pressure, hull, 
                               rectangle_margin)
 from rnsqp.system import System
 
+from .scenario import Setup
+
 
 class BoxSoleMonitor:
     """on_tick of the planar models: MuJoCo's CoP, foot tilt (the FallGuard's joint) and support margin (the
@@ -144,13 +146,12 @@ def finite(x: float) -> float | None:
 class PushTrials:
     """The push trials of a balance scenario: one run at a push, and the bisection over the push.
 
-    ``build(controller, push_N, abort)``: the run's :class:`~rnsqp.sims.scenario.Setup`, its ``context`` the
-    monitor; ``outcome(push_N, run, monitor)``: what the run did (``run`` None: it aborted, :class:`Fell`);
+    ``build(controller, push_N, abort)``: the run's :class:`Setup`, its ``context`` the monitor; ``outcome(push_N, run, monitor)``: what the run did (``run`` None: it aborted, :class:`Fell`);
     ``duration`` [s]: the full-length run; the bisection tries ``iters`` pushes in [0, ``hi``] [N].
     """
 
     label: str
-    build: Callable[[str, float, bool], Any]
+    build: Callable[[str, float, bool], Setup]
     outcome: Callable[[float, Run | None, Any], Any]
     duration: float
     hi: float
