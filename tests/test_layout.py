@@ -106,12 +106,12 @@ def _sims_lines() -> dict[str, int]:
 
 
 def test_no_scenario_module_is_over_400_lines():
-    # issue 9: a scenario is a thin configuration; no file of sims/ over 400 lines (measured: balance.py 357)
+    # issue 9: a scenario is a thin configuration; no file of sims/ over 400 lines (measured: balance.py 348)
     big = {n: k for n, k in _sims_lines().items() if k > 400}
     assert not big, f"sims/ files over 400 lines: {big}"
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9 target missed: sims/ is 2,759 lines against < 2,500; what remains "
-                                       "is mostly the paper's figure code (~650 lines)")
+@pytest.mark.xfail(strict=True, reason="issue 9 target missed: sims/ is 2,634 lines against < 2,500; what remains "
+                                       "is configuration, metrics and the paper's figures, no duplicated block left")
 def test_sims_is_under_2500_lines():
     assert sum(_sims_lines().values()) < 2500
