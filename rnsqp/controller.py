@@ -354,8 +354,8 @@ class Controller:
             notes.append(f"{self.solver_name} failed ({why}); warm start reset; solved by {backup_name(self.solver_name)}"
                          + ("" if why2 is None else f", which failed too ({why2}): zero acceleration"))
             sol = sol2 if why2 is None else report_solution(np.zeros(self.layout.nx), hard, levels, 0.0, None, "failed")
-        # the exact hierarchy of "hqp" was already checked against every limit (and keeps the physics rows)
-        broken = [] if str(getattr(self.qp, "last_path", "")).startswith("exact") and why is None else hard_violations(sol.x, hard)
+        # "hqp" checks its exact answers against every limit itself (and they keep the physics rows)
+        broken = [] if getattr(self.qp, "last_verified", False) and why is None else hard_violations(sol.x, hard)
         if broken:
             soft = self._soft_joint_limits(hard, levels)
             if soft is not None and not hard_violations(soft[0].x, soft[1]):

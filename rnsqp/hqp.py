@@ -51,20 +51,24 @@ class SequentialDAQP:
         self._daqp = daqp
         self.primal_tol, self.exact = primal_tol, exact
         self.last_path = ""  # "exact", "exact, one limit" (no QP solved) or "qp", for profiling and the next tick
+        # the last answer was checked here against every limit (to _KEEP_RTOL) and keeps the physics rows by
+        # construction (an exact step in ker E): the Controller need not check it again
+        self.last_verified = False
 
     def solve(self, hard: HardConstraints, levels: list[Level]) -> Solution:
         t_start = time.perf_counter()
+        self.last_verified = False
         nx = hard.nx if hard.nx is not None else next(r.A.shape[1] for lvl in levels for _, r, _ in lvl)
         physics = scale = None
         if self.exact and self.last_path != "qp":
             physics, scale = _physics_stage(hard, nx), _scale(hard)  # shared by both exact attempts
             x = _exact(np.zeros(nx), hard, levels, *_no_active(hard), inequality_tasks=False, physics=physics)
             if _keeps_limits(x, hard, levels, scale):
-                self.last_path = "exact"
+                self.last_path, self.last_verified = "exact", True
                 return report_solution(x, hard, levels, time.perf_counter() - t_start, 0, "ok")
             x1 = _one_limit(x, hard, levels, physics, scale)
             if x1 is not None:
-                self.last_path = "exact, one limit"
+                self.last_path, self.last_verified = "exact, one limit", True
                 return report_solution(x1, hard, levels, time.perf_counter() - t_start, 0, "ok")
         self.last_path = "qp"
         status = "ok"
@@ -79,7 +83,7 @@ class SequentialDAQP:
             status = "failed"
             x = np.linalg.lstsq(hard.E, hard.f, rcond=None)[0] if hard.E.shape[0] else np.zeros(nx)
         elif status == "ok" and self.exact:
-            x = exact_on_active_set(x, hard, levels, physics=physics, scale=scale)
+            x, self.last_verified = exact_on_active_set(x, hard, levels, physics=physics, scale=scale)
         sol = report_solution(x, hard, levels, time.perf_counter() - t_start, iters, status)
         if len(sol.binding) <= 1:  # the next tick tries the exact paths first again
             self.last_path = "qp, at most one limit bound"
@@ -258,8 +262,9 @@ def _pivoted(A: np.ndarray, b: np.ndarray, want_null: bool):
 
 
 def exact_on_active_set(x: np.ndarray, hard: HardConstraints, levels: list[Level], repairs: int = 4,
-                        physics: "_Stage | None" = None, scale: np.ndarray | None = None) -> np.ndarray:
-    """The lexicographic minimum-norm solution with the limits active at ``x`` held at their bounds.
+                        physics: "_Stage | None" = None, scale: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
+    """The lexicographic minimum-norm solution with the limits active at ``x`` held at their bounds, and
+    whether it was kept (True: it keeps every limit; False: ``x`` itself is returned, unchecked).
 
     Inequality task rows that ``x`` leaves tight or violated are least-squares rows of their level;
     the others are dropped. If the exact point breaks a limit that ``x`` did not hold (DAQP's active
@@ -269,7 +274,7 @@ def exact_on_active_set(x: np.ndarray, hard: HardConstraints, levels: list[Level
     """
     physics = physics if physics is not None else _physics_stage(hard, x.size)
     if not hard.C.shape[0]:
-        return _exact(x, hard, levels, *_no_active(hard), physics=physics)
+        return _exact(x, hard, levels, *_no_active(hard), physics=physics), True
     # within _ACTIVE_RTOL of a bound counts as at it (an infinite bound never is: its gap is infinite)
     scale = scale if scale is not None else _scale(hard)
     cx = hard.C @ x
@@ -279,9 +284,9 @@ def exact_on_active_set(x: np.ndarray, hard: HardConstraints, levels: list[Level
         xe = _exact(x, hard, levels, at_hi, at_lo, physics=physics)
         over, under = _outside(hard.C @ xe, hard, _KEEP_RTOL, scale)
         if not (over.any() or under.any()):
-            return xe
+            return xe, True
         at_hi, at_lo = at_hi | over, (at_lo | under) & ~(at_hi | over)
-    return x
+    return x, False
 
 
 def _scale(hard: HardConstraints) -> np.ndarray:
