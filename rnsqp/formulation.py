@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .qp import HardConstraints
-from .task import Contact, Layout, TaskRows, TickContext
+from .task import Contact, Layout, TaskRows, TickContext, selection_rows
 
 
 def contact_jacobian_transpose(ctx: TickContext, contacts: list[Contact]) -> np.ndarray:
@@ -51,19 +51,27 @@ def hard_constraints(ctx: TickContext, contacts: list[Contact], torque_limits: b
             lo.append(np.full(lim.A.shape[0], -np.inf))
             hi.append(lim.b)
             labels.extend(lim.labels or [f"{c.name}:{i}" for i in range(lim.A.shape[0])])
-    for enabled, block in ((torque_limits, lambda: torque_limit_bounds(ctx, contacts)),
-                           (joint_limits, lambda: joint_limit_bounds(ctx, limit_horizon))):
-        if enabled:
-            Cb, lb, ub, lab = block()
-            if Cb.shape[0]:
-                C_rows.append(Cb)
-                lo.append(lb)
-                hi.append(ub)
-                labels.extend(lab)
-    E = np.vstack(E_rows) if E_rows else np.zeros((0, nx))
-    f = np.concatenate(f_rows) if f_rows else np.zeros(0)
-    C = np.vstack(C_rows) if C_rows else np.zeros((0, nx))
-    return HardConstraints(E, f, C, np.concatenate(lo) if lo else np.zeros(0), np.concatenate(hi) if hi else np.zeros(0), labels)
+    blocks = []
+    if torque_limits:
+        blocks.append(torque_limit_bounds(ctx, contacts))
+    if joint_limits:
+        blocks.append(joint_limit_bounds(ctx, limit_horizon))
+    for Cb, lb, ub, lab in blocks:
+        if Cb.shape[0]:
+            C_rows.append(Cb)
+            lo.append(lb)
+            hi.append(ub)
+            labels.extend(lab)
+    return HardConstraints(_stacked(E_rows, nx), _joined(f_rows), _stacked(C_rows, nx), _joined(lo), _joined(hi), labels)
+
+
+def _stacked(blocks: list[np.ndarray], nx: int) -> np.ndarray:
+    """Row blocks as one matrix (one block as it is: no copy a tick)."""
+    return np.vstack(blocks) if len(blocks) > 1 else (blocks[0] if blocks else np.zeros((0, nx)))
+
+
+def _joined(parts: list[np.ndarray]) -> np.ndarray:
+    return np.concatenate(parts) if len(parts) > 1 else (parts[0] if parts else np.zeros(0))
 
 
 def torques(ctx: TickContext, contacts: list[Contact], x: np.ndarray) -> np.ndarray:
@@ -130,10 +138,8 @@ def joint_limit_bounds(ctx: TickContext, horizon: float | None = None) -> Bounds
     if not T > 0:
         raise ValueError(f"joint-limit period must be positive, got {T} s")
     qd = ctx.system.joint_positions(ctx.state.q)[idx]
-    C = np.zeros((idx.size, ctx.layout.nx))
-    C[np.arange(idx.size), idx] = 1.0
     lo, hi = lim.viable_bounds(qd, ctx.state.v[idx], T)
-    return C, lo, hi, lim.joint_labels
+    return selection_rows(idx, ctx.layout.nx), lo, hi, lim.joint_labels
 
 
 LIMIT_MARGIN = 1e-4  # rad or m kept from each range end: MuJoCo's limit force acts from the end on, not before

@@ -116,6 +116,23 @@ class TaskRows:
     unit_rows: bool = False  # every row of A is a unit vector (a joint selection): lets "hqp" skip residual variables
 
 
+_SELECTIONS: dict[tuple[bytes, int], np.ndarray] = {}
+
+
+def selection_rows(dofs: np.ndarray, nx: int) -> np.ndarray:
+    """The rows over x that pick the dofs ``dofs`` of dv (one unit entry a row): the same every tick, so kept
+    (keyed by the dofs and nx) and read-only, so that no consumer can change them for the next tick."""
+    dofs = np.asarray(dofs, dtype=np.intp)
+    key = (dofs.tobytes(), nx)
+    A = _SELECTIONS.get(key)
+    if A is None:
+        A = np.zeros((dofs.size, nx))
+        A[np.arange(dofs.size), dofs] = 1.0
+        A.flags.writeable = False
+        A = _SELECTIONS.setdefault(key, A)
+    return A
+
+
 class Trajectory(Protocol):
     """A reference sampled by time: value, its rate and its second derivative (same shapes)."""
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rnsqp.task import Task, TaskError, TaskRows, TickContext, as_trajectory, sample_reference
+from rnsqp.task import Task, TaskError, TaskRows, TickContext, as_trajectory, sample_reference, selection_rows
 
 from ._common import joint_indices, check_gains
 
@@ -37,9 +37,8 @@ class Posture(Task):
     def rows(self, ctx: TickContext) -> TaskRows:
         q = ctx.system.joint_positions(ctx.state.q)[self.idx]
         qr, vr, ar = sample_reference(self.name, self._ref, ctx.t, self.idx.size)
-        A = np.zeros((self.idx.size, ctx.layout.nx))
-        A[np.arange(self.idx.size), self.idx] = 1.0
-        return TaskRows(A, ar + self.kp * (qr - q) + self.kd * (vr - ctx.state.v[self.idx]), unit_rows=True)
+        return TaskRows(selection_rows(self.idx, ctx.layout.nx), ar + self.kp * (qr - q) + self.kd * (vr - ctx.state.v[self.idx]),
+                        unit_rows=True)
 
 
 class JointAcceleration(Task):
@@ -61,6 +60,4 @@ class JointAcceleration(Task):
         a = np.asarray(a, float)
         if a.shape != (self.idx.size,):
             raise TaskError(f"task {self.name!r}: acceleration has shape {a.shape}, expected ({self.idx.size},)")
-        A = np.zeros((self.idx.size, ctx.layout.nx))
-        A[np.arange(self.idx.size), self.idx] = 1.0
-        return TaskRows(A, a, unit_rows=True)
+        return TaskRows(selection_rows(self.idx, ctx.layout.nx), a, unit_rows=True)
