@@ -162,22 +162,27 @@ def initial_state(system: System, spec: PathSpec, tol: float = 1e-12) -> State:
 
 
 # ---- the controllers ------------------------------------------------------------------------------
-def make_controller(system: System, spec: PathSpec, controller: str, mu: float = SURFACE_MU, null_space_input=None):
+def make_controller(system: System, spec: PathSpec | None, controller: str, mu: float = SURFACE_MU, null_space_input=None,
+                    *, path=None, surf=None):
     """(controller, closed-form law or None) by name; ``mu``: the friction of the contact model.
 
     The RNS controllers (``qp``, ``closed-form``) share one stack, ``(hand path + normal force) / no null-space
     motion`` (``null_space_input``: ddθ_a of the lower level, default zero); its tasks are the law's
-    ``point``, ``force``, ``null`` and ``contact``.
+    ``point``, ``force``, ``null`` and ``contact``. ``path`` (``sample(t) -> (p, v, a)``, the hand centre [m])
+    and ``surf`` (e.g. a :class:`~rnsqp.tasks.sliding_contact.Plane` grown by the sphere radius) replace the
+    spec's semicircle and cylinder (tests/test_singularities_endlink.py: a path through the singularity).
     """
+    path = hand_path(spec) if path is None else path
+    surf = surface(spec) if surf is None else surf
     if controller == "osf":
-        return OperationalSpaceController(system, HAND, hand_path(spec), force_ramp(), surface(spec), AXIS, kp=KP, kd=KD,
+        return OperationalSpaceController(system, HAND, path, force_ramp(), surf, AXIS, kp=KP, kd=KD,
                                           kd_normal=KD_NORMAL, mu=mu, slip_speed=SLIP_SPEED, rows=(0, 2)), None
-    contact = SlidingContact(HAND, surface(spec), mu=mu, slip_speed=SLIP_SPEED, name="hand", kd=KD_NORMAL)
+    contact = SlidingContact(HAND, surf, mu=mu, slip_speed=SLIP_SPEED, name="hand", kd=KD_NORMAL)
 
     def tangent(ctx):
         return cross(AXIS, contact.geometry(ctx)["n"])[None, :]
 
-    motion = EndLinkRNS(HAND, hand_path(spec), tangent, partition="endlink", contacts=[contact], kp=KP, kd=KD,
+    motion = EndLinkRNS(HAND, path, tangent, partition="endlink", contacts=[contact], kp=KP, kd=KD,
                         name="hand_path")
     force = ContactForce("hand", force_ramp(), rows=(0,), name="hand_force")
     null = EndLinkReactionless("endlink", acceleration=null_space_input, name="no_null_space_motion")
