@@ -270,9 +270,9 @@ CLAIMS: dict[str, Claim] = {c.scenario: c for c in (
                   note="this report's reading of Fig. 10: the shoulder moves less than under OSF")),
           _EL_PLOTS, _EL_BETTER, {"a1_excursion_rad": 1e-4}, camera=(90.0, 0.0)),
     Claim("endlink-osf-near-singular",
-          "The same task from a stretched arm (99.5 % of its reach): the end-link RNS stays on the path. The "
-          "paper's OSF joint-speed peaks near a singularity are not seen: OSF's peak equals the RNS one within 3 % "
-          "(docs/systems/S5-endlink.md).",
+          "The same task from a stretched arm (99.5 % of its reach): the end-link RNS stays on the path. On this "
+          "path, which leaves the singular region, OSF's joint-speed peak equals the RNS one within 3 %; the "
+          "paper's OSF peaks show when the path ends there (docs/systems/S5-endlink.md, tests/test_endlink_fig10.py).",
           "Sect. 5, Eqs. 33-39",
           (Target("path_error_rms_mm", "qp", "<=", 1.0, unit="mm", note="this report's target: endlink-osf's"),
            Target("force_error_rms_N", "qp", "<=", 0.5, unit="N", note="as endlink-osf")),
