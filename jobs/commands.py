@@ -12,6 +12,8 @@ from pathlib import Path
 
 import rnsqp
 
+from .executor import TrialPool
+
 
 def cmd_run(args: argparse.Namespace) -> int:
     from rnsqp.sims.registry import SCENARIOS
@@ -26,6 +28,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     if args.name == "all":
         from .runall import run_all
+
+        if args.scheduler:
+            print("--scheduler belongs to `rnsqp run NAME` (a bisection's trials) and `rnsqp sweep`", file=sys.stderr)
+            return 2
 
         only = [x.strip() for x in args.only.split(",") if x.strip()] if args.only else None
         try:
@@ -49,9 +55,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
         print(f"--duration must be a positive number of simulated seconds, got {args.duration}", file=sys.stderr)
         return 2
+    if args.workers < 1:
+        print(f"--workers must be >= 1, got {args.workers}", file=sys.stderr)
+        return 2
     out = Path(args.out) if args.out else Path("out") / f"{args.name}-{args.controller}"
-    with rnsqp.model_error(*error) if error else contextlib.nullcontext():
-        run = scen.run(controller=args.controller, duration=args.duration, out=out, progress=not args.no_progress)
+    # a full-length bisection's trials on the workers (or the Dask cluster); one worker: here, one after the other
+    pool = TrialPool(args.workers, args.scheduler) if args.workers > 1 or args.scheduler else None
+    with rnsqp.model_error(*error) if error else contextlib.nullcontext(), pool or contextlib.nullcontext():
+        run = scen.run(controller=args.controller, duration=args.duration, out=out, progress=not args.no_progress,
+                       trial_runner=pool)
     m = run.metrics
     keys = ["scenario", "robot", "controller", "duration_s", "ticks", "tick_us_median", "tick_us_p99",
             "qp_vs_closed_form_max", "nan_ticks", "infeasible_ticks", "model_error_pct", "model_error_seed",
@@ -71,7 +83,10 @@ def register(subparsers) -> None:
     p.add_argument("--out", default=None, help="output folder (default out/NAME-CONTROLLER; `all`: results/)")
     p.add_argument("--quick", action="store_true", help="`all` only: short runs (under 5 minutes in all)")
     p.add_argument("--only", metavar="A,B", help="`all` only: these scenarios")
-    p.add_argument("--workers", type=int, default=1, help="`all` only: runs at once in worker processes (default 1)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1): `all`: runs at once; a "
+                   "full-length run with a push bisection: its trials at once (k-section, same bracket)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="NAME only: a bisection's trials on this dask.distributed "
+                   "scheduler, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--model-error", type=float, default=None, metavar="P",
                    help="the controller plans with masses, CoMs and inertias off by up to P %% (MuJoCo keeps the file's)")

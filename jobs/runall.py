@@ -22,6 +22,7 @@ import rnsqp
 from rnsqp.sim.record import json_safe
 
 from .claims import CLAIMS
+from .executor import TrialPool
 from rnsqp.sims.registry import SCENARIOS
 
 LOG_ROWS = 1000  # samples kept per signal (a 15 s run at 1 kHz keeps one tick in 15)
@@ -61,13 +62,14 @@ def _log_keys(name: str, run) -> list[str]:
 
 def run_one(name: str, controller: str, out: Path, quick: bool = True, duration: float | None = None,
             params: dict | None = None, progress: bool = False, render: bool = True,
-            model_error: tuple[float, int] | None = None) -> dict:
+            model_error: tuple[float, int] | None = None, trial_runner=None) -> dict:
     """Run scenario ``name`` with ``controller`` and write ``out/{metrics.json, log.npz, *.png}``.
 
     ``duration`` overrides the run-all duration; ``params`` are passed on to the scenario's run function
     (ValueError naming the parameter if it takes no such argument); ``render`` False writes no PNG (sweeps);
-    ``model_error`` (percent, seed): the controller plans with a perturbed model (:mod:`rnsqp.model_error`).
-    Returns the metrics.
+    ``model_error`` (percent, seed): the controller plans with a perturbed model (:mod:`rnsqp.model_error`);
+    ``trial_runner``: where a full-length run's push bisection runs its trials (:class:`.executor.TrialPool`;
+    None: one after the other in this process). Returns the metrics.
     """
     scen = SCENARIOS.get(name)
     if scen is None:
@@ -77,7 +79,8 @@ def run_one(name: str, controller: str, out: Path, quick: bool = True, duration:
         duration = scenario_duration(name, quick)
     t0 = time.perf_counter()
     with rnsqp.model_error(*model_error) if model_error else contextlib.nullcontext():
-        run = scen.run(controller=controller, duration=duration, out=None, progress=progress, **params)
+        run = scen.run(controller=controller, duration=duration, out=None, progress=progress,
+                       trial_runner=trial_runner, **params)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     metrics = dict(run.metrics)
@@ -175,7 +178,9 @@ def run_all(out: str | Path = "results", quick: bool = False, scenarios: list[st
             progress: bool = True, workers: int = 1, model_error: tuple[float, int] | None = None) -> int:
     """Run every scenario (or ``scenarios``) with each controller into ``out``, then write report.html.
 
-    ``workers`` > 1 runs that many scenario runs at once in worker processes (one overall progress line).
+    ``workers`` > 1 runs that many scenario runs at once in worker processes (one overall progress line); on
+    full length the runs with a push bisection run in this process after them, each bisection's trials
+    ``workers`` at once (:class:`.executor.TrialPool`).
     ``model_error`` (percent, seed): every controller plans with a perturbed model (:mod:`rnsqp.model_error`).
 
     Returns 1 if a run failed or produced NaN ticks, else 0. A failing run is reported (its traceback on
@@ -194,12 +199,19 @@ def run_all(out: str | Path = "results", quick: bool = False, scenarios: list[st
     failures: dict[str, str] = {}
     code = 0
     t0 = time.perf_counter()
+    serial, pool = jobs, None
     if workers > 1:
-        code = _run_parallel(jobs, out, quick, workers, bar, failures, model_error)
-    for name, c in (jobs if workers <= 1 else []):
+        # full length: the runs with a push bisection run here one by one, each bisection's trials on the workers
+        # (a bisection is the longest run; spread, it no longer ends the job alone), the others on the workers
+        serial = [(n, c) for n, c in jobs if not quick and SCENARIOS[n].trials]
+        rest = [j for j in jobs if j not in serial]
+        code = _run_parallel(rest, out, quick, workers, bar, failures, model_error) if rest else 0
+        pool = TrialPool(workers) if serial else None
+    for name, c in serial:
         bar.start(f"{name} / {c}")
         try:
-            m = run_one(name, c, out / name / c, quick=quick, progress=bar.tty, model_error=model_error)
+            m = run_one(name, c, out / name / c, quick=quick, progress=bar.tty, model_error=model_error,
+                        trial_runner=pool)
             if m.get("nan_ticks"):
                 code = 1
         except Exception as exc:  # one failing run must not hide the others
@@ -211,6 +223,8 @@ def run_all(out: str | Path = "results", quick: bool = False, scenarios: list[st
             if bar.tty:
                 sys.stderr.write("\n\n")
         bar.finish()
+    if pool is not None:
+        pool.close()
     bar.close()
     wall = time.perf_counter() - t0
     (out / "run_all.json").write_text(json.dumps({"quick": quick, "wall_s": wall, "failures": failures,

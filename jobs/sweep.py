@@ -36,6 +36,8 @@ import tomllib
 import traceback
 from pathlib import Path
 
+from .executor import Executor
+
 AXES = ("scenario", "controller", "duration", "model_error", "seed")  # model_error [%], seed: rnsqp.model_error
 
 
@@ -135,20 +137,8 @@ def _done(out: Path, p: dict) -> dict | None:
 
 def _execute(todo: list[dict], out: Path, workers: int, scheduler: str | None) -> list[dict]:
     """Run ``todo`` (points) and return their results in order, locally or on the Dask scheduler."""
-    if not todo:
-        return []
-    if scheduler:
-        from dask.distributed import Client
-
-        with Client(scheduler) as client:
-            futures = client.map(run_point, todo, out_dir=str(out), pure=False)
-            return client.gather(futures)
-    if workers <= 1:
-        return [run_point(p, str(out)) for p in todo]
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(run_point, todo, [str(out)] * len(todo)))
+    with Executor(workers, scheduler) as ex:
+        return ex.map(run_point, todo, str(out))
 
 
 def run_sweep(spec_path: str | Path, out: str | Path | None = None, workers: int = 2, scheduler: str | None = None,

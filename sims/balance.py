@@ -304,7 +304,7 @@ def metrics(run: Run, setup: Setup) -> dict:
         m["max_push_survived_N"] = None  # bisection: full-length runs only (rnsqp run without --duration)
         return m
     bisection, outcomes = trials(plant).bisection(run.controller_name, setup.progress, (
-        "push_N", "survived", "foot_tilt_max_deg", "cop_margin_min_m", "recovered"))
+        "push_N", "survived", "foot_tilt_max_deg", "cop_margin_min_m", "recovered"), setup.trial_runner)
     m.update(bisection)
     best = [o for o in outcomes if o.survived and o.push_N == bisection["max_push_survived_N"]]
     if best:
@@ -338,7 +338,7 @@ TARGETS = {
 def _scenario(plant: Plant, description: str) -> Scenario:
     return Scenario(plant.scenario, plant.robot, CONTROLLERS, full_duration(), 2.0,  # quick: 2 s, no bisection
                     build=lambda controller: build_push(plant, controller, plant.nominal_push_N), metrics=metrics,
-                    figures=figures, description=description, targets=TARGETS[plant.scenario])
+                    figures=figures, description=description, targets=TARGETS[plant.scenario], trials=True)
 
 
 SCENARIOS = [

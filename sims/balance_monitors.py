@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import partial
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from rnsqp.laws.balance import Fell
-from rnsqp.sim.bisection import bisect_push
+from rnsqp.sim.bisection import TrialRunner, bisect_push
 from rnsqp.sim.record import Run
 from rnsqp.sim.disturbance import SitePush
 from rnsqp.sim.probes import (CopWindow, box_corners, centre_of_pressure, hull, normal_loads, polygon_margin,
@@ -167,14 +168,22 @@ class PushTrials:
             run = None
         return run, self.outcome(push_N, run, setup.context)
 
-    def max_survived(self, controller: str, progress: bool = False) -> tuple[float, float, list]:
-        """The bisection over the push (aborted trials): (largest survived, smallest fallen [N], the outcomes)."""
-        return bisect_push(lambda P: self.run(controller, P, log_every=1000, abort=True)[1], self.hi, self.iters,
-                           f"{self.label}/{controller}", progress)
+    def trial(self, controller: str, push_N: float) -> Any:
+        """One bisection trial: the outcome of an aborted full-length run at ``push_N`` [N] (picklable as a bound
+        method: a runner may send it to worker processes)."""
+        return self.run(controller, push_N, log_every=1000, abort=True)[1]
 
-    def bisection(self, controller: str, progress: bool = False, fields: Sequence[str] | None = None) -> tuple[dict, list]:
+    def max_survived(self, controller: str, progress: bool = False,
+                     runner: TrialRunner | None = None) -> tuple[float, float, list]:
+        """The bisection over the push (aborted trials, ``runner.width`` at once; None: one after the other here):
+        (largest survived, smallest fallen [N], the outcomes)."""
+        return bisect_push(partial(self.trial, controller), self.hi, self.iters, f"{self.label}/{controller}",
+                           progress, runner)
+
+    def bisection(self, controller: str, progress: bool = False, fields: Sequence[str] | None = None,
+                  runner: TrialRunner | None = None) -> tuple[dict, list]:
         """The bisection's metrics (``max_push_survived_N``, ``max_push_fell_N``, ``bisection``: each trial's
         outcome, its ``fields`` or all) and the outcomes."""
-        lo, hi, trials = self.max_survived(controller, progress)
+        lo, hi, trials = self.max_survived(controller, progress, runner)
         rows = [dict(vars(o)) if fields is None else {k: getattr(o, k) for k in fields} for o in trials]
         return {"max_push_survived_N": lo, "max_push_fell_N": hi, "bisection": rows}, trials

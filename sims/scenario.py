@@ -38,6 +38,9 @@ class Setup:
             one; an explicit ``duration`` equal to it counts as not full length).
         progress: set by :meth:`Scenario.run`: whether the run shows its progress (so may the work its
             ``metrics`` do, e.g. a bisection's trials).
+        trial_runner: set by :meth:`Scenario.run`: what runs the further closed loops a scenario's ``metrics``
+            make (a push bisection's trials, :class:`rnsqp.sim.bisection.TrialRunner`); None: one after the
+            other in this process.
     """
 
     system: System
@@ -50,6 +53,7 @@ class Setup:
     signals: Sequence[str] | None = None
     full_length: bool = False
     progress: bool = False
+    trial_runner: Any = None
 
     def simulate(self, controller: str, duration: float, progress: bool = False, log_every: int = 1) -> Run:
         """The closed loop of this set-up for ``duration`` [s], recorded as ``controller`` (log one tick in
@@ -64,6 +68,8 @@ class Scenario:
 
     ``duration`` None in :meth:`run` is the full-length run (``duration_s``); ``quick_duration_s`` is what
     ``rnsqp run all --quick`` uses. ``targets``: metric key -> the target as text (for the report table).
+    ``trials``: its full-length ``metrics`` run further closed loops (S6's push bisection) on the run's
+    ``trial_runner``, which can spread them over worker processes.
     """
 
     name: str
@@ -76,6 +82,7 @@ class Scenario:
     figures: Callable[[Run, Setup, Path], Any] | None = None
     description: str = ""
     targets: dict = field(default_factory=dict)
+    trials: bool = False
 
     @property
     def parameters(self) -> tuple[str, ...]:
@@ -83,15 +90,16 @@ class Scenario:
         return tuple(p for p in inspect.signature(self.build).parameters if p != "controller")
 
     def run(self, controller: str = "qp", duration: float | None = None, out: str | Path | None = None,
-            progress: bool = True, **params) -> Run:
-        """Simulate one controller; with ``out``: save metrics.json, log.npz, the signal plots and the figures."""
+            progress: bool = True, trial_runner: Any = None, **params) -> Run:
+        """Simulate one controller; with ``out``: save metrics.json, log.npz, the signal plots and the figures.
+        ``trial_runner``: runs the trials the metrics make (see :attr:`Setup.trial_runner`)."""
         if controller not in self.controllers:
             raise ValueError(f"scenario {self.name!r}: controller must be one of {self.controllers}, got {controller!r}")
         unknown = set(params) - set(self.parameters)
         if unknown:
             raise ValueError(f"scenario {self.name!r} takes no parameter {sorted(unknown)} (takes: {list(self.parameters)})")
         setup = self.build(controller, **params)
-        setup.full_length, setup.progress = duration is None, progress
+        setup.full_length, setup.progress, setup.trial_runner = duration is None, progress, trial_runner
         run = setup.simulate(controller, self.duration_s if duration is None else duration, progress)
         if self.metrics is not None:
             run.metrics.update(self.metrics(run, setup))

@@ -240,7 +240,7 @@ def metrics_pushed(run: Run, setup: Setup) -> dict:
     """:func:`metrics`; full length: + the bisection over the push."""
     m = metrics(run, setup)
     if setup.full_length:
-        m.update(TRIALS.bisection(run.controller_name, setup.progress)[0])
+        m.update(TRIALS.bisection(run.controller_name, setup.progress, runner=setup.trial_runner)[0])
     return m
 
 
@@ -252,7 +252,7 @@ SCENARIOS = [
              description="Talos on MuJoCo's floor, 2 s push on the torso: reactionless w.r.t. the feet, CoM lean, "
                          "hand, posture",
              targets={**_TARGETS, "max_push_survived_N": "qp > none (bisection, 2 s push)",
-                      "survived": "at the nominal push"}),
+                      "survived": "at the nominal push"}, trials=True),
     Scenario("talos-standing", ROBOT, CONTROLLERS, STANDING_S, 1.0, metrics=metrics,
              build=lambda controller: build_push(controller, 0.0),
              description="Talos standing on MuJoCo's floor, no push: no relaxed tick, CoM still, soles flat",

@@ -1,0 +1,120 @@
+"""Where independent closed-loop runs execute: ``rnsqp sweep``'s points and the push bisections' trials.
+
+:class:`Executor` calls one picklable function over a list of items on ``workers`` local processes (1: in
+this process) or, when ``scheduler`` names one, on a Dask distributed cluster; the pool lives as long as the
+``with`` block, so the workers' imports and caches (e.g. a scenario's settled stance) are paid once.
+:class:`TrialPool` is an :class:`~rnsqp.sim.bisection.TrialRunner` on an executor: a bisection round's pushes
+run at once, ``width`` = the workers (a Dask cluster's threads); a trial that fails is run once more, and a
+trial that fails twice stops the search with an error naming the push (a bisection cannot skip a push).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import traceback
+from typing import Any, Callable, Sequence
+
+
+class Executor:
+    """``map(fn, items, *args)`` -> ``[fn(item, *args) for item in items]``, on local processes or a Dask cluster.
+
+    ``fn`` and the items must be picklable for ``workers`` > 1 or a ``scheduler``; results come back in order."""
+
+    def __init__(self, workers: int = 2, scheduler: str | None = None):
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        self.workers, self.scheduler = int(workers), scheduler
+        self._pool: Any = None
+        self._client: Any = None
+
+    def __enter__(self) -> "Executor":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the worker processes (or leave the Dask cluster)."""
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+
+    @property
+    def width(self) -> int:
+        """How many calls run at once: the local workers, or the Dask cluster's worker threads."""
+        if self.scheduler:
+            info = self._dask().scheduler_info()
+            return max(1, sum(int(w.get("nthreads", 1)) for w in info.get("workers", {}).values()))
+        return self.workers
+
+    def _dask(self):
+        if self._client is None:
+            from dask.distributed import Client
+
+            self._client = Client(self.scheduler)
+        return self._client
+
+    def map(self, fn: Callable, items: Sequence, *args) -> list:
+        if not items:
+            return []
+        if self.scheduler:
+            client = self._dask()
+            return client.gather(client.map(fn, list(items), *[[a] * len(items) for a in args], pure=False))
+        if self.workers <= 1:
+            return [fn(x, *args) for x in items]
+        if self._pool is None:
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(max_workers=self.workers)
+        return list(self._pool.map(fn, items, *[[a] * len(items) for a in args]))
+
+
+def _run_trial(push: float, trial: Callable[[float], Any], error: tuple[float, int] | None) -> dict:
+    """One trial in a worker: {"ok", "outcome" | "error"}, never raises; ``error``: the parent's model error
+    (a worker process has none active)."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import rnsqp
+
+    try:
+        with rnsqp.model_error(*error) if error else contextlib.nullcontext():
+            return {"ok": True, "outcome": trial(push)}
+    except Exception as exc:
+        return {"ok": False, "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}
+
+
+class TrialPool(Executor):
+    """A :class:`~rnsqp.sim.bisection.TrialRunner` on the sweep's executor (a bisection's pushes at once).
+
+    The controller's model error active when :meth:`map` is called (:func:`rnsqp.model_error`) is set in the
+    workers too; one pool serves runs with one model error (the workers cache what a scenario settles)."""
+
+    def map(self, trial: Callable[[float], Any], pushes: Sequence[float], *args) -> list:
+        if args:
+            raise TypeError("TrialPool.map(trial, pushes) takes no further arguments")
+        from rnsqp.model_error import active
+
+        spec = active()
+        error = None if spec is None or self.workers <= 1 and not self.scheduler else (spec.percent, spec.seed)
+        todo = list(range(len(pushes)))
+        results: list[Any] = [None] * len(pushes)
+        failed: dict[int, dict] = {}
+        for attempt in (1, 2):  # a failing trial is run once more
+            res = super().map(_run_trial, [pushes[i] for i in todo], trial, error)
+            retry = []
+            for i, r in zip(todo, res):
+                if r["ok"]:
+                    results[i] = r["outcome"]
+                else:
+                    print(f"trial at push {pushes[i]:.3f} N failed (attempt {attempt}): {r['error']}", file=sys.stderr)
+                    failed[i] = r
+                    retry.append(i)
+            todo = retry
+            if not todo:
+                return results
+        r = failed[todo[0]]
+        raise RuntimeError(f"the trial at push {pushes[todo[0]]:.3f} N failed twice: {r['error']}\n{r['traceback']}")
