@@ -11,7 +11,7 @@ The spec names the grid; every combination is one run (a *point*)::
     [grid.params]                          # keyword arguments of the scenario's run function, each a list
     null_damping = [10.0, 20.0]
     [output]
-    metrics = ["base_attitude_final_deg"]  # CSV columns (default: every numeric metric)
+    metrics = ["base_attitude_final_deg"]  # table columns (default: every numeric metric)
     plot = ["base_attitude_final_deg"]     # one PNG per metric, against the first axis that varies
 
 Points run in local worker processes (``--workers``, default 2) or, with ``--scheduler tcp://HOST:PORT``,
@@ -19,8 +19,10 @@ on a Dask distributed cluster (the workers must have rnsqp installed). Each poin
 ``DIR/points/<id>/metrics.json``; a point whose file exists is not run again (the sweep resumes), its id
 a hash of the point, so editing the grid keeps the points already done. A point that fails is run once
 more; a point that fails twice is reported (stderr, ``DIR/failures.json`` and a ``failed`` row in the CSV
-with the error) and the command exits 1 — nothing is dropped silently. Results: ``DIR/sweep.csv``, one row
-per point in grid order, and ``DIR/<metric>.png``.
+with the error) and the command exits 1 — nothing is dropped silently. Results: ``DIR/sweep.csv`` (or with
+``--format parquet`` ``DIR/sweep.parquet``, typed columns, nulls where the CSV has empty cells), one row per
+point in grid order, and ``DIR/<metric>.png``. The execution (:class:`.executor.Executor`) is the one the
+push bisections use for their trials (``rnsqp run NAME --workers N``).
 """
 
 from __future__ import annotations
@@ -142,11 +144,14 @@ def _execute(todo: list[dict], out: Path, workers: int, scheduler: str | None) -
 
 
 def run_sweep(spec_path: str | Path, out: str | Path | None = None, workers: int = 2, scheduler: str | None = None,
-              progress: bool = True) -> tuple[int, Path]:
-    """Run the sweep of ``spec_path`` into ``out`` (default: next to the spec, ``<spec stem>-sweep/``).
+              progress: bool = True, fmt: str = "csv") -> tuple[int, Path]:
+    """Run the sweep of ``spec_path`` into ``out`` (default: next to the spec, ``<spec stem>-sweep/``); the table
+    as ``fmt``: ``csv`` (``sweep.csv``) or ``parquet`` (``sweep.parquet``).
 
-    Returns (exit code, path of the CSV): 0 when every point ran, 1 when a point failed twice.
+    Returns (exit code, path of the table): 0 when every point ran, 1 when a point failed twice.
     """
+    if fmt not in ("csv", "parquet"):
+        raise ValueError(f"table format must be csv or parquet, got {fmt!r}")
     spec = read_spec(spec_path)
     pts = points(spec)
     out = Path(out) if out else Path(spec_path).with_suffix("").parent / (Path(spec_path).stem + "-sweep")
@@ -177,7 +182,7 @@ def run_sweep(spec_path: str | Path, out: str | Path | None = None, workers: int
             break
     failed = {point_id(p): errors[point_id(p)] for p in todo}
     (out / "failures.json").write_text(json.dumps(failed, indent=2) + "\n")
-    csv_path = write_table(out, pts, results, failed, spec["output"].get("metrics"))
+    csv_path = write_table(out, pts, results, failed, spec["output"].get("metrics"), fmt)
     for metric in spec["output"].get("plot", []):
         plot_metric(out, pts, results, metric)
     if progress:
@@ -190,25 +195,59 @@ def _numeric(x) -> bool:
     return isinstance(x, (int, float, bool)) and (not isinstance(x, float) or math.isfinite(x))
 
 
-def write_table(out: Path, pts: list[dict], results: dict, failed: dict, metrics: list[str] | None) -> Path:
-    """``out/sweep.csv``: the point's axes and parameters, status, error, then the metrics."""
+def table_rows(pts: list[dict], results: dict, failed: dict, metrics: list[str] | None) -> tuple[list[str], list[list]]:
+    """The table's header and rows: the point's id, axes and parameters, status, error, then the metrics (None:
+    not measured, a failed point, or an axis the point has not)."""
     param_names = list(dict.fromkeys(k for p in pts for k in p["params"]))
     if metrics is None:
         metrics = list(dict.fromkeys(k for r in results.values() for k, v in r["metrics"].items()
                                      if _numeric(v) and k != "run_all_wall_s"))
+    header = ["id", *AXES, *param_names, "status", "error", *metrics]
+    rows = []
+    for p in pts:
+        pid = point_id(p)
+        r = results.get(pid)
+        row = [pid, *(p.get(a) for a in AXES), *(p["params"].get(n) for n in param_names)]
+        if r is None:
+            row += ["failed", " | ".join(failed.get(pid, ["not run"]))] + [None] * len(metrics)
+        else:
+            row += ["ok", ""] + [r["metrics"].get(m) for m in metrics]
+        rows.append(row)
+    return header, rows
+
+
+def write_table(out: Path, pts: list[dict], results: dict, failed: dict, metrics: list[str] | None,
+                fmt: str = "csv") -> Path:
+    """``out/sweep.csv`` (empty cell: None) or ``out/sweep.parquet`` (typed columns, None as null)."""
+    header, rows = table_rows(pts, results, failed, metrics)
+    if fmt == "parquet":
+        return write_parquet(out / "sweep.parquet", header, rows)
+    if fmt != "csv":
+        raise ValueError(f"table format must be csv or parquet, got {fmt!r}")
     path = out / "sweep.csv"
     with path.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["id", *AXES, *param_names, "status", "error", *metrics])
-        for p in pts:
-            pid = point_id(p)
-            r = results.get(pid)
-            row = [pid, *(p.get(a, "") for a in AXES), *(p["params"].get(n, "") for n in param_names)]
-            if r is None:
-                row += ["failed", " | ".join(failed.get(pid, ["not run"]))] + [""] * len(metrics)
-            else:
-                row += ["ok", ""] + [r["metrics"].get(m, "") for m in metrics]
-            w.writerow(row)
+        w.writerow(header)
+        w.writerows([["" if v is None else v for v in row] for row in rows])
+    return path
+
+
+def write_parquet(path: Path, header: list[str], rows: list[list]) -> Path:
+    """One Parquet file, a column per header entry, its type inferred from the values (pyarrow); a column whose
+    values share no type (e.g. a metric that is a bool in one run, a number in another) is written as text,
+    with a warning naming it."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    columns = {}
+    for k, name in enumerate(header):
+        values = [row[k] for row in rows]
+        try:
+            columns[name] = pa.array(values)
+        except (pa.ArrowInvalid, pa.ArrowTypeError):
+            print(f"sweep: column {name!r} mixes types; written to {path.name} as text", file=sys.stderr)
+            columns[name] = pa.array([None if v is None else json.dumps(v) for v in values], pa.string())
+    pq.write_table(pa.table(columns), path)
     return path
 
 
@@ -249,7 +288,7 @@ def plot_metric(out: Path, pts: list[dict], results: dict, metric: str) -> Path 
 
 def cmd_sweep(args) -> int:
     try:
-        code, _ = run_sweep(args.spec, args.out, workers=args.workers, scheduler=args.scheduler)
+        code, _ = run_sweep(args.spec, args.out, workers=args.workers, scheduler=args.scheduler, fmt=args.format)
     except ValueError as exc:
         print(f"rnsqp sweep: {exc}", file=sys.stderr)
         return 2
@@ -257,9 +296,11 @@ def cmd_sweep(args) -> int:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("sweep", help="a grid of scenario runs (local processes or a Dask cluster) -> CSV, plots")
+    p = subparsers.add_parser("sweep", help="a grid of scenario runs (local processes or a Dask cluster) -> CSV or Parquet, plots")
     p.add_argument("spec", metavar="SPEC.toml", help="the grid (see jobs/sweep.py)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: <spec>-sweep/ next to the spec)")
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                   help="the table: DIR/sweep.csv (default) or DIR/sweep.parquet (typed columns)")
     p.set_defaults(func=cmd_sweep)

@@ -114,3 +114,24 @@ def test_a_failing_trial_is_run_once_more_then_stops_the_search_naming_its_push(
     _FAILS_LEFT["n"] = 2
     with pytest.raises(RuntimeError, match=r"push 12.000 N failed twice: RuntimeError: solver blew up"):
         bisect_push(_flaky, 24.0, 6, runner=TrialPool(1))
+
+
+@pytest.mark.slow
+def test_balance_sagittal_bisection_on_two_workers_gives_the_bracket_of_one():
+    # a real case, cut to 2^4 grid steps (1.5 N) to stay cheap: balance-sagittal with the stiff posture (`none`)
+    # falls between 9.0 and 9.375 N (full resolution, measured), so on the 1.5 N grid every width must end on
+    # [9.0, 10.5] N; a push tried by both searches gives the same outcome to the last bit (MuJoCo and the
+    # controller are deterministic, and a worker process plans with the same model)
+    from dataclasses import replace
+
+    from rnsqp.sims import balance
+
+    trials = replace(balance.trials(balance.SAGITTAL), iters=4)
+    lo1, hi1, one = trials.max_survived("none")
+    with TrialPool(2) as pool:
+        lo2, hi2, two = trials.max_survived("none", runner=pool)
+    assert (lo1, hi1) == (lo2, hi2) == (9.0, 10.5)
+    common = {o.push_N for o in one} & {o.push_N for o in two}
+    assert common >= {9.0, 10.5}
+    by_push = {o.push_N: o for o in two}
+    assert all(vars(o) == vars(by_push[o.push_N]) for o in one if o.push_N in common)

@@ -87,3 +87,27 @@ def test_spec_errors_name_the_offender(tmp_path):
     spec.write_text('[grid]\nscenario = ["space-attitude"]\nseeds = [1]\n')
     with pytest.raises(ValueError, match="seeds"):
         sweep.read_spec(spec)
+
+
+def test_parquet_table_holds_the_csv_values_typed(local_sweep):
+    # the same finished sweep written as Parquet (a resume: no point runs again) holds, cell for cell, what the
+    # CSV holds (floats round-trip exactly in both: CSV writes repr, Parquet stores the double), with typed
+    # columns (numbers as numbers, a missing value as null where the CSV has an empty cell)
+    pq = pytest.importorskip("pyarrow.parquet")
+    _, csv_path, spec = local_sweep
+    code, pq_path = sweep.run_sweep(spec, csv_path.parent, workers=1, progress=False, fmt="parquet")
+    table = pq.read_table(pq_path)
+    with open(csv_path) as f:
+        rows = list(csv.DictReader(f))
+    assert code == 0 and pq_path.name == "sweep.parquet" and table.column_names == list(rows[0])
+    as_text = [{k: "" if v is None else str(v) for k, v in r.items()} for r in table.to_pylist()]
+    assert as_text == rows
+    assert str(table.schema.field("duration").type) == "double"
+    assert str(table.schema.field("base_attitude_final_deg").type) == "double"
+
+
+def test_an_unknown_table_format_is_refused_by_name(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text(SPEC)
+    with pytest.raises(ValueError, match="xlsx"):
+        sweep.run_sweep(spec, tmp_path / "out", workers=1, progress=False, fmt="xlsx")
