@@ -48,8 +48,7 @@ class Executor:
     def width(self) -> int:
         """How many calls run at once: the local workers, or the Dask cluster's worker threads."""
         if self.scheduler:
-            info = self._dask().scheduler_info()
-            return max(1, sum(int(w.get("nthreads", 1)) for w in info.get("workers", {}).values()))
+            return max(1, sum(self._dask().nthreads().values()))
         return self.workers
 
     def _dask(self):

@@ -135,3 +135,14 @@ def test_balance_sagittal_bisection_on_two_workers_gives_the_bracket_of_one():
     assert common >= {9.0, 10.5}
     by_push = {o.push_N: o for o in two}
     assert all(vars(o) == vars(by_push[o.push_N]) for o in one if o.push_N in common)
+
+
+def test_a_dask_cluster_runs_a_round_on_its_threads_with_the_bracket_of_one():
+    # the Dask path of the executor (threads in this process: the toy trial needs no import in a worker); width is
+    # the cluster's thread count, 2, so the 2^6 grid takes the 2-wide rounds (fewer than 6) and ends on [7.125, 7.5]
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster:
+        with TrialPool(1, cluster.scheduler_address) as pool:
+            assert pool.width == 2
+            lo, hi, trials = bisect_push(_trial, 24.0, 6, runner=pool)
+    assert (lo, hi) == (7.125, 7.5) and len(trials) > 6
