@@ -146,3 +146,32 @@ def test_a_dask_cluster_runs_a_round_on_its_threads_with_the_bracket_of_one():
             assert pool.width == 2
             lo, hi, trials = bisect_push(_trial, 24.0, 6, runner=pool)
     assert (lo, hi) == (7.125, 7.5) and len(trials) > 6
+
+
+def test_run_all_on_full_length_gives_the_bisection_runs_the_workers(monkeypatch, tmp_path):
+    # `rnsqp run all --workers 2` on full length: the runs without a bisection go to the worker processes, the
+    # runs with one run here one by one, each with a 2-wide TrialPool for its trials (dispatch only: the runs
+    # themselves are stand-ins); on --quick (no bisection) every run goes to the workers as before
+    from rnsqp.jobs import runall
+
+    seen, parallel = [], []
+
+    def fake_one(name, c, out, quick=True, progress=False, model_error=None, trial_runner=None, **kw):
+        seen.append((name, c, None if trial_runner is None else trial_runner.width))
+        return {"nan_ticks": 0}
+
+    def fake_parallel(jobs, *a, **kw):
+        parallel.extend(jobs)
+        return 0
+
+    monkeypatch.setattr(runall, "run_one", fake_one)
+    monkeypatch.setattr(runall, "_run_parallel", fake_parallel)
+    monkeypatch.setattr("rnsqp.jobs.html.write_report", lambda out, **kw: out / "report.html")
+    names = ["balance-sagittal", "space-attitude", "talos-balance"]
+    assert runall.run_all(tmp_path, quick=False, scenarios=names, progress=False, workers=2) == 0
+    ctrls = {n: runall.SCENARIOS[n].controllers for n in names}
+    assert seen == [(n, c, 2) for n in ("balance-sagittal", "talos-balance") for c in ctrls[n]]
+    assert parallel == [("space-attitude", c) for c in ctrls["space-attitude"]]
+    seen.clear(), parallel.clear()
+    assert runall.run_all(tmp_path, quick=True, scenarios=names, progress=False, workers=2) == 0
+    assert seen == [] and parallel == [(n, c) for n in names for c in ctrls[n]]
