@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import rnsqp
+from rnsqp.sim.bisection import TrialRunner
 from rnsqp.sim.record import json_safe
 
 from .claims import CLAIMS
@@ -62,7 +63,7 @@ def _log_keys(name: str, run) -> list[str]:
 
 def run_one(name: str, controller: str, out: Path, quick: bool = True, duration: float | None = None,
             params: dict | None = None, progress: bool = False, render: bool = True,
-            model_error: tuple[float, int] | None = None, trial_runner=None) -> dict:
+            model_error: tuple[float, int] | None = None, trial_runner: TrialRunner | None = None) -> dict:
     """Run scenario ``name`` with ``controller`` and write ``out/{metrics.json, log.npz, *.png}``.
 
     ``duration`` overrides the run-all duration; ``params`` are passed on to the scenario's run function

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from rnsqp.sim.bisection import TrialRunner
 from rnsqp.sim.loop import simulate
 from rnsqp.sim.record import Run
 from rnsqp.system import State, System
@@ -53,7 +54,7 @@ class Setup:
     signals: Sequence[str] | None = None
     full_length: bool = False
     progress: bool = False
-    trial_runner: Any = None
+    trial_runner: TrialRunner | None = None
 
     def simulate(self, controller: str, duration: float, progress: bool = False, log_every: int = 1) -> Run:
         """The closed loop of this set-up for ``duration`` [s], recorded as ``controller`` (log one tick in
@@ -90,7 +91,7 @@ class Scenario:
         return tuple(p for p in inspect.signature(self.build).parameters if p != "controller")
 
     def run(self, controller: str = "qp", duration: float | None = None, out: str | Path | None = None,
-            progress: bool = True, trial_runner: Any = None, **params) -> Run:
+            progress: bool = True, trial_runner: TrialRunner | None = None, **params) -> Run:
         """Simulate one controller; with ``out``: save metrics.json, log.npz, the signal plots and the figures.
         ``trial_runner``: runs the trials the metrics make (see :attr:`Setup.trial_runner`)."""
         if controller not in self.controllers:
