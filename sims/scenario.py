@@ -42,6 +42,9 @@ class Setup:
         trial_runner: set by :meth:`Scenario.run`: what runs the further closed loops a scenario's ``metrics``
             make (a push bisection's trials, :class:`rnsqp.sim.bisection.TrialRunner`); None: one after the
             other in this process.
+        certificates: per-run checks that see every tick (``reset()``, ``on_tick(t, state, command, data)``,
+            ``metrics() -> dict``), e.g. :class:`rnsqp.sim.mujoco_reference.ReferenceCertificate`; their
+            metrics join the run's in :meth:`Scenario.run`.
     """
 
     system: System
@@ -55,12 +58,28 @@ class Setup:
     full_length: bool = False
     progress: bool = False
     trial_runner: TrialRunner | None = None
+    certificates: Sequence[Any] = ()
 
     def simulate(self, controller: str, duration: float, progress: bool = False, log_every: int = 1) -> Run:
         """The closed loop of this set-up for ``duration`` [s], recorded as ``controller`` (log one tick in
         ``log_every``): :func:`rnsqp.sim.loop.simulate` from the state with the disturbances and ``on_tick``."""
+        for c in self.certificates:
+            c.reset()
         return simulate(self.system, self.controller, duration, state=self.state, disturbances=self.disturbances,
-                        on_tick=self.on_tick, progress=progress, controller_name=controller, log_every=log_every)
+                        on_tick=self._on_tick(), progress=progress, controller_name=controller, log_every=log_every)
+
+    def _on_tick(self) -> Callable | None:
+        """``on_tick`` with the certificates called first (they log nothing); None if there is neither."""
+        if not self.certificates:
+            return self.on_tick
+        log, certs = self.on_tick, tuple(self.certificates)
+
+        def on_tick(t, state, command, data):
+            for c in certs:
+                c.on_tick(t, state, command, data)
+            return log(t, state, command, data) if log is not None else None
+
+        return on_tick
 
 
 @dataclass(frozen=True)
@@ -104,6 +123,8 @@ class Scenario:
         run = setup.simulate(controller, self.duration_s if duration is None else duration, progress)
         if self.metrics is not None:
             run.metrics.update(self.metrics(run, setup))
+        for c in setup.certificates:
+            run.metrics.update(c.metrics())
         run.metrics["scenario"] = self.name
         run.metrics.update(setup.metrics)
         if out is not None:

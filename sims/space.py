@@ -25,6 +25,7 @@ from rnsqp.laws.references import SineSpeed, SmoothRamp
 from rnsqp.laws.vector_field import FixedDirectionField, ReactionlessPath, ReactionlessVectorField
 from rnsqp.rns import coupling, reactionless_vector_field
 from rnsqp.sim.metrics import base_attitude_deg, settling_time
+from rnsqp.sim.mujoco_reference import MujocoBaseAcceleration, MujocoReactionless, ReferenceCertificate
 from rnsqp.sim.record import Run
 from rnsqp.system import State, System
 from rnsqp.tasks import BaseAttitude, EndLinkMotion, JointAcceleration, Posture, Reactionless
@@ -101,7 +102,19 @@ def build_reactionless(robot: str, partition_name: str, controller: str) -> Setu
         vf = ReactionlessVectorField(p, KV, swing, initial=initial_direction(system, p, robot))
         ctrl = Controller(system, Reactionless(p) / JointAcceleration(vf, name="ddtheta_a"),
                           closed_form=ReactionlessLaw(p, vf), mode=controller)
+        # the independent certificate: Eq. 41's form from MuJoCo's matrices, same references (b(t), kv, n at t=0)
+        ref = MujocoReactionless(system, p, KV, swing, initial=_initial_reference(system, p, robot, vf))
+        return Setup(system, ctrl, state, on_tick=_tool_logger(system), metrics=metrics, context=path,
+                     certificates=[ReferenceCertificate(ref)])
     return Setup(system, ctrl, state, on_tick=_tool_logger(system), metrics=metrics, context=path)
+
+
+def _initial_reference(system: System, p, robot: str, vf: ReactionlessVectorField):
+    """The MuJoCo reference's choice of n_bm at t = 0: the scenario's sign hint where it has one; else (a kernel
+    of dimension > 1 and no hint, where the engine takes its SVD's first kernel vector) the direction the
+    controller's field chose at t = 0, read once: a reference input, like b(t), not a matrix of the physics."""
+    hint = initial_direction(system, p, robot)
+    return hint if hint is not None else (lambda: vf.prev.copy())
 
 
 def initial_direction(system: System, p, robot: str) -> np.ndarray | None:
@@ -168,6 +181,7 @@ def build_attitude(controller: str) -> Setup:
     vf = ReactionlessVectorField(p, KV, speed_profile)
     metrics = {"partition": "attitude", "rns_dim_full": system.nu - 6, "rns_dim_orientation": system.nu - 3,
                "attitude_kp_per_s2": ATT_KP, "attitude_kd_per_s": ATT_KD, "speed_rad_s": SPEED}
+    certificates: list = []
     if controller == "none":
         ctrl = Controller(system, Reactionless(p) / JointAcceleration(vf, name="ddtheta_a"))
         metrics["none_motion"] = "the same null-space motion with no attitude feedback"
@@ -175,13 +189,16 @@ def build_attitude(controller: str) -> Setup:
         task = BaseAttitude(target=R_home, kp=ATT_KP, kd=ATT_KD)
         law = BaseAccelerationLaw(p, task, vf)  # Eq. 18, F_ext = 0, dV_b from the attitude PD
         ctrl = Controller(system, task / JointAcceleration(vf, name="ddtheta_a"), closed_form=law, mode=controller)
+        ref = MujocoBaseAcceleration(system, p, R_home, ATT_KP, ATT_KD, KV, speed_profile,
+                                     initial=lambda: vf.prev.copy())
+        certificates.append(ReferenceCertificate(ref))
     f = system.bridge.free[0]
 
     def on_tick(t, st, command, data):
         R = (f.placement * pin.XYZQUATToSE3(st.q[f.qadr : f.qadr + 7])).rotation
         return {"attitude_error_deg": math.degrees(np.linalg.norm(pin.log3(R_home.T @ R)))}
 
-    return Setup(system, ctrl, state, on_tick=on_tick, metrics=metrics)
+    return Setup(system, ctrl, state, on_tick=on_tick, metrics=metrics, certificates=certificates)
 
 
 def attitude_metrics(run: Run, setup: Setup) -> dict:

@@ -1,0 +1,277 @@
+"""An independent certificate: the paper's closed-form reactionless laws computed from MuJoCo's own matrices.
+
+``qp_vs_closed_form_max`` compares the QP with a law evaluated on the controller's tick context (Pinocchio's
+M, the tasks' memo): agreement there shows the solver reproduces a pseudoinverse. The reference here shares
+none of those inputs. At each controller tick it reads MuJoCo's ``MjData`` (after the loop's ``mj_forward``):
+the joint-space inertia from ``mj_fullM``, the bias ``qfrc_bias - qfrc_passive`` from MuJoCo's recursive
+Newton–Euler (``mj_rne``), the base pose from ``xmat``; it solves the law with its own SVD (numpy, written
+here; no :mod:`rnsqp.rns`, no task rows), completes the base rows with MuJoCo's equations of motion, and
+compares the result with the plan the controller sent (``command.ddq``).
+
+Coordinates: everything is solved in MuJoCo's own coordinates (free-joint linear velocity in the world
+frame, angular in the body frame) and only the final acceleration is converted to Pinocchio's
+(:meth:`rnsqp.bridge.StateBridge.a_from_qacc`). The laws are coordinate-free where it matters: for the full
+base partition ``M_bm^mj = Q M_bm^pin`` with ``Q = blkdiag(R_b, I)`` orthogonal, so ``M_bm^+ rhs`` and the
+projector ``I - M_bm^+ M_bm`` are the same; for a partition whose free linear rows are eliminated (attitude
+only) the Schur complement ``M_bb - M_be M_ee^-1 M_eb`` and the reduced bias are invariant under ``Q``.
+
+``dM_bm/dt dtheta`` without Pinocchio's ``Mdot``: for a free-floating robot without gravity M (in the base
+frame) depends only on the joint angles, and the base rows of Newton–Euler at a base at rest say
+``M_b dV_b + M_bm ddtheta + dM_bm/dt dtheta = 0``. Hence ``dM_bm/dt dtheta`` is MuJoCo's base-row bias
+evaluated at the *reactionless velocity* ``v*`` (base rows 0, the joints' actual ``dtheta``, eliminated
+linear rows at zero linear momentum ``-M_ee^-1 M_em dtheta``), reduced by the same Schur complement.
+``tests/test_mujoco_reference.py`` checks this identity against a central difference of ``mj_fullM``.
+
+Laws (active joints of the partition: ``theta``; ``n`` the unit kernel vector of M_bm, sign kept continuous):
+
+* :class:`MujocoReactionless` — Eq. 41's form, ``ddtheta = M_bm^+ (-dM_bm/dt dtheta) + P_bm kv (b(t) n - dtheta)``;
+* :class:`MujocoBaseAcceleration` — Eq. 18, ``ddtheta = M_bm^+ (-M_b dV_b - C_b) + P_bm kv (b(t) n - dtheta)``
+  with ``dV_b = -kp log(R_ref^T R_b) - kd omega_b`` (angular, base frame) from MuJoCo's base pose.
+
+The references (speed profile ``b(t)`` [rad/s], gains, the attitude target, the sign of ``n`` at t = 0) are
+the scenario's own parameters. :class:`ReferenceCertificate` accumulates the per-run metrics on *every*
+tick, with ticks where a constraint binds in the plan reported apart (there the gap is how far the limit
+moved the plan from the unconstrained law, not an error).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+__all__ = ["MujocoReactionless", "MujocoBaseAcceleration", "ReferenceCertificate", "METRIC"]
+
+METRIC = "qp_vs_mujoco_closed_form"  # key prefix of the certificate's metrics
+RANK_RTOL = 1e-9  # relative singular-value threshold of the reference's own rank decisions
+
+
+def _svd_parts(A: np.ndarray, rank: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(pinv(A), kernel basis K, singular values)`` of A, A's numerical rank checked against ``rank``."""
+    U, s, Vt = np.linalg.svd(A)
+    r = int(np.sum(s > RANK_RTOL * s[0])) if s.size else 0
+    if r != rank:
+        raise ValueError(f"MuJoCo reference: the coupling inertia ({A.shape[0]}x{A.shape[1]}) has rank {r}, "
+                         f"expected {rank} (an algorithmic singularity: the closed form is not defined)")
+    pinv = (Vt[:r].T / s[:r]) @ U[:, :r].T
+    return pinv, Vt[r:].T, s
+
+
+class _ReactionlessBase:
+    """Shared part: MuJoCo index sets of a partition, the Schur-reduced blocks, the kernel direction.
+
+    ``system``: the robot (only its MuJoCo model, its bridge and the partition's indices are used; MuJoCo's
+    dof order equals Pinocchio's velocity order, which the bridge checks). ``partition``: base rows b,
+    eliminated free rows e, active joints m (velocity indices). ``kv`` [1/s], ``profile`` b(t) [rad/s]:
+    the RNS input ``kv (b(t) n - dtheta)``. ``initial``: sign (and, for a kernel of dimension > 1, choice)
+    of ``n`` at the first tick: an array over the active joints, a callable giving one (called once, at
+    the first tick), or None (the first kernel vector).
+    """
+
+    def __init__(self, system, partition, kv: float, profile: Callable[[float], float],
+                 initial: np.ndarray | Callable[[], np.ndarray] | None = None):
+        if not kv > 0.0:
+            raise ValueError(f"MuJoCo reference: kv must be > 0 1/s, got {kv!r}")
+        self.model = system.mj_model
+        self.bridge = system.bridge
+        self.nv = self.model.nv
+        self.b = np.array(partition.base, dtype=int)
+        self.e = np.array(partition.eliminate, dtype=int)
+        self.m = np.array(partition.active, dtype=int)
+        self.u = np.array([i for i in range(self.nv) if i not in set(partition.active)], dtype=int)
+        self.rank = min(len(self.b), len(self.m))
+        if len(self.m) <= self.rank:
+            raise ValueError(f"MuJoCo reference: partition {partition.name!r} has no reaction null space "
+                             f"({len(self.m)} active joints, {len(self.b)} base rows)")
+        self.kv, self.profile, self.initial = kv, profile, initial
+        self._scratch = mujoco.MjData(self.model)
+        self._M = np.zeros((self.nv, self.nv))
+        self.reset()
+
+    def reset(self) -> None:
+        self.prev: np.ndarray | None = None
+
+    # ---- MuJoCo's matrices ---------------------------------------------------------------------
+    def _mass(self, data: mujoco.MjData) -> np.ndarray:
+        mujoco.mj_fullM(self.model, data, self._M)
+        return self._M.copy()
+
+    def _bias_at(self, data: mujoco.MjData, qvel: np.ndarray) -> np.ndarray:
+        """MuJoCo's ``qfrc_bias - qfrc_passive`` at the tick's qpos and a chosen qvel (a scratch MjData)."""
+        d = self._scratch
+        d.qpos[:] = data.qpos
+        d.qvel[:] = qvel
+        d.act[:] = data.act
+        mujoco.mj_fwdPosition(self.model, d)
+        mujoco.mj_fwdVelocity(self.model, d)
+        return d.qfrc_bias - d.qfrc_passive
+
+    def _reduce(self, M: np.ndarray, h: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Base rows with the free rows e solved out: ``(M_bc - M_be M_ee^-1 M_ec, h_b - M_be M_ee^-1 h_e)``."""
+        A, hb = M[np.ix_(self.b, cols)], h[self.b]
+        if len(self.e) == 0:
+            return A, hb
+        Mee = M[np.ix_(self.e, self.e)]
+        Mbe = M[np.ix_(self.b, self.e)]
+        X = np.linalg.solve(Mee, np.column_stack([M[np.ix_(self.e, cols)], h[self.e]]))
+        return A - Mbe @ X[:, :-1], hb - Mbe @ X[:, -1]
+
+    def _coupling_rate(self, data: mujoco.MjData, M: np.ndarray) -> np.ndarray:
+        """``dM_bm/dt dtheta`` (reduced): the reduced base-row bias at the reactionless velocity v* (module doc)."""
+        th = data.qvel[self.m]
+        v = np.zeros(self.nv)
+        v[self.m] = th
+        if len(self.e):
+            v[self.e] = -np.linalg.solve(M[np.ix_(self.e, self.e)], M[np.ix_(self.e, self.m)] @ th)
+        return self._reduce(M, self._bias_at(data, v), self.m)[1]
+
+    def _direction(self, K: np.ndarray) -> np.ndarray:
+        """Unit kernel vector, continuous with the previous tick's (projection of it onto the kernel)."""
+        prev = self.prev
+        if prev is None and self.initial is not None:
+            prev = np.asarray(self.initial() if callable(self.initial) else self.initial, dtype=float)
+        if prev is None:
+            n = K[:, 0]
+        else:
+            n = K @ (K.T @ prev) if K.shape[1] > 1 else K[:, 0]
+            if np.linalg.norm(n) < 1e-12:
+                n = K[:, 0]
+            n = n / np.linalg.norm(n)
+            if n @ prev < 0.0:
+                n = -n
+        self.prev = n
+        return n
+
+    def _complete(self, data: mujoco.MjData, M: np.ndarray, ddtheta: np.ndarray) -> np.ndarray:
+        """MuJoCo qacc with the active joints at ``ddtheta``, the other dofs from MuJoCo's unforced rows."""
+        h = data.qfrc_bias - data.qfrc_passive
+        qacc = np.zeros(self.nv)
+        qacc[self.m] = ddtheta
+        if len(self.u):
+            qacc[self.u] = -np.linalg.solve(M[np.ix_(self.u, self.u)], M[np.ix_(self.u, self.m)] @ ddtheta + h[self.u])
+        return qacc
+
+    def _rhs(self, data: mujoco.MjData, M: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def qacc(self, data: mujoco.MjData) -> np.ndarray:
+        """The law's acceleration at ``data``'s state, MuJoCo coordinates (nv) [rad/s² | m/s²]."""
+        M = self._mass(data)
+        A, _ = self._reduce(M, np.zeros(self.nv), self.m)
+        Ainv, K, _ = _svd_parts(A, self.rank)
+        n = self._direction(K)
+        th = data.qvel[self.m]
+        ddtheta_a = self.kv * (self.profile(float(data.time)) * n - th)
+        ddtheta = Ainv @ self._rhs(data, M) + K @ (K.T @ ddtheta_a)
+        return self._complete(data, M, ddtheta)
+
+    def ddq(self, data: mujoco.MjData) -> np.ndarray:
+        """The law's acceleration in Pinocchio's coordinates (nv), for comparison with a plan."""
+        q = self.bridge.q_from_qpos(data.qpos)
+        v = self.bridge.v_from_qvel(q, data.qvel)
+        return self.bridge.a_from_qacc(q, v, self.qacc(data))
+
+
+class MujocoReactionless(_ReactionlessBase):
+    """Eq. 41's form from MuJoCo: ``ddtheta = M_bm^+ (-dM_bm/dt dtheta) + P_bm kv (b(t) n - dtheta)``.
+
+    Valid for a free-floating robot without gravity (the identity for ``dM_bm/dt dtheta``, module doc);
+    raises naming the robot otherwise.
+    """
+
+    def __init__(self, system, partition, kv: float, profile: Callable[[float], float],
+                 initial: np.ndarray | Callable[[], np.ndarray] | None = None):
+        super().__init__(system, partition, kv, profile, initial)
+        free = [f.vadr for f in system.bridge.free]
+        covers_base = len(free) == 1 and sorted([*self.b, *self.e]) == list(range(free[0], free[0] + 6))
+        if not covers_base or np.any(self.model.opt.gravity != 0.0):
+            raise ValueError(f"MuJoCo reference: robot {system.name!r}, partition {partition.name!r}: Eq. 41's "
+                             "reference needs one free-floating base, zero gravity, and base + eliminated rows "
+                             "covering the free joint's 6 dofs")
+
+    def _rhs(self, data: mujoco.MjData, M: np.ndarray) -> np.ndarray:
+        return -self._coupling_rate(data, M)
+
+
+class MujocoBaseAcceleration(_ReactionlessBase):
+    """Eq. 18 from MuJoCo: ``ddtheta = M_bm^+ (-M_b dV_b - C_b) + P_bm kv (b(t) n - dtheta)`` (F_ext = 0).
+
+    The partition's base rows must be the free joint's angular rows (base frame); ``dV_b = -kp
+    log(R_ref^T R_b) - kd omega_b`` [rad/s²] with ``R_b`` MuJoCo's base body orientation (world) and
+    ``omega_b`` its body-frame angular velocity (MuJoCo's free-joint qvel[3:6]); ``R_ref`` (3x3, world),
+    ``kp`` [1/s²], ``kd`` [1/s] are the scenario's. ``C_b``: MuJoCo's bias at the actual velocity, reduced.
+    """
+
+    def __init__(self, system, partition, R_ref: np.ndarray, kp: float, kd: float, kv: float,
+                 profile: Callable[[float], float], initial: np.ndarray | Callable[[], np.ndarray] | None = None):
+        super().__init__(system, partition, kv, profile, initial)
+        free = system.bridge.free
+        if len(free) != 1 or list(self.b) != list(range(free[0].vadr + 3, free[0].vadr + 6)):
+            raise ValueError(f"MuJoCo reference: robot {system.name!r}, partition {partition.name!r}: Eq. 18's "
+                             "reference needs base rows = the free joint's angular rows")
+        self.R_ref = np.asarray(R_ref, dtype=float)
+        if self.R_ref.shape != (3, 3):
+            raise ValueError(f"MuJoCo reference: R_ref has shape {self.R_ref.shape}, expected (3, 3)")
+        self.kp, self.kd = kp, kd
+        jnt = int(np.flatnonzero(self.model.jnt_dofadr == free[0].vadr)[0])
+        self.body = int(self.model.jnt_bodyid[jnt])
+
+    def _rhs(self, data: mujoco.MjData, M: np.ndarray) -> np.ndarray:
+        R = data.xmat[self.body].reshape(3, 3)
+        err = Rotation.from_matrix(self.R_ref.T @ R).as_rotvec()
+        dV_b = -self.kp * err - self.kd * data.qvel[self.b]
+        M_b, C_b = self._reduce(M, data.qfrc_bias - data.qfrc_passive, self.b)
+        return -M_b @ dV_b - C_b
+
+
+class ReferenceCertificate:
+    """Per-run comparison of the plan with a MuJoCo reference law, on every tick.
+
+    ``on_tick(t, state, command, data)``: call after the loop's ``mj_forward`` (as :class:`rnsqp.sim.loop`
+    does for ``on_tick``); returns nothing to log. A tick is *binding* when the command names a binding
+    constraint. :meth:`metrics` (``METRIC`` = ``qp_vs_mujoco_closed_form``):
+
+    * ``METRIC + "_max"``: ``max |q̈_plan − q̈_ref|`` over the ticks where nothing binds, over the run's
+      largest ``|q̈_ref|`` (2-norms over nv, Pinocchio coordinates), as ``qp_vs_closed_form_max``;
+    * ``METRIC + "_binding_max"``: the same over the binding ticks (how far the limits moved the plan);
+    * ``METRIC + "_abs_max"`` [rad/s² | m/s²] (non-binding numerator), ``mujoco_closed_form_ddq_norm_max``
+      (the denominator), ``METRIC + "_ticks"`` / ``_binding_ticks`` (ticks compared).
+
+    NaN in a compared tick propagates (a diverged run never reads as agreement).
+    """
+
+    def __init__(self, law: _ReactionlessBase):
+        self.law = law
+        self.reset()
+
+    def reset(self) -> None:
+        self.law.reset()
+        self.gap = {False: None, True: None}
+        self.count = {False: 0, True: 0}
+        self.norm_max = 0.0
+
+    def on_tick(self, t: float, state: Any, command: Any, data: mujoco.MjData) -> None:
+        plan = getattr(command, "ddq", None)
+        if plan is None:
+            return
+        ref = self.law.ddq(data)
+        gap = float(np.linalg.norm(np.asarray(plan, dtype=float) - ref))
+        binding = bool(getattr(command, "binding", None))
+        g = self.gap[binding]
+        self.gap[binding] = gap if g is None or math.isnan(gap) or (not math.isnan(g) and gap > g) else g
+        self.count[binding] += 1
+        n = float(np.linalg.norm(ref))
+        self.norm_max = n if math.isnan(n) or n > self.norm_max else self.norm_max
+
+    def metrics(self) -> dict:
+        def rel(g):
+            if g is None:
+                return None
+            return g / self.norm_max if self.norm_max > 0.0 else (0.0 if g == 0.0 else math.inf)
+
+        return {f"{METRIC}_max": rel(self.gap[False]), f"{METRIC}_binding_max": rel(self.gap[True]),
+                f"{METRIC}_abs_max": self.gap[False], "mujoco_closed_form_ddq_norm_max": self.norm_max,
+                f"{METRIC}_ticks": self.count[False], f"{METRIC}_binding_ticks": self.count[True]}
