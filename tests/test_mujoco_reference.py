@@ -1,0 +1,120 @@
+"""The independent certificate (rnsqp/sim/mujoco_reference.py): the paper's reactionless laws from MuJoCo's matrices.
+
+Physical facts checked:
+
+* MuJoCo's and Pinocchio's joint-space inertia are the same matrix in their two coordinate systems
+  (``M_mj = T^T M_pin T``): the space robots have no armature, so nothing but round-off may separate them.
+* ``dM_bm/dt dtheta`` equals MuJoCo's base-row bias at the reactionless velocity (base at rest; free linear rows
+  at zero linear momentum when eliminated): checked against a central difference of ``mj_fullM`` along the
+  joint motion, without Pinocchio.
+* In closed loop, the QP's planned accelerations equal the law computed from MuJoCo's matrices on every tick
+  where nothing binds (S1: space-arm7, space-ets7, space-attitude), and on space-attitude's ticks where the
+  j3 limit binds the plan departs from the unconstrained law by O(1) (the certificate sees the limit).
+* A law with a 1 % wrong gain is told apart (the certificate can fail).
+
+Tolerances. Round-off of the reference: one solve with MuJoCo's M (condition number <= 4e4 measured at the
+home states) and an SVD of M_bm (condition <= 5e2) cost ~cond * eps = 4e4 * 2.2e-16 ~ 1e-11 relative each;
+M itself differs between MuJoCo and Pinocchio by <= 6e-15 relative (measured, 20 random states). 1e-8 is
+~1000x that bound (measured in closed loop: 2e-14 .. 5e-14); a modelling difference (armature, a wrong
+inertia convention, a wrong frame of the free-joint velocity) would show at 1e-3 or more.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+import rnsqp
+from rnsqp.sim.mujoco_reference import METRIC, MujocoReactionless, ReferenceCertificate
+from rnsqp.sims.registry import SCENARIOS
+
+AGREE = 1e-8  # relative; see the module doc
+CASES = [("space-arm7", "base"), ("space-ets7", "attitude"), ("space-arm7", "attitude")]
+
+
+def _random_data(system, rng):
+    d = system.make_mujoco_data(system.keyframe())
+    free = system.bridge.free[0]
+    joints = [i for i in range(system.mj_model.nq) if not free.qadr <= i < free.qadr + 7]
+    d.qpos[joints] += rng.uniform(-1.0, 1.0, len(joints))
+    d.qvel[:] = rng.uniform(-1.0, 1.0, system.nv)
+    mujoco.mj_forward(system.mj_model, d)
+    return d
+
+
+@pytest.mark.parametrize("robot", ["space-arm7", "space-ets7"])
+def test_mujoco_and_pinocchio_inertia_are_one_matrix(robot):
+    system = rnsqp.load(robot)
+    assert not np.any(system.mj_model.dof_armature), "armature would add to MuJoCo's M only"
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        d = _random_data(system, rng)
+        st = system.state_from_mujoco(d)
+        M = np.zeros((system.nv, system.nv))
+        mujoco.mj_fullM(system.mj_model, d, M)
+        T = system.bridge.velocity_map(st.q)
+        M_pin = T.T @ system.dynamics(st.q, st.v).M @ T
+        # round-off of two recursive algorithms over ~10 bodies: a few hundred eps of |M|
+        assert np.max(np.abs(M - M_pin)) <= 1e-13 * np.max(np.abs(M))
+
+
+@pytest.mark.parametrize("robot,partition", CASES)
+def test_coupling_rate_is_the_bias_at_the_reactionless_velocity(robot, partition):
+    system = rnsqp.load(robot)
+    ref = MujocoReactionless(system, system.partition(partition), 40.0, lambda t: 0.0)
+    rng = np.random.default_rng(1)
+    h = 1e-5  # s: central-difference truncation ~ (h |dtheta|)^2 |M'''| / 6 ~ 1e-10 relative; round-off eps/h ~ 2e-11
+    for _ in range(5):
+        d = _random_data(system, rng)
+        M = ref._mass(d)
+        rate = ref._coupling_rate(d, M)
+        th = d.qvel[ref.m]
+
+        def coupling_at(step):  # reduced M_bm with the joints moved along dtheta, the base pose held
+            dd = mujoco.MjData(system.mj_model)
+            dd.qpos[:] = d.qpos
+            dd.qpos[system.mj_model.jnt_qposadr[1]:] += step * th  # hinge qpos follow the free joint's 7
+            mujoco.mj_forward(system.mj_model, dd)
+            return ref._reduce(ref._mass(dd), np.zeros(system.nv), ref.m)[0]
+
+        fd = (coupling_at(h) - coupling_at(-h)) / (2 * h) @ th
+        assert np.max(np.abs(rate - fd)) <= 1e-7 * np.max(np.abs(fd))
+
+
+def _run(name: str, controller: str, duration: float):
+    return SCENARIOS[name].run(controller, duration=duration, progress=False)
+
+
+@pytest.mark.parametrize("name", ["space-arm7", "space-ets7"])
+@pytest.mark.parametrize("controller", ["qp", "closed-form"])
+def test_plan_equals_the_mujoco_law_on_every_tick(name, controller):
+    m = _run(name, controller, 0.5).metrics
+    assert m[f"{METRIC}_ticks"] == m["ticks"] == 500 and m[f"{METRIC}_binding_ticks"] == 0
+    assert m["mujoco_closed_form_ddq_norm_max"] > 0.1  # the arm accelerates: not a comparison of zeros
+    assert m[f"{METRIC}_max"] <= AGREE
+
+
+def test_space_attitude_binding_ticks_measured_apart():
+    """Eq. 18 with the attitude PD: equal where nothing binds; where j3's limit binds the QP departs from the law."""
+    m = _run("space-attitude", "qp", 4.0).metrics
+    assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] == m["ticks"]
+    assert m[f"{METRIC}_binding_ticks"] == m["binding_ticks"]["joint_limit:j3:lower"] > 0
+    assert m[f"{METRIC}_max"] <= AGREE
+    # the limit takes a finite share of the motion: far above round-off (measured 0.69)
+    assert m[f"{METRIC}_binding_max"] > 1e-2
+
+
+def test_a_wrong_gain_is_told_apart():
+    """The certificate is not vacuous: the reference with kv 1 % off disagrees far beyond the tolerance."""
+    from rnsqp.sims import space
+
+    setup = space.build_reactionless("space-arm7", "base", "qp")
+    good = setup.certificates[0]
+    bad = ReferenceCertificate(MujocoReactionless(setup.system, setup.system.partition("base"), 1.01 * space.KV,
+                                                  space.swing_profile, initial=space.initial_direction(
+                                                      setup.system, setup.system.partition("base"), "space-arm7")))
+    setup.certificates = [good, bad]
+    setup.simulate("qp", 0.2)
+    assert good.metrics()[f"{METRIC}_max"] <= AGREE
+    assert bad.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
