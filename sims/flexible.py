@@ -25,6 +25,7 @@ from rnsqp.laws.references import SineSquaredSwing
 from rnsqp.rns import coupling, reactionless_vector_field
 from rnsqp.sim import plots
 from rnsqp.sim.metrics import decay_amplitude, settling_time
+from rnsqp.sim.mujoco_reference import MujocoDampingInjection, ReferenceCertificate
 from rnsqp.sim.record import Run, sibling_runs
 from rnsqp.system import State, System
 from rnsqp.tasks import Posture, Reactionless
@@ -120,7 +121,12 @@ def build_flexible_base(controller: str, initial=None) -> Setup:
     def on_tick(t, state, command, data):  # the coupling's singular values of each tick (the rank-r gap)
         return {} if task.last_singular_values is None else {"coupling_sv": task.last_singular_values.copy()}
 
-    return Setup(system, ctrl, state, on_tick=on_tick, metrics=metrics, context=des)
+    # the independent certificate: Eq. 23 with the same additions, from MuJoCo's matrices (rnsqp/sim/mujoco_reference.py)
+    home = system.keyframe().q[system.mj_model.jnt_qposadr[system.mj_model.dof_jntid[list(p.active)]]]
+    ref = MujocoDampingInjection(system, p, des.G_b, lambda t: (home, 0.0, 0.0), POSTURE_KP, POSTURE_KD, rank=FB_RANK,
+                                 E=des.model.E, centering=FB_CENTERING)
+    return Setup(system, ctrl, state, on_tick=on_tick, metrics=metrics, context=des,
+                 certificates=[ReferenceCertificate(ref)])
 
 
 def flexible_base_metrics(run: Run, setup: Setup) -> dict:
@@ -212,7 +218,8 @@ def build_macro_mini(controller: str) -> Setup:
     ctrl = Controller(system, task / posture, closed_form=DampingInjectionLaw(task, posture, G, macro=True), mode=controller)
     metrics.update({"centering_kp_per_s2": MM_CENTERING[0], "centering_kd_per_s": MM_CENTERING[1],
                     "delta_zeta_nominal": list(MM_DELTA_ZETA)})
-    return Setup(system, ctrl, state, metrics=metrics, context=(model, G))
+    ref = MujocoDampingInjection(system, p, G, swing.sample, POSTURE_KP, POSTURE_KD, centering=MM_CENTERING)
+    return Setup(system, ctrl, state, metrics=metrics, context=(model, G), certificates=[ReferenceCertificate(ref)])
 
 
 def macro_mini_metrics(run: Run, setup: Setup) -> dict:

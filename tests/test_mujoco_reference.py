@@ -10,13 +10,18 @@ Physical facts checked:
 * In closed loop, the QP's planned accelerations equal the law computed from MuJoCo's matrices on every tick
   where nothing binds (S1: space-arm7, space-ets7, space-attitude), and on space-attitude's ticks where the
   j3 limit binds the plan departs from the unconstrained law by O(1) (the certificate sees the limit).
+* The same on the elastic bases (S2 flexible-base, S3 macro-mini): Eq. 23 / 27 with the centered task's
+  additions from MuJoCo's M, bias and a central difference of ``mj_fullM`` for dM/dt.
 * A law with a 1 % wrong gain is told apart (the certificate can fail).
 
 Tolerances. Round-off of the reference: one solve with MuJoCo's M (condition number <= 4e4 measured at the
 home states) and an SVD of M_bm (condition <= 5e2) cost ~cond * eps = 4e4 * 2.2e-16 ~ 1e-11 relative each;
 M itself differs between MuJoCo and Pinocchio by <= 6e-15 relative (measured, 20 random states). 1e-8 is
 ~1000x that bound (measured in closed loop: 2e-14 .. 5e-14); a modelling difference (armature, a wrong
-inertia convention, a wrong frame of the free-joint velocity) would show at 1e-3 or more.
+inertia convention, a wrong frame of the free-joint velocity) would show at 1e-3 or more. On the elastic bases
+M is worse conditioned (3.5e5 flexible-base, 4.5e6 macro-mini: cond * eps <= 1e-9) and dM/dt is a central
+difference (step 1e-5 of joint motion: truncation and round-off each ~1e-11; measured 2.6e-11 and 6e-11 over 2 s,
+2.3e-9 with a 1e-4 step, the h^2 of truncation): 1e-8 stays 10x above the worse bound.
 """
 
 from __future__ import annotations
@@ -92,6 +97,14 @@ def test_plan_equals_the_mujoco_law_on_every_tick(name, controller):
     m = _run(name, controller, 0.5).metrics
     assert m[f"{METRIC}_ticks"] == m["ticks"] == 500 and m[f"{METRIC}_binding_ticks"] == 0
     assert m["mujoco_closed_form_ddq_norm_max"] > 0.1  # the arm accelerates: not a comparison of zeros
+    assert m[f"{METRIC}_max"] <= AGREE
+
+
+@pytest.mark.parametrize("name", ["flexible-base", "macro-mini"])
+def test_damping_injection_equals_the_mujoco_law(name):
+    m = _run(name, "qp", 0.5).metrics
+    assert m[f"{METRIC}_ticks"] == m["ticks"] == 500 and m[f"{METRIC}_binding_ticks"] == 0
+    assert m["mujoco_closed_form_ddq_norm_max"] > 0.1  # the base rings and the arm damps it: not zeros
     assert m[f"{METRIC}_max"] <= AGREE
 
 

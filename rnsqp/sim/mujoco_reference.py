@@ -26,7 +26,12 @@ Laws (active joints of the partition: ``theta``; ``n`` the unit kernel vector of
 
 * :class:`MujocoReactionless` — Eq. 41's form, ``ddtheta = M_bm^+ (-dM_bm/dt dtheta) + P_bm kv (b(t) n - dtheta)``;
 * :class:`MujocoBaseAcceleration` — Eq. 18, ``ddtheta = M_bm^+ (-M_b dV_b - C_b) + P_bm kv (b(t) n - dtheta)``
-  with ``dV_b = -kp log(R_ref^T R_b) - kd omega_b`` (angular, base frame) from MuJoCo's base pose.
+  with ``dV_b = -kp log(R_ref^T R_b) - kd omega_b`` (angular, base frame) from MuJoCo's base pose;
+* :class:`MujocoDampingInjection` — Eq. 23 / 27 on an elastic base (hinge and slide joints, gravity allowed),
+  ``ddtheta = M_r^+ (G V - dM/dt dtheta + M a_c) + P_r a`` with the centered task's additions (rank-r rows,
+  moving equilibrium E, centering PD ``a_c``; tasks/centered_damping.py) and a joint PD ``a`` as the lower
+  level; here ``dM/dt`` is a central difference of ``mj_fullM`` along the tick's velocity (M depends on the
+  base coordinates too, so the free-floating identity above does not apply).
 
 The references (speed profile ``b(t)`` [rad/s], gains, the attitude target, the sign of ``n`` at t = 0) are
 the scenario's own parameters. :class:`ReferenceCertificate` accumulates the per-run metrics on *every*
@@ -43,7 +48,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-__all__ = ["MujocoReactionless", "MujocoBaseAcceleration", "ReferenceCertificate", "METRIC"]
+__all__ = ["MujocoReactionless", "MujocoBaseAcceleration", "MujocoDampingInjection", "ReferenceCertificate", "METRIC"]
 
 METRIC = "qp_vs_mujoco_closed_form"  # key prefix of the certificate's metrics
 RANK_RTOL = 1e-9  # relative singular-value threshold of the reference's own rank decisions
@@ -228,7 +233,8 @@ class MujocoBaseAcceleration(_ReactionlessBase):
 
 
 class ReferenceCertificate:
-    """Per-run comparison of the plan with a MuJoCo reference law, on every tick.
+    """Per-run comparison of the plan with a MuJoCo reference law (anything with ``reset()`` and
+    ``ddq(data)`` -> Pinocchio-coordinate accelerations), on every tick.
 
     ``on_tick(t, state, command, data)``: call after the loop's ``mj_forward`` (as :class:`rnsqp.sim.loop`
     does for ``on_tick``); returns nothing to log. A tick is *binding* when the command names a binding
@@ -243,7 +249,7 @@ class ReferenceCertificate:
     NaN in a compared tick propagates (a diverged run never reads as agreement).
     """
 
-    def __init__(self, law: _ReactionlessBase):
+    def __init__(self, law: Any):
         self.law = law
         self.reset()
 
@@ -275,3 +281,95 @@ class ReferenceCertificate:
         return {f"{METRIC}_max": rel(self.gap[False]), f"{METRIC}_binding_max": rel(self.gap[True]),
                 f"{METRIC}_abs_max": self.gap[False], "mujoco_closed_form_ddq_norm_max": self.norm_max,
                 f"{METRIC}_ticks": self.count[False], f"{METRIC}_binding_ticks": self.count[True]}
+
+
+class MujocoDampingInjection:
+    """Eq. 23 (flexible base) / Eq. 27 (macro/mini) from MuJoCo, with the centered task's additions.
+
+    ``ddtheta = M_r^+ (G V - dM/dt dtheta + M a_c) + P_r a`` where ``M = M_bm + M_b E`` (``E`` None: ``M_bm``),
+    ``dM/dt`` its rate along the tick's velocity (central difference of ``mj_fullM``, step ``FD_STEP`` rad or m
+    of joint motion), ``V = V_b - E dtheta``, ``M_r`` the rank-``rank`` truncation of M (None: M), ``P_r = I -
+    M_r^+ M_r``, ``a_c = -kp_c (theta - theta_home) - kd_c dtheta`` (``centering``) and the lower level
+    ``a = ddtheta_r + kp (theta_r - theta) + kd (dtheta_r - dtheta)`` with ``reference(t) -> (theta_r, dtheta_r,
+    ddtheta_r)``. Joint positions in Pinocchio's convention (``qpos - qpos0``). ``G`` [N·s/m, N·m·s/rad]
+    (n_base x n_base), ``E`` (n_base x n_active), gains [1/s², 1/s]: the scenario's. Needs a robot without a
+    free joint (MuJoCo's and Pinocchio's velocities then coincide) and a partition with no eliminated rows.
+    """
+
+    FD_STEP = 1e-5  # joint motion of each side of the difference: truncation ~1e-10, round-off ~eps/1e-5 ~ 2e-11
+
+    def __init__(self, system, partition, G: np.ndarray, reference: Callable[[float], tuple], kp: float, kd: float,
+                 rank: int | None = None, E: np.ndarray | None = None, centering: tuple[float, float] = (0.0, 0.0),
+                 home: np.ndarray | None = None):
+        self.model, self.bridge, self.nv = system.mj_model, system.bridge, system.mj_model.nv
+        if system.bridge.free or partition.eliminate:
+            raise ValueError(f"MuJoCo reference: robot {system.name!r}, partition {partition.name!r}: the damping "
+                             "reference needs an elastic base of hinge/slide joints and no eliminated rows")
+        self.b = np.array(partition.base, dtype=int)
+        self.m = np.array(partition.active, dtype=int)
+        self.u = np.array([i for i in range(self.nv) if i not in set(partition.active)], dtype=int)
+        nb, na = len(self.b), len(self.m)
+        self.G = np.asarray(G, dtype=float)
+        self.E = None if E is None else np.asarray(E, dtype=float)
+        if self.G.shape != (nb, nb) or (self.E is not None and self.E.shape != (nb, na)):
+            raise ValueError(f"MuJoCo reference: G {self.G.shape} must be ({nb}, {nb}) and E "
+                             f"{None if self.E is None else self.E.shape} ({nb}, {na}) (partition {partition.name!r})")
+        self.rank = min(nb, na) if rank is None else rank
+        self.reference, self.kp, self.kd, self.centering = reference, kp, kd, tuple(centering)
+        # qpos address of each active dof (hinge/slide: one coordinate each)
+        self._qadr = self.model.jnt_qposadr[self.model.dof_jntid[self.m]]
+        home_q = system.keyframe().q if home is None else None
+        self.home = np.asarray(home, float) if home is not None else home_q[self._qadr]
+        self._scratch = mujoco.MjData(self.model)
+
+    def reset(self) -> None:  # stateless
+        pass
+
+    def _mass_at(self, qpos: np.ndarray) -> np.ndarray:
+        d = self._scratch
+        d.qpos[:] = qpos
+        mujoco.mj_fwdPosition(self.model, d)
+        M = np.zeros((self.nv, self.nv))
+        mujoco.mj_fullM(self.model, d, M)
+        return M
+
+    def _mass_rate(self, data: mujoco.MjData) -> np.ndarray:
+        """dM/dt along qvel: ``(M(q + h v) - M(q - h v)) / 2h`` with ``h |v|_inf = FD_STEP``."""
+        vmax = float(np.max(np.abs(data.qvel)))
+        if vmax == 0.0:
+            return np.zeros((self.nv, self.nv))
+        h = self.FD_STEP / vmax
+        plus, minus = data.qpos.copy(), data.qpos.copy()
+        mujoco.mj_integratePos(self.model, plus, data.qvel, h)
+        mujoco.mj_integratePos(self.model, minus, data.qvel, -h)
+        return (self._mass_at(plus) - self._mass_at(minus)) / (2.0 * h)
+
+    def qacc(self, data: mujoco.MjData) -> np.ndarray:
+        """The law's acceleration at ``data``'s state (nv; MuJoCo's and Pinocchio's coincide here)."""
+        M = np.zeros((self.nv, self.nv))
+        mujoco.mj_fullM(self.model, data, M)
+        Md = self._mass_rate(data)
+        b, m = self.b, self.m
+        th, dth = data.qpos[self._qadr] - self.model.qpos0[self._qadr], data.qvel[m]
+        A, Ad, V = M[np.ix_(b, m)], Md[np.ix_(b, m)], data.qvel[b].copy()
+        if self.E is not None:
+            A, Ad, V = A + M[np.ix_(b, b)] @ self.E, Ad + Md[np.ix_(b, b)] @ self.E, V - self.E @ dth
+        U, S, Vt = np.linalg.svd(A, full_matrices=False)
+        r = self.rank
+        if not S[r - 1] > RANK_RTOL * S[0]:
+            raise ValueError(f"MuJoCo reference: the coupling inertia has rank < {r} (singular values {S})")
+        Ainv = (Vt[:r].T / S[:r]) @ U[:, :r].T  # pseudoinverse of the rank-r truncation
+        kpc, kdc = self.centering
+        F_c = A @ (-kpc * (th - self.home) - kdc * dth)
+        qr, vr, ar = (np.asarray(x, dtype=float) for x in self.reference(float(data.time)))
+        a = ar + self.kp * (qr - th) + self.kd * (vr - dth)
+        ddtheta = Ainv @ (self.G @ V - Ad @ dth + F_c) + a - Vt[:r].T @ (Vt[:r] @ a)
+        h = data.qfrc_bias - data.qfrc_passive
+        qacc = np.zeros(self.nv)
+        qacc[m] = ddtheta
+        qacc[self.u] = -np.linalg.solve(M[np.ix_(self.u, self.u)], M[np.ix_(self.u, m)] @ ddtheta + h[self.u])
+        return qacc
+
+    def ddq(self, data: mujoco.MjData) -> np.ndarray:
+        """The law's acceleration in Pinocchio's coordinates (the same as MuJoCo's on this robot)."""
+        return self.qacc(data)
