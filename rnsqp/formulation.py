@@ -108,6 +108,8 @@ def torque_limit_bounds(ctx: TickContext, contacts: list[Contact]) -> Bounds:
     dyn, nv = ctx.dyn, ctx.layout.nv
     lim = _limit_tables(ctx)
     rows = lim.torque_dofs
+    if not rows.size:  # no motor has a finite limit (e.g. the space robots)
+        return np.zeros((0, ctx.layout.nx)), np.zeros(0), np.zeros(0), []
     C = np.zeros((rows.size, ctx.layout.nx))
     C[:, :nv] = dyn.M[rows]
     C[:, nv:] = -contact_jacobian_transpose(ctx, contacts)[rows]
