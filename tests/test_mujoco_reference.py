@@ -131,3 +131,18 @@ def test_a_wrong_gain_is_told_apart():
     setup.simulate("qp", 0.2)
     assert good.metrics()[f"{METRIC}_max"] <= AGREE
     assert bad.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
+
+
+def test_a_rank_drop_is_nan_with_a_warning(monkeypatch):
+    """At an algorithmic singularity the closed form is undefined: the reference says so (NaN, a warning naming
+    the robot and partition), so the run's metric reads NaN instead of a number."""
+    import rnsqp.sim.mujoco_reference as mr
+
+    system = rnsqp.load("space-arm7")
+    ref = MujocoReactionless(system, system.partition("base"), 40.0, lambda t: 1.0)
+    d = system.make_mujoco_data(system.keyframe())
+    mujoco.mj_forward(system.mj_model, d)
+    assert np.all(np.isfinite(ref.qacc(d)))
+    monkeypatch.setattr(mr, "RANK_RTOL", 1.0)  # every singular value but none passes: rank 0 < 6
+    with pytest.warns(UserWarning, match="space-arm7.*base"):
+        assert np.all(np.isnan(ref.qacc(d)))

@@ -42,6 +42,7 @@ moved the plan from the unconstrained law, not an error).
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, Callable
 
 import mujoco
@@ -54,15 +55,14 @@ METRIC = "qp_vs_mujoco_closed_form"  # key prefix of the certificate's metrics
 RANK_RTOL = 1e-9  # relative singular-value threshold of the reference's own rank decisions
 
 
-def _svd_parts(A: np.ndarray, rank: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(pinv(A), kernel basis K, singular values)`` of A, A's numerical rank checked against ``rank``."""
-    U, s, Vt = np.linalg.svd(A)
-    r = int(np.sum(s > RANK_RTOL * s[0])) if s.size else 0
-    if r != rank:
-        raise ValueError(f"MuJoCo reference: the coupling inertia ({A.shape[0]}x{A.shape[1]}) has rank {r}, "
-                         f"expected {rank} (an algorithmic singularity: the closed form is not defined)")
-    pinv = (Vt[:r].T / s[:r]) @ U[:, :r].T
-    return pinv, Vt[r:].T, s
+def _singular(what: str, s: np.ndarray, rank: int) -> bool:
+    """True (and a warning naming ``what``) when fewer than ``rank`` singular values pass the threshold."""
+    if s.size >= rank and s[rank - 1] > RANK_RTOL * s[0]:
+        return False
+    warnings.warn(f"MuJoCo reference ({what}): the coupling inertia has rank < {rank} (singular values {s}): "
+                  "an algorithmic singularity, the closed form is undefined; this tick's reference is NaN", stacklevel=3)
+    return True
+
 
 
 class _ReactionlessBase:
@@ -92,6 +92,7 @@ class _ReactionlessBase:
             raise ValueError(f"MuJoCo reference: partition {partition.name!r} has no reaction null space "
                              f"({len(self.m)} active joints, {len(self.b)} base rows)")
         self.kv, self.profile, self.initial = kv, profile, initial
+        self.name = f"robot {system.name!r}, partition {partition.name!r}"
         self._scratch = mujoco.MjData(self.model)
         self._M = np.zeros((self.nv, self.nv))
         self.reset()
@@ -166,7 +167,11 @@ class _ReactionlessBase:
         """The law's acceleration at ``data``'s state, MuJoCo coordinates (nv) [rad/s² | m/s²]."""
         M = self._mass(data)
         A, _ = self._reduce(M, np.zeros(self.nv), self.m)
-        Ainv, K, _ = _svd_parts(A, self.rank)
+        U, s, Vt = np.linalg.svd(A)  # full: the kernel basis is Vt's last rows
+        r = self.rank
+        if _singular(self.name, s, r):
+            return np.full(self.nv, np.nan)
+        Ainv, K = (Vt[:r].T / s[:r]) @ U[:, :r].T, Vt[r:].T  # pseudoinverse, orthonormal basis of ker A
         n = self._direction(K)
         th = data.qvel[self.m]
         ddtheta_a = self.kv * (self.profile(float(data.time)) * n - th)
@@ -316,6 +321,7 @@ class MujocoDampingInjection:
                              f"{None if self.E is None else self.E.shape} ({nb}, {na}) (partition {partition.name!r})")
         self.rank = min(nb, na) if rank is None else rank
         self.reference, self.kp, self.kd, self.centering = reference, kp, kd, tuple(centering)
+        self.name = f"robot {system.name!r}, partition {partition.name!r}"
         # qpos address of each active dof (hinge/slide: one coordinate each)
         self._qadr = self.model.jnt_qposadr[self.model.dof_jntid[self.m]]
         home_q = system.keyframe().q if home is None else None
@@ -356,8 +362,8 @@ class MujocoDampingInjection:
             A, Ad, V = A + M[np.ix_(b, b)] @ self.E, Ad + Md[np.ix_(b, b)] @ self.E, V - self.E @ dth
         U, S, Vt = np.linalg.svd(A, full_matrices=False)
         r = self.rank
-        if not S[r - 1] > RANK_RTOL * S[0]:
-            raise ValueError(f"MuJoCo reference: the coupling inertia has rank < {r} (singular values {S})")
+        if _singular(self.name, S, r):
+            return np.full(self.nv, np.nan)
         Ainv = (Vt[:r].T / S[:r]) @ U[:, :r].T  # pseudoinverse of the rank-r truncation
         kpc, kdc = self.centering
         F_c = A @ (-kpc * (th - self.home) - kdc * dth)
