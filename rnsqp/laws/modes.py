@@ -222,3 +222,59 @@ def measured_damping_ratio(t: np.ndarray, Y: np.ndarray, model: BaseModel, mode:
     sel = t <= end
     fit = fit_damped_oscillation(t[sel], eta[ok][sel])
     return {"zeta": fit["zeta"], "frequency_hz": fit["frequency_hz"], "window_s": end, "rms_rel": fit["rms_rel"]}
+
+
+# ---- poles: a shared-pole fit, and Eq. 24 with the centering filter -----------------------------------
+def fit_poles(t: np.ndarray, y: np.ndarray, poles0) -> dict:
+    """Least-squares poles of ``y(t) = c + sum_k e^(s_k t) (a_k cos w_k t + b_k sin w_k t)`` (per channel).
+
+    ``y``: samples (n,) or (n, channels) sharing the poles; ``poles0``: starting (s_k [1/s], w_k [rad/s]) pairs,
+    s_k < 0 for a decay. Variable projection: the linear coefficients (constant and two per pole, per channel)
+    by least squares inside scipy's ``least_squares`` over the poles. Returns ``poles`` (k x 2: sigma, omega_d),
+    ``rms_rel`` (residual rms over max |y|) and ``sd`` (k x 2, the linearised standard errors; white-noise
+    assumption, so a floor, not the fit's uncertainty: compare windows for that).
+    """
+    t = np.asarray(t, dtype=float)
+    Y = np.asarray(y, dtype=float).reshape(t.size, -1)
+    p0 = np.asarray(poles0, dtype=float).reshape(-1, 2)
+    if t.size < 5 * (1 + 2 * len(p0)):
+        raise ValueError(f"fit_poles: {t.size} samples are too few for {len(p0)} poles")
+    tt = t - t[0]
+
+    def basis(p):
+        cols = [np.ones_like(tt)]
+        for s, w in p.reshape(-1, 2):
+            e = np.exp(s * tt)
+            cols += [e * np.cos(w * tt), e * np.sin(w * tt)]
+        return np.stack(cols, axis=1)
+
+    def residual(p):
+        B = basis(p)
+        coef, *_ = np.linalg.lstsq(B, Y, rcond=None)
+        return (B @ coef - Y).ravel()
+
+    r = least_squares(residual, p0.ravel())
+    dof = max(r.fun.size - r.x.size, 1)
+    cov = (2.0 * r.cost / dof) * np.linalg.pinv(r.jac.T @ r.jac)
+    return {"poles": r.x.reshape(-1, 2), "sd": np.sqrt(np.abs(np.diag(cov))).reshape(-1, 2),
+            "rms_rel": float(np.sqrt(2.0 * r.cost / r.fun.size) / max(np.abs(Y).max(), 1e-300))}
+
+
+def eq24_centered_poles(model: BaseModel, G: np.ndarray, centering: tuple[float, float]) -> np.ndarray:
+    """Poles [1/s] of Eq. 24 when the arm's row-space motion is also centred by a PD (kp [1/s²], kd [1/s]).
+
+    The arm's row-space coordinate w (M_r (theta - theta_home)) obeys ``w'' + kd w' + kp w = G V``, so the
+    imposed force is ``F_bm = w'' = G V s^2 / (s^2 + kd s + kp)`` instead of Eq. 22's ``G V``: the base closes as
+    ``(M_b s^2 + D_b s + K_b)(s^2 + kd s + kp) + G s^3 = 0`` (Eq. 24 for kp = kd = 0). Returns the roots with
+    positive imaginary part (the oscillatory ones), ascending |s|.
+    """
+    kp, kd = centering
+    M, D, K = model.M_b, model.D_b, model.K_b
+    n = M.shape[0]
+    coeffs = [K * kp, D * kp + K * kd, M * kp + D * kd + K, M * kd + D + G]  # s^0 .. s^3; s^4: M
+    Z, I = np.zeros((n, n)), np.eye(n)
+    top = np.block([[Z, I, Z, Z], [Z, Z, I, Z], [Z, Z, Z, I]])
+    C = np.vstack([top, np.hstack([-np.linalg.solve(M, c) for c in coeffs])])
+    lam = np.linalg.eigvals(C)
+    lam = lam[lam.imag > 1e-9]
+    return lam[np.argsort(np.abs(lam))]
