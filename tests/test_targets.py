@@ -127,7 +127,8 @@ FB_ISSUE_DEFLECTION = [0.01, 0.0, 0.0, 0.0, math.radians(1.0), 0.0]  # bx 1 cm, 
 
 
 @pytest.mark.xfail(strict=True, reason="measured 2.78x (qp 4.67 s, none 13.0 s) against target 5x with the 1 cm + 1 deg deflection: "
-                                       "the sway modes it excites lie in M_bm's weak directions (see issue 10)")
+                                       "the sway modes it excites lie in M_bm's weak directions (see issue 10); the linearised loop with "
+                                       "rank 5 (sway in the rows) would need > 60 rad of arm motion and still gives 4.6x")
 def test_flexible_base_settles_5x_faster_from_the_issues_1cm_1deg_deflection(full):
     """The same >= 5x settling target from the issue's initial deflection, bx 1 cm + bry 1 deg."""
     kw = dict(fn=SCENARIOS["flexible-base"].run, initial=FB_ISSUE_DEFLECTION)
@@ -137,6 +138,39 @@ def test_flexible_base_settles_5x_faster_from_the_issues_1cm_1deg_deflection(ful
     r = _settling_ratio(qp, none)
     print(f"flexible-base 1 cm + 1 deg: settling qp {qp['settling_time_s']:.2f} s, none {none['settling_time_s']} s: {r:.2f}x")
     assert r >= 5.0
+
+
+def test_flexible_base_settling_of_both_deflections_is_the_linearised_loops(full):
+    """Both deflections' settling times, qp and none, are the linearised closed loop's (one 1 kHz tick of the
+    controller and MuJoCo, differentiated about home: jobs/flexible_pole.py): the 1 cm + 1 deg miss is linear
+    dynamics, the sway modes the rank-4 rows leave undamped (sigma ~ -0.5 /s), not a nonlinearity."""
+    import numpy as np
+    import rnsqp
+    from rnsqp.jobs import flexible_pole as FP
+    from rnsqp.sim.linearize import closed_loop_jacobian
+    from rnsqp.sim.metrics import settling_time
+    from rnsqp.sims import flexible as F
+
+    s = rnsqp.load("flexible-base")
+    p = s.partition("base")
+    des = F.flexible_base_design(s, p)
+    b = list(p.base)
+    x0 = np.concatenate([s.bridge.qpos_from_q(s.keyframe().q), np.zeros(s.nv)])
+    ctrls = {"qp": FP.controller(s, des), "none": rnsqp.Controller(s, rnsqp.tasks.Posture(kp=F.POSTURE_KP, kd=F.POSTURE_KD))}
+    for c, ctrl in ctrls.items():
+        J = closed_loop_jacobian(s, ctrl, s.keyframe())
+        for variant, X0 in (("", des.X0), ("1cm+1deg", np.asarray(FB_ISSUE_DEFLECTION))):
+            m = (full("flexible-base", c) if not variant else
+                 full("flexible-base", c, variant, fn=SCENARIOS["flexible-base"].run, initial=FB_ISSUE_DEFLECTION))
+            xs = x0.copy()
+            xs[b] += X0
+            n = int(round(m["duration_s"] * 1000)) + 1
+            e = np.linalg.norm(FP.linear_response(J, x0, xs, n)[:, b] / F.FB_SCALE, axis=1)
+            t_lin = settling_time(np.arange(n) * 1e-3, e, F.FB_SETTLE_BAND, final=0.0)
+            print(f"flexible-base {variant or 'rocking'} {c}: settling MuJoCo {m['settling_time_s']:.3f} s, linear loop {t_lin:.3f} s")
+            # the last exit from the 5 % band: a 1 % amplitude error moves it ~1 %/sigma ~ 4 ms on qp's rocking,
+            # ~20 ms on the lightly damped ones; 0.05 s (measured: <= 10 ms)
+            assert abs(m["settling_time_s"] - t_lin) < 0.05
 
 
 def test_macro_mini_amplitude_at_10s_within_10_percent_of_none(full):
