@@ -162,7 +162,8 @@ def initial_state(system: System, spec: PathSpec, tol: float = 1e-12) -> State:
 
 # ---- the controllers ------------------------------------------------------------------------------
 def make_controller(system: System, spec: PathSpec | None, controller: str, mu: float = SURFACE_MU, null_space_input=None,
-                    *, path=None, surf=None):
+                    *, path=None, surf=None, damping: float = 0.0,
+                    damping_zone: float | None = None):
     """(controller, closed-form law or None) by name; ``mu``: the friction of the contact model.
 
     The RNS controllers (``qp``, ``closed-form``) share one stack, ``(hand path + normal force) / no null-space
@@ -170,6 +171,8 @@ def make_controller(system: System, spec: PathSpec | None, controller: str, mu: 
     ``point``, ``force``, ``null`` and ``contact``. ``path`` (``sample(t) -> (p, v, a)``, the hand centre [m])
     and ``surf`` (e.g. a :class:`~rnsqp.tasks.sliding_contact.Plane` grown by the sphere radius) replace the
     spec's semicircle and cylinder (tests/test_singularities_endlink.py: a path through the singularity).
+    ``damping``, ``damping_zone`` [m]: the hand task's damped least squares
+    (:class:`~rnsqp.tasks.endlink_rns.EndLinkRNS`; 0: exact rows, the scenarios' setting; OSF has none).
     """
     path = hand_path(spec) if path is None else path
     surf = surface(spec) if surf is None else surf
@@ -182,7 +185,7 @@ def make_controller(system: System, spec: PathSpec | None, controller: str, mu: 
         return cross(AXIS, contact.geometry(ctx)["n"])[None, :]
 
     motion = EndLinkRNS(HAND, path, tangent, partition="endlink", contacts=[contact], kp=KP, kd=KD,
-                        name="hand_path")
+                        name="hand_path", damping=damping, damping_zone=damping_zone)
     force = ContactForce("hand", force_ramp(), rows=(0,), name="hand_force")
     null = EndLinkReactionless("endlink", acceleration=null_space_input, name="no_null_space_motion")
     law = Eq37Law(system, LINK_A, force, null, point=motion, contact=contact)

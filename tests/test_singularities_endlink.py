@@ -24,9 +24,32 @@ Physical facts checked, for the RNS end-link controller (``qp``) and OSF alike:
   ddθ ~ a/sigma_min: the torque passes 100x the static bound and MuJoCo goes unstable (NaN: qp at
   1.644 s, OSF at 1.756 s; the peaks before it, 4e9 and 1e10 N·m, only say "unbounded").
 
-Issue 11's "the RNS end-link formulation stays bounded" is therefore a strict xfail naming the measured
-values; a bound would need damped rows (as ``damping=`` for S1–S4's tasks), which EndLinkRNS lacks.
-~12 s of CPU (the runs stop at MuJoCo's first NaN, ~1.7 s of simulated time).
+With the hand task damped (``EndLinkRNS(damping=DAMPING, damping_zone=DAMPING_ZONE)``, tasks/endlink_rns.py:
+damped least squares on the reference's share of the rows' right-hand side, by the singular values s of the
+rows over the actuated joints' accelerations the passive joint's dynamics and the contact leave free) the
+RNS controller stays bounded through the same out-and-back (issue 11), checked on the whole 4 s (out, back,
+0.5 s at rest):
+
+* no NaN; the damping stops the arm short of the stretch (p4 below 99.5 % of its reach, sigma_min of the
+  hand's Jacobian above 0.05 m; the exact rows drive it to 99.9 % and 0.017 m);
+* peaks within bounds derived before the run: |τ| <= 10 x the static bound (the level the exact runs pass
+  at the stretch), |ddθ| <= the static bound's acceleration of the arm at rest at the start,
+  TAU_STATIC ||(M^-1)_aa|| = 403 rad/s² (p4 free), |dθ| <= 10 x the reference's peak hand speed over
+  sigma_min at p4's 93 % (0.25 m/s / 0.17 m);
+* tracking within 1 mm below the singular zone (p4 below 93 % of its reach), as the exact rows; past it the
+  hand lags (the damping trades tracking for boundedness: the error is reported, not bounded).
+
+The choice, DAMPING = 0.5 m and DAMPING_ZONE = 0.08 m (docs/singularities.md): the zone's edge is the rows'
+singular value at the start (s = 0.0885 m at 86 % of p4's reach, 0.058 m at 93 %, ~0 at the stretch) less
+10 %, so that the damping has the whole outward stretch to slow the arm, and lam (1 - s / eps)^2 is 1.3 %
+of lam at 93 % (the tracking within 1 mm there); lam bounds the joint acceleration the reference can ask
+beyond the braking one by |r_ref| / (2 lam): |r_ref| <= a_ref + kd v_ref + kp (R1 - R_SINGULAR) = 0.5 +
+10 + 20.5 = 31 m/s² in the singular zone, against ~37 rad/s² the static torque bound gives the arm
+(TAU_STATIC / ||M_aa^-1||^-1 ... module constants) -> lam >= 31 / (2 x 37) = 0.42 m; 0.5 m. Constant
+damping (no zone) that bounds the run costs the tracking below the zone (lam = 0.1 m: 10 mm at 93 %); a
+steeper onset (lam^2 (1 - (s/eps)^2)) excites the passive end-link and diverges; both measured, the doc's table.
+~12 s of CPU for the exact runs (they stop at MuJoCo's first NaN, ~1.7 s of simulated time); the damped run
+(4 s, ~10 s) is marked slow.
 """
 
 from __future__ import annotations
@@ -54,6 +77,9 @@ P4_REACH = 0.40 + 0.35 + 0.30  # m
 R_SINGULAR = math.sqrt(P4_REACH**2 - END_LINK**2)  # the hand's r at p4's full reach, end-link along the normal
 DURATION = 2.0  # s: past the reference's peak (2.0 s); the runs stop earlier at MuJoCo's first NaN
 TAU_STATIC = 2 * S.F_REF * (R1 + END_LINK)  # N·m (module doc)
+DAMPING, DAMPING_ZONE = 0.5, 0.08  # m: the hand task's damped least squares (module doc)
+DAMPED_DURATION = S.T_RAMP + 2 * T_OUT + 0.5  # s: out, back and 0.5 s at rest
+V_REF_MAX = 1.875 * (R1 - R0) / T_OUT  # m/s: the minimum-jerk line's peak speed
 
 
 class OutAndBack:
@@ -91,10 +117,11 @@ def start_state(system: System) -> State:
     raise RuntimeError(f"start_state: inverse kinematics did not converge (residual {np.linalg.norm(e):.2e})")
 
 
-def run_line(controller: str):
+def run_line(controller: str, damping: float = 0.0, damping_zone: float | None = None, duration: float = DURATION):
     system = line_system()
     path, surf = OutAndBack(), Plane(np.zeros(3), N)
-    ctrl, _ = S.make_controller(system, None, controller, path=path, surf=surf)
+    ctrl, _ = S.make_controller(system, None, controller, path=path, surf=surf, damping=damping,
+                                damping_zone=damping_zone)
     sid = mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_SITE, S.HAND)
     bid = mujoco.mj_name2id(system.mj_model, mujoco.mjtObj.mjOBJ_BODY, S.LINK_A)
 
@@ -104,7 +131,7 @@ def run_line(controller: str):
                 "p4_reach": float(np.linalg.norm(data.xpos[bid])) / P4_REACH,
                 "sigma_min": float(np.linalg.svd(J, compute_uv=False)[-1])}
 
-    return simulate(system, ctrl, DURATION, state=start_state(system), on_tick=on_tick, progress=False,
+    return simulate(system, ctrl, duration, state=start_state(system), on_tick=on_tick, progress=False,
                     controller_name=controller)
 
 
@@ -132,15 +159,39 @@ def summary(run) -> dict:
         "tau_peak": float(tau[ok].max()), "speed_peak": float(qd[ok].max()), "acc_peak": float(qdd[ok].max()),
         "tau_10x_at_s": float(run.t[big[0]]) if big.size else None,
         "reach_at_10x": float(lg["p4_reach"][big[0]]) if big.size else None,
+        "path_error_max_mm": 1e3 * float(np.max(err[ok])), "path_error_max_at_s": float(run.t[ok][np.argmax(err[ok])]),
+        **{f"path_error_at_{t:g}s_mm": 1e3 * float(err[min(np.searchsorted(run.t, t), end - 1)])
+           for t in (S.T_RAMP + 0.96, S.T_RAMP + T_OUT, S.T_RAMP + 2 * T_OUT, DAMPED_DURATION - 0.01)},
     }
+
+
+def _print(label: str, r: dict) -> None:
+    print(f"\n{label}: " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()))
 
 
 @pytest.fixture(scope="module")
 def runs():
     out = {c: summary(run_line(c)) for c in ("qp", "osf")}
     for c, r in out.items():
-        print(f"\n{c}: " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()))
+        _print(c, r)
     return out
+
+
+@pytest.fixture(scope="module")
+def damped():
+    r = summary(run_line("qp", DAMPING, DAMPING_ZONE, DAMPED_DURATION))
+    _print(f"qp damped (lam {DAMPING} m, zone {DAMPING_ZONE} m)", r)
+    return r
+
+
+def arm_acceleration_bound() -> float:
+    """rad/s²: the largest actuated joint acceleration the static torque bound gives the arm at rest at the
+    start (p4 free: the actuated block of M^-1), TAU_STATIC ||(M^-1)_aa||_2."""
+    system = line_system()
+    st = start_state(system)
+    a = list(system.actuated)
+    Mi = np.linalg.inv(system.dynamics(st.q, st.v).M)
+    return TAU_STATIC * float(np.linalg.norm(Mi[np.ix_(a, a)], 2))
 
 
 def test_the_line_crosses_full_stretch():
@@ -167,9 +218,59 @@ def test_the_path_reaches_the_singularity_and_neither_stays_bounded(runs, contro
     assert r["reach_at_10x"] > 0.99, r  # the torque grows at the stretch (measured 0.9983 qp, 0.9965 osf)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 11: measured qp |tau| past 10x the static bound at 1.446 s (p4 at "
-                   "99.83 % of its reach), MuJoCo NaN at 1.644 s; OSF alike (1.437 s, NaN at 1.756 s). The exact rows are singular where the "
-                   "fixed-base Jacobian is; EndLinkRNS has no damped variant")
-def test_rns_end_link_stays_bounded_through_the_singularity(runs):
+def test_the_exact_rows_do_not_stay_bounded(runs):
+    # the record of issue 11's undamped run (measured: |tau| past 10x the static bound at 1.446 s, p4 at 99.83 %
+    # of its reach, MuJoCo NaN at 1.644 s): the exact rows are singular where the fixed-base Jacobian is
     r = runs["qp"]
-    assert r["nan_at_s"] is None and r["tau_peak"] <= 10 * TAU_STATIC
+    assert r["nan_at_s"] is not None and r["tau_peak"] > 10 * TAU_STATIC, r
+
+
+@pytest.mark.slow
+def test_rns_end_link_stays_bounded_through_the_singularity_with_damping(damped):
+    r = damped
+    assert r["nan_at_s"] is None, r  # the whole out-and-back and the rest, no NaN
+    # the damping stops the arm short of the stretch (the exact rows: 99.9 %, sigma_min 0.017 m)
+    assert r["reach_max"] < 0.995 and r["sigma_min_m"] > 0.05, r
+    # peaks within bounds derived before the run (module doc); measured ~20 N·m, ~135 rad/s², ~6 rad/s
+    assert r["tau_peak"] <= 10 * TAU_STATIC, r
+    assert r["acc_peak"] <= arm_acceleration_bound(), r
+    assert r["speed_peak"] <= 10 * V_REF_MAX / r["nominal_sigma_min_m"], r
+
+
+@pytest.mark.slow
+def test_damping_keeps_the_tracking_below_the_singular_zone(damped):
+    # below p4's 93 % the damping zone's lam (1 - s / eps)^2 is <= 1.3 % of lam: the issue's 1 mm holds
+    # (measured ~0.4 mm; the exact rows 0.03 mm); past it the hand lags (reported in docs/singularities.md)
+    assert damped["nominal_sigma_min_m"] > 0.1 and damped["nominal_path_error_max_mm"] < 1.0, damped
+    assert damped["nominal_tau_peak"] <= TAU_STATIC, damped
+
+
+def test_damping_is_opt_in_and_checked():
+    from rnsqp.task import TaskError
+    from rnsqp.tasks.endlink_rns import EndLinkRNS
+
+    assert EndLinkRNS("hand", np.zeros(3), U[None, :]).damping == 0.0  # default: the exact rows
+    with pytest.raises(TaskError, match="damping"):
+        EndLinkRNS("hand", np.zeros(3), U[None, :], damping=-0.1)
+    with pytest.raises(TaskError, match="damping_zone"):
+        EndLinkRNS("hand", np.zeros(3), U[None, :], damping=0.1, damping_zone=0.0)
+
+
+def test_damping_leaves_the_rows_and_fades_only_the_reference():
+    """On one tick near the stretch: A unchanged (the null space left to lower levels), b moved by exactly
+    ``(I - F) r_ref``, and the zone's factor 0 where s >= eps (b then exact)."""
+    system = line_system()
+    path, surf = OutAndBack(), Plane(np.zeros(3), N)
+    ctrls = [S.make_controller(system, None, "qp", path=path, surf=surf, damping=lam, damping_zone=DAMPING_ZONE)[0]
+             for lam in (0.0, DAMPING)]
+    st = start_state(system)
+    ctx = ctrls[0].context(st)
+    exact, damped_task = (next(t for t in c.stack.tasks if t.name == "hand_path") for c in ctrls)
+    r0, r1 = exact.rows(ctx), damped_task.rows(ctx)
+    assert np.array_equal(r0.A, r1.A)
+    s = damped_task.last_singular_values
+    assert s.shape == (1,) and 0.08 < s[0] < 0.1  # at the start: 0.0885 m, outside the zone
+    assert np.array_equal(r0.b, r1.b)  # factor exactly 0 outside the zone
+    assert damped_task.damping_factors(np.array([0.0]))[0] == pytest.approx(1.0)  # at the singularity: all of r_ref
+    f = damped_task.damping_factors(np.array([0.03]))[0]  # inside the zone: lam (1 - 3/8)^2 = 0.195 m
+    assert f == pytest.approx(0.195**2 / (0.03**2 + 0.195**2), rel=1e-3)
