@@ -31,7 +31,7 @@ so the solution's deviation from the one that only brakes the point (``S ddp = -
 still compensated) is the damped least-squares ``V diag(s / (s^2 + lam^2)) U^T r_ref``, of norm at most
 ``|r_ref| / (2 lam)`` [rad/s² of the actuated joints]. (Damping the whole b, as ImposedForce does, lets go
 of the drift compensation and of the velocity feedback along the lost direction; on S5's path through
-the singularity that diverges as the exact rows do, tests/test_singularities_endlink.py.)
+the singularity that diverges as the exact rows do, docs/singularities.md.)
 ``damping_zone = eps`` [m] confines the damping to the singular zone: ``lam(s) = lam (1 - s / eps)^2`` for
 s < eps, the exact rows above (a smooth onset: a damping that switches on steeply with s excites the
 passive end-link). ``damping = 0`` (the default): the exact rows, and no extra work on the tick.

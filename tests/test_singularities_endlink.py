@@ -39,15 +39,17 @@ RNS controller stays bounded through the same out-and-back (issue 11), checked o
 * tracking within 1 mm below the singular zone (p4 below 93 % of its reach), as the exact rows; past it the
   hand lags (the damping trades tracking for boundedness: the error is reported, not bounded).
 
-The choice, DAMPING = 0.5 m and DAMPING_ZONE = 0.08 m (docs/singularities.md): the zone's edge is the rows'
-singular value at the start (s = 0.0885 m at 86 % of p4's reach, 0.058 m at 93 %, ~0 at the stretch) less
-10 %, so that the damping has the whole outward stretch to slow the arm, and lam (1 - s / eps)^2 is 1.3 %
-of lam at 93 % (the tracking within 1 mm there); lam bounds the joint acceleration the reference can ask
-beyond the braking one by |r_ref| / (2 lam): |r_ref| <= a_ref + kd v_ref + kp (R1 - R_SINGULAR) = 0.5 +
-10 + 20.5 = 31 m/s² in the singular zone, against ~37 rad/s² the static torque bound gives the arm
-(TAU_STATIC / ||M_aa^-1||^-1 ... module constants) -> lam >= 31 / (2 x 37) = 0.42 m; 0.5 m. Constant
-damping (no zone) that bounds the run costs the tracking below the zone (lam = 0.1 m: 10 mm at 93 %); a
-steeper onset (lam^2 (1 - (s/eps)^2)) excites the passive end-link and diverges; both measured, the doc's table.
+The choice, DAMPING = 0.5 m and DAMPING_ZONE = 0.08 m (docs/singularities.md has the measured neighbours): the
+zone's edge is the rows' singular value at the start (s = 0.0885 m at 86 % of p4's reach, 0.058 m at 93 %, ~0
+at the stretch) less 10 %, so that the damping has the whole outward stretch to slow the arm, while at 93 %
+(s ~ 0.06 m) lam (1 - s / eps)^2 is 6 % of lam, ~0.03 m, fading ~20 % of the reference's share at that edge
+only (measured: 0.36 mm there, the issue's 1 mm holds). lam bounds the joint
+acceleration the reference asks beyond the braking one by |r_ref| / (2 lam(s)), |r_ref| <= a_ref + kd v_ref +
+kp (R1 - R_SINGULAR) = 0.5 + 10 + 20.5 = 31 m/s² in the singular zone; at s = 0.025 m, where the exact
+torque reaches its static bound, that must stay within the static bound's 403 rad/s²: lam >= 0.08 m.
+Measured, 0.1 m still reaches the stretch and diverges, 0.2-0.7 m stay bounded: 0.5 m. A constant damping
+that bounds the run costs the tracking below the zone (lam = 0.1 m: 35.7 mm before 93 %); a steeper onset,
+lam^2 (1 - (s/eps)^2), excites the passive end-link and diverges.
 ~12 s of CPU for the exact runs (they stop at MuJoCo's first NaN, ~1.7 s of simulated time); the damped run
 (4 s, ~10 s) is marked slow.
 """
@@ -239,7 +241,7 @@ def test_rns_end_link_stays_bounded_through_the_singularity_with_damping(damped)
 
 @pytest.mark.slow
 def test_damping_keeps_the_tracking_below_the_singular_zone(damped):
-    # below p4's 93 % the damping zone's lam (1 - s / eps)^2 is <= 1.3 % of lam: the issue's 1 mm holds
+    # below p4's 93 % the zone's lam (1 - s / eps)^2 is <= 6 % of lam (0.03 m at 93 %): the issue's 1 mm holds
     # (measured ~0.4 mm; the exact rows 0.03 mm); past it the hand lags (reported in docs/singularities.md)
     assert damped["nominal_sigma_min_m"] > 0.1 and damped["nominal_path_error_max_mm"] < 1.0, damped
     assert damped["nominal_tau_peak"] <= TAU_STATIC, damped
