@@ -414,13 +414,10 @@ class Controller:
         """Torques within the motor limits, always: clip, name the clipped actuators, say what happened."""
         lo, hi = self._tau_lo, self._tau_hi
         excess = np.maximum(cmd.tau - hi, lo - cmd.tau)
-        if excess.max(initial=0.0) > 0.0:
-            if self.saturate:
-                cmd.tau = np.clip(cmd.tau, lo, hi)
-            over = excess > self._tau_tol
-        else:
-            over = None
-        if over is not None and over.any():
+        if self.saturate and excess.max(initial=0.0) > 0.0:
+            cmd.tau = np.clip(cmd.tau, lo, hi)
+        over = excess > self._tau_tol
+        if over.any():
             cmd.saturated = [self.system.actuator_names[i] for i in np.flatnonzero(over)]
             worst = float(np.max(excess))
             if self.saturate:

@@ -33,7 +33,7 @@ import time
 import numpy as np
 from scipy.linalg import lapack as _lapack
 
-from .qp import HardConstraints, Level, Solution, report_solution
+from .qp import HardConstraints, Level, Solution, hard_residual, report_solution
 
 _BIG = 1e30  # DAQP's infinity
 _PHYSICS_TOL = 1e-9  # E x = f counts as inconsistent beyond this residual (relative to 1 + |f|): DAQP's primal tolerance
@@ -97,10 +97,8 @@ class SequentialDAQP:
         (Talos in double support: 32 instead of 50; DAQP's set-up grows with the square). The objective is
         the same: ``|x|^2 = |x_e|^2 + |z|^2`` as x_e is orthogonal to ker E."""
         xe, N = physics
-        if hard.E.shape[0]:  # E x = f inconsistent: no QP over x could keep it either
-            d = hard.E @ xe - hard.f
-            if math.sqrt(float(d @ d)) > _PHYSICS_TOL * (1.0 + math.sqrt(float(hard.f @ hard.f))):
-                return None, 0
+        if hard_residual(xe, hard) > _PHYSICS_TOL:  # E x = f inconsistent: no QP over x could keep it either
+            return None, 0
         nz = N.shape[1]
         Cz, shift = hard.C @ N, hard.C @ xe
         tasks = [[(r.A @ N, r.b - r.A @ xe, r.kind, w) for _, r, w in lvl if r.A.shape[0]] for lvl in levels]
@@ -212,12 +210,11 @@ def _lstsq_null(A: np.ndarray, b: np.ndarray, want_null: bool = True) -> tuple[n
             Q, _, _ = _lapack.dorgqr(qr[:, :n], tau)
             z, _ = _lapack.dtrtrs(qr[:n], Q.T @ b, lower=0)
             return z, np.zeros((n, 0))
-    if r and n:
-        out = _pivoted(A, b, want_null)
-        if out is not None:
-            return out
     if not (r and n):
         return np.zeros(n), (np.eye(n) if want_null else None)
+    out = _pivoted(A, b, want_null)
+    if out is not None:
+        return out
     U, s, Vt, info = _lapack.dgesdd(A)  # numpy's svd wrapper costs more than the factorisation here
     if info != 0:
         U, s, Vt = np.linalg.svd(A, full_matrices=True)

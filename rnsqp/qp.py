@@ -125,7 +125,8 @@ def binding_rows(x: np.ndarray, hard: HardConstraints, task_ineqs: list[tuple[np
     return binding
 
 
-def _hard_residual(x: np.ndarray, hard: HardConstraints) -> float:
+def hard_residual(x: np.ndarray, hard: HardConstraints) -> float:
+    """|E x - f| / (1 + |f|): how far x is from the physics and contact rows, relative."""
     if not hard.E.shape[0]:
         return 0.0
     d = hard.E @ x - hard.f
@@ -136,7 +137,7 @@ def report_solution(x: np.ndarray, hard: HardConstraints, levels: list[Level], s
                     iterations: int | None, status: str = "ok") -> Solution:
     """The Solution at a point x found without the cascade (``"hqp"``, a closed form): per-level status from
     the residuals (``status`` overrides "ok"); every level reports the whole solve's time and iterations."""
-    hard_res = _hard_residual(x, hard)
+    hard_res = hard_residual(x, hard)
     residuals: dict[str, float] = {}
     reports = []
     for k, level in enumerate(levels):
@@ -210,7 +211,7 @@ class CascadeQP:
         if nx is None:
             nx = next(rows.A.shape[1] for lvl in levels for _, rows, _ in lvl)
         x = np.linalg.lstsq(E, f, rcond=None)[0] if E.shape[0] else np.zeros(nx)
-        hard_res = _hard_residual(x, hard)
+        hard_res = hard_residual(x, hard)
         Z, _ = null_basis(E)
         C, l, u = hard.C, hard.l, hard.u
         reports: list[LevelReport] = []

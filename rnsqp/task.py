@@ -32,18 +32,15 @@ class TaskError(ValueError):
 
 @dataclass
 class Layout:
-    """Where each block of the QP variable x lives."""
+    """Where each block of the QP variable x lives (fixed once made: the Controller makes one per phase)."""
 
     nv: int
     contacts: dict[str, slice] = field(default_factory=dict)
 
-    @property
-    def nx(self) -> int:
-        """nv plus every contact's force dimension (read on every row of every tick: kept, keyed by the contacts)."""
-        key = tuple(self.contacts.values())
-        if self.__dict__.get("_nx_key") != key:
-            self.__dict__["_nx_key"], self.__dict__["_nx"] = key, self.nv + sum(s.stop - s.start for s in key)
-        return self.__dict__["_nx"]
+    nx: int = field(init=False)  # nv plus every contact's force dimension (read on every row of every tick)
+
+    def __post_init__(self) -> None:
+        self.nx = self.nv + sum(s.stop - s.start for s in self.contacts.values())
 
     def force(self, contact: str) -> slice:
         try:
