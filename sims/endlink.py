@@ -20,6 +20,7 @@ from rnsqp.controller import Controller
 from rnsqp.endlink import cross
 from rnsqp.laws.endlink import Eq37Law
 from rnsqp.laws.osc import OperationalSpaceController
+from rnsqp.sim.mujoco_reference import MujocoEndLinkPoint, ReferenceCertificate
 from rnsqp.sim.probes import contact_force_world
 from rnsqp.sim.record import Run
 from rnsqp.sim.variant import model_variant
@@ -244,7 +245,11 @@ def _builder(path_name: str):
         mu = float(mu)
         system = scenario_system(spec, mu)
         ctrl, _ = make_controller(system, spec, controller, mu)
-        return Setup(system, ctrl, state=initial_state(system, spec),
+        # the independent certificate (Eq. 37 from MuJoCo's matrices; frictionless only): the RNS controllers
+        certificates = [ReferenceCertificate(MujocoEndLinkPoint(
+            system, HAND, LINK_A, ["p4"], 3, hand_path(spec), force_ramp(), spec.center3, AXIS, spec.hand_radius,
+            KP, KD, KD_NORMAL))] if controller != "osf" and mu == 0.0 else []
+        return Setup(system, ctrl, state=initial_state(system, spec), certificates=certificates,
                      on_tick=_logger(system, spec, hand_path(spec), force_ramp()), context=spec,
                      metrics={"path": path_name, "path_description": spec.description, "force_ref_N": F_REF, "mu": mu,
                               "kp_per_s2": KP, "kd_per_s": KD, "surface": f"cylinder r={spec.radius} m at (x, z)="

@@ -146,3 +146,72 @@ def test_a_rank_drop_is_nan_with_a_warning(monkeypatch):
     monkeypatch.setattr(mr, "RANK_RTOL", 1.0)  # every singular value but none passes: rank 0 < 6
     with pytest.warns(UserWarning, match="space-arm7.*base"):
         assert np.all(np.isnan(ref.qacc(d)))
+
+
+# ---- Eq. 37 (S5, fixed base B): the end-link law from MuJoCo's matrices -------------------------------
+@pytest.mark.parametrize("name", ["endlink-osf", "endlink-osf-near-singular"])
+@pytest.mark.parametrize("controller", ["qp", "closed-form"])
+def test_endlink_plan_equals_the_mujoco_eq37(name, controller):
+    """Both RNS controllers' plans are Eq. 37's joint acceleration as MuJoCo's own M, bias and Jacobians give
+    it (point on the path, passive p4 torque-free, nothing in ker M_Am). The hand starts at rest while the
+    force ramps up: over 1 s the law's |ddθ| reaches rad/s² (not a comparison of zeros)."""
+    m = _run(name, controller, 1.0).metrics
+    assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] == m["ticks"] == 1000
+    assert m[f"{METRIC}_ticks"] >= 990  # the contact's unilateral row binds at most on the first ticks
+    assert m["mujoco_closed_form_ddq_norm_max"] > 1.0
+    assert m[f"{METRIC}_max"] <= AGREE
+
+
+def test_endlink_reference_tells_a_wrong_gain_apart():
+    """Not vacuous: the Eq. 37 reference with the hand's kp or the normal kd 1 % off disagrees with the plan
+    far beyond the tolerance (measured 5e-4 and 1e-5 relative over 1 s)."""
+    from rnsqp.sims import endlink as S
+    from rnsqp.sim.mujoco_reference import MujocoEndLinkPoint
+
+    spec = S.PATHS["inner"]
+    setup = S._builder("inner")("qp")
+
+    def certificate(kp=S.KP, kd_normal=S.KD_NORMAL):
+        return ReferenceCertificate(MujocoEndLinkPoint(
+            setup.system, S.HAND, S.LINK_A, ["p4"], 3, S.hand_path(spec), S.force_ramp(), spec.center3, S.AXIS,
+            spec.hand_radius, kp, S.KD, kd_normal))
+
+    good, bad_kp, bad_kdn = setup.certificates[0], certificate(kp=1.01 * S.KP), certificate(kd_normal=1.01 * S.KD_NORMAL)
+    setup.certificates = [good, bad_kp, bad_kdn]
+    setup.simulate("qp", 1.0)
+    assert good.metrics()[f"{METRIC}_max"] <= AGREE
+    assert bad_kp.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
+    assert bad_kdn.metrics()[f"{METRIC}_max"] > 1e2 * AGREE
+
+
+def test_endlink_coupling_inertia_kernel_matches_pinocchio():
+    """Two independent builds of M_Am (MuJoCo's bodies summed here; Pinocchio's change of coordinates to A,
+    rnsqp.endlink) have the same rank and kernel at random states of the planar arm: rank 3 (A's in-plane
+    wrench) and one kernel direction, equal up to sign to round-off (1e-9: cond(M_Am) ~ 1e2 times eps). The
+    direction is e_a1 (B is the massless world: with A held, a1 moves nothing that has mass); a sign error in
+    the rigid transport from A to the bodies makes the sum's kernel another one (checked)."""
+    from rnsqp.endlink import EndLinkModel
+    from rnsqp.sim.mujoco_reference import MujocoEndLinkPoint
+    from rnsqp.sims import endlink as S
+
+    spec = S.PATHS["inner"]
+    system = S.scenario_system(spec)
+    ref = MujocoEndLinkPoint(system, S.HAND, S.LINK_A, ["p4"], 3, S.hand_path(spec), S.force_ramp(), spec.center3,
+                             S.AXIS, spec.hand_radius, S.KP, S.KD, S.KD_NORMAL)
+    model = EndLinkModel(system, S.LINK_A)
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        d = mujoco.MjData(system.mj_model)
+        d.qpos[:] = rng.uniform(-2.0, 2.0, system.mj_model.nq)
+        d.qvel[:] = rng.uniform(-1.0, 1.0, system.nv)
+        mujoco.mj_forward(system.mj_model, d)
+        s_mj, k_mj = _kernel(ref.coupling_inertia(d))
+        st = system.state_from_mujoco(d)
+        s_pin, k_pin = _kernel(model.dynamics(st.q, st.v).M_Am)
+        assert np.sum(s_mj > 1e-9 * s_mj[0]) == np.sum(s_pin > 1e-9 * s_pin[0]) == 3
+        assert abs(abs(float(k_mj @ k_pin)) - 1.0) <= 1e-9
+
+
+def _kernel(A):
+    _, s, vt = np.linalg.svd(A)
+    return s, vt[-1]
