@@ -24,6 +24,7 @@ from rnsqp.laws.balance import Eq41Balance, FallGuard, FootBalance, LiftLegSwitc
 from rnsqp.laws.phase_qp import PhaseQP
 from rnsqp.sim.disturbance import SitePush
 from rnsqp.sim.loop import simulate
+from rnsqp.sim.mujoco_reference import MujocoFootBalance, ReferenceCertificate
 from rnsqp.sim.record import Run
 from rnsqp.system import State, System
 from rnsqp.trajectory import ForcePulse, SmoothstepMove
@@ -248,8 +249,11 @@ def build_push(plant: Plant, controller: str, push_N: float, abort: bool = False
     parts = make_controller(plant, controller, system, abort_deg=TILT_LIMIT_DEG if abort else None)
     push = SitePush(system, plant.push_body, plant.push_site, push_profile(push_N, plant.push_dir))
     mon = BoxSoleMonitor(system, plant, push, parts, CONTACT_MIN_N, COP_FILTER_S)
+    # the independent certificate (Eq. 41 + M_fm^+ F_ref from MuJoCo's matrices) where the law is Eq41Balance
+    certificates = [] if parts.balance is None or plant.liftleg else [ReferenceCertificate(MujocoFootBalance(
+        system, system.partition("foot-moment"), parts.balance.imposed_at, POSTURE_KP, POSTURE_KD))]
     return Setup(system, parts.ctrl, settled_state(plant), [push], mon, context=mon,
-                 signals=("tau", "residual", "timing"))
+                 signals=("tau", "residual", "timing"), certificates=certificates)
 
 
 def full_duration() -> float:

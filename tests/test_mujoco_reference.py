@@ -215,3 +215,36 @@ def test_endlink_coupling_inertia_kernel_matches_pinocchio():
 def _kernel(A):
     _, s, vt = np.linalg.svd(A)
     return s, vt[-1]
+
+
+# ---- Eq. 41 with the imposed foot moment (S6, planar stance foot) --------------------------------------
+@pytest.mark.parametrize("name", ["balance-sagittal", "balance-frontal"])
+@pytest.mark.parametrize("controller", ["qp", "closed-form"])
+def test_balance_plan_equals_the_mujoco_eq41(name, controller):
+    """Both balance controllers' joint accelerations are ``M_fm^+ (F_ref - dM_fm/dt dθ) + P_fm a`` with M_fm
+    and its rate from MuJoCo's ``mj_fullM`` and the posture's PD from MuJoCo's joint state, on every tick of the
+    first second (the push ramps in from 0.3 s; |ddθ| reaches ~10 rad/s²). Tolerance: 1e-8 as above; the
+    difference quotient's truncation and round-off (~1e-10) stay below it."""
+    m = _run(name, controller, 1.0).metrics
+    assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] == m["ticks"] == 1000
+    assert m["mujoco_closed_form_ddq_norm_max"] > 1.0
+    assert m[f"{METRIC}_max"] <= AGREE
+
+
+def test_balance_reference_tells_a_wrong_input_apart():
+    """Not vacuous: the Eq. 41 reference with the posture's kp or the imposed moment 1 % off disagrees with
+    the plan far beyond the tolerance."""
+    from rnsqp.sim.mujoco_reference import MujocoFootBalance
+    from rnsqp.sims import balance as B
+
+    setup = B.build_push(B.SAGITTAL, "qp", 11.0)
+    good = setup.certificates[0]
+    balance, p = setup.context.parts.balance, setup.system.partition("foot-moment")
+    bad_kp = ReferenceCertificate(MujocoFootBalance(setup.system, p, balance.imposed_at, 1.01 * B.POSTURE_KP, B.POSTURE_KD))
+    bad_F = ReferenceCertificate(MujocoFootBalance(setup.system, p, lambda t: 1.01 * balance.imposed_at(t),
+                                                   B.POSTURE_KP, B.POSTURE_KD))
+    setup.certificates = [good, bad_kp, bad_F]
+    setup.simulate("qp", 1.0)
+    assert good.metrics()[f"{METRIC}_max"] <= AGREE
+    assert bad_kp.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
+    assert bad_F.metrics()[f"{METRIC}_max"] > 1e3 * AGREE

@@ -167,6 +167,12 @@ class FootBalance:
         self.F, self.u, self.u_ref, self.L = np.array([F]), u, u_ref, L
         return self.F
 
+    def imposed_at(self, t: float) -> float:
+        """The imposed foot moment F_ref [N m] this object gave the tick at time ``t`` [s] (its last evaluation)."""
+        if self._t != t:
+            raise ValueError(f"FootBalance: F_ref was last evaluated at t={self._t} s, not at t={t} s")
+        return float(self.F[0])
+
     def note(self, ddq: np.ndarray | None, v: np.ndarray) -> None:
         """Record the imposed moment the sent command produces (the observer's prediction for the next tick)."""
         if self._c is None or ddq is None:

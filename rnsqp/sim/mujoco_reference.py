@@ -30,8 +30,11 @@ Laws (active joints of the partition: ``theta``; ``n`` the unit kernel vector of
 * :class:`MujocoDampingInjection` — Eq. 23 / 27 on an elastic base (hinge and slide joints, gravity allowed),
   ``ddtheta = M_r^+ (G V - dM/dt dtheta + M a_c) + P_r a`` with the centered task's additions (rank-r rows,
   moving equilibrium E, centering PD ``a_c``; tasks/centered_damping.py) and a joint PD ``a`` as the lower
-  level; here ``dM/dt`` is a central difference of ``mj_fullM`` along the tick's velocity (M depends on the
-  base coordinates too, so the free-floating identity above does not apply);
+  level; here ``dM/dt`` is a central difference of ``mj_fullM`` along the tick's velocity (:func:`mass_rate`; M
+  depends on the base coordinates too, so the free-floating identity above does not apply);
+* :class:`MujocoFootBalance` — Eq. 41 with the imposed foot moment on a planar stance foot (S6),
+  ``ddtheta = M_fm^+ (F_ref - dM_fm/dt dtheta) + P_fm a`` with the posture's PD ``a`` (joint rows only: the
+  foot's motion is the floor contact's);
 * :class:`MujocoEndLinkPoint` — Eq. 37 for a fixed base B (S5), as the joint acceleration it characterises:
   the point task and the surface met, the passive joints torque-free, nothing in ker M_Am, with M_Am built
   from MuJoCo's bodies.
@@ -53,6 +56,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 __all__ = ["MujocoReactionless", "MujocoBaseAcceleration", "MujocoDampingInjection", "MujocoEndLinkPoint",
+           "MujocoFootBalance", "mass_rate",
            "ReferenceCertificate", "METRIC"]
 
 METRIC = "qp_vs_mujoco_closed_form"  # key prefix of the certificate's metrics
@@ -67,6 +71,28 @@ def _singular(what: str, s: np.ndarray, rank: int) -> bool:
                   "an algorithmic singularity, the closed form is undefined; this tick's reference is NaN", stacklevel=3)
     return True
 
+
+
+FD_STEP = 1e-5  # joint motion of each side of mass_rate's difference: truncation ~1e-10, round-off ~eps/1e-5 ~ 2e-11
+
+
+def mass_rate(model: mujoco.MjModel, data: mujoco.MjData, scratch: mujoco.MjData) -> np.ndarray:
+    """dM/dt along ``data.qvel`` from MuJoCo: ``(M(q + h v) - M(q - h v)) / 2h``, ``h |v|_inf = FD_STEP``
+    (``mj_fullM`` at both sides, in ``scratch``)."""
+    nv = model.nv
+    vmax = float(np.max(np.abs(data.qvel)))
+    if vmax == 0.0:
+        return np.zeros((nv, nv))
+    h = FD_STEP / vmax
+    out = []
+    for step in (h, -h):
+        scratch.qpos[:] = data.qpos
+        mujoco.mj_integratePos(model, scratch.qpos, data.qvel, step)
+        mujoco.mj_fwdPosition(model, scratch)
+        M = np.zeros((nv, nv))
+        mujoco.mj_fullM(model, scratch, M)
+        out.append(M)
+    return (out[0] - out[1]) / (2.0 * h)
 
 
 class _ReactionlessBase:
@@ -247,7 +273,8 @@ class ReferenceCertificate:
 
     ``on_tick(t, state, command, data)``: call after the loop's ``mj_forward`` (as :class:`rnsqp.sim.loop`
     does for ``on_tick``); returns nothing to log. A tick is *binding* when the command names a binding
-    constraint. :meth:`metrics` (``METRIC`` = ``qp_vs_mujoco_closed_form``):
+    constraint. A law with a ``dofs`` attribute is compared on those rows only. :meth:`metrics` (``METRIC`` =
+    ``qp_vs_mujoco_closed_form``):
 
     * ``METRIC + "_max"``: ``max |q̈_plan − q̈_ref|`` over the ticks where nothing binds, over the run's
       largest ``|q̈_ref|`` (2-norms over nv, Pinocchio coordinates), as ``qp_vs_closed_form_max``;
@@ -272,8 +299,11 @@ class ReferenceCertificate:
         plan = getattr(command, "ddq", None)
         if plan is None:
             return
-        ref = self.law.ddq(data)
-        gap = float(np.linalg.norm(np.asarray(plan, dtype=float) - ref))
+        ref, plan = self.law.ddq(data), np.asarray(plan, dtype=float)
+        dofs = getattr(self.law, "dofs", None)  # a law that decides only some rows (e.g. the joints, not the foot)
+        if dofs is not None:
+            ref, plan = ref[dofs], plan[dofs]
+        gap = float(np.linalg.norm(plan - ref))
         binding = bool(getattr(command, "binding", None))
         g = self.gap[binding]
         self.gap[binding] = gap if g is None or math.isnan(gap) or (not math.isnan(g) and gap > g) else g
@@ -296,16 +326,13 @@ class MujocoDampingInjection:
     """Eq. 23 (flexible base) / Eq. 27 (macro/mini) from MuJoCo, with the centered task's additions.
 
     ``ddtheta = M_r^+ (G V - dM/dt dtheta + M a_c) + P_r a`` where ``M = M_bm + M_b E`` (``E`` None: ``M_bm``),
-    ``dM/dt`` its rate along the tick's velocity (central difference of ``mj_fullM``, step ``FD_STEP`` rad or m
-    of joint motion), ``V = V_b - E dtheta``, ``M_r`` the rank-``rank`` truncation of M (None: M), ``P_r = I -
+    ``dM/dt`` its rate along the tick's velocity (central difference of ``mj_fullM``, :func:`mass_rate`), ``V = V_b - E dtheta``, ``M_r`` the rank-``rank`` truncation of M (None: M), ``P_r = I -
     M_r^+ M_r``, ``a_c = -kp_c (theta - theta_home) - kd_c dtheta`` (``centering``) and the lower level
     ``a = ddtheta_r + kp (theta_r - theta) + kd (dtheta_r - dtheta)`` with ``reference(t) -> (theta_r, dtheta_r,
     ddtheta_r)``. Joint positions in Pinocchio's convention (``qpos - qpos0``). ``G`` [N·s/m, N·m·s/rad]
     (n_base x n_base), ``E`` (n_base x n_active), gains [1/s², 1/s]: the scenario's. Needs a robot without a
     free joint (MuJoCo's and Pinocchio's velocities then coincide) and a partition with no eliminated rows.
     """
-
-    FD_STEP = 1e-5  # joint motion of each side of the difference: truncation ~1e-10, round-off ~eps/1e-5 ~ 2e-11
 
     def __init__(self, system, partition, G: np.ndarray, reference: Callable[[float], tuple], kp: float, kd: float,
                  rank: int | None = None, E: np.ndarray | None = None, centering: tuple[float, float] = (0.0, 0.0),
@@ -335,30 +362,11 @@ class MujocoDampingInjection:
     def reset(self) -> None:  # stateless
         pass
 
-    def _mass_at(self, qpos: np.ndarray) -> np.ndarray:
-        d = self._scratch
-        d.qpos[:] = qpos
-        mujoco.mj_fwdPosition(self.model, d)
-        M = np.zeros((self.nv, self.nv))
-        mujoco.mj_fullM(self.model, d, M)
-        return M
-
-    def _mass_rate(self, data: mujoco.MjData) -> np.ndarray:
-        """dM/dt along qvel: ``(M(q + h v) - M(q - h v)) / 2h`` with ``h |v|_inf = FD_STEP``."""
-        vmax = float(np.max(np.abs(data.qvel)))
-        if vmax == 0.0:
-            return np.zeros((self.nv, self.nv))
-        h = self.FD_STEP / vmax
-        plus, minus = data.qpos.copy(), data.qpos.copy()
-        mujoco.mj_integratePos(self.model, plus, data.qvel, h)
-        mujoco.mj_integratePos(self.model, minus, data.qvel, -h)
-        return (self._mass_at(plus) - self._mass_at(minus)) / (2.0 * h)
-
     def qacc(self, data: mujoco.MjData) -> np.ndarray:
         """The law's acceleration at ``data``'s state (nv; MuJoCo's and Pinocchio's coincide here)."""
         M = np.zeros((self.nv, self.nv))
         mujoco.mj_fullM(self.model, data, M)
-        Md = self._mass_rate(data)
+        Md = mass_rate(self.model, data, self._scratch)
         b, m = self.b, self.m
         th, dth = data.qpos[self._qadr] - self.model.qpos0[self._qadr], data.qvel[m]
         A, Ad, V = M[np.ix_(b, m)], Md[np.ix_(b, m)], data.qvel[b].copy()
@@ -488,3 +496,58 @@ class MujocoEndLinkPoint:
         b = np.concatenate([[tan @ (a_wanted - drift), -v @ H @ v - self.kd_normal * (n @ v) - n @ drift],
                             (J.T @ (f_n * n) - h)[self.passive], np.zeros(K.shape[0])])
         return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+class MujocoFootBalance:
+    """Eq. 41 with Eq. 18's particular term on a stance foot (S6): ``ddθ = M_fm^+ (F_ref - dM_fm/dt dθ) + P_fm a``.
+
+    ``M_fm``: the rows of MuJoCo's ``mj_fullM`` of the partition's base (the foot's rotation) over its active
+    joints; ``dM_fm/dt``: :func:`mass_rate`; ``P_fm = I - M_fm^+ M_fm``; ``a = kp (θ_home - θ) - kd dθ`` the
+    posture's PD [rad/s²] (gains [1/s², 1/s] the scenario's; ``home`` [rad], default MuJoCo's "home" keyframe;
+    θ = qpos - qpos0, Pinocchio's convention); ``imposed(t)`` [N m] the imposed foot moment F_ref of the tick — the paper's dual-task input,
+    computed by the scenario's feedback (:class:`rnsqp.laws.balance.FootBalance`) as b(t) is S1's profile: what
+    is certified is the law given F_ref. Only the active joints are compared (``dofs``): the foot's own motion is
+    decided by the floor contact, for which the law has no closed form. A robot without a free joint (MuJoCo's
+    and Pinocchio's velocities coincide) and a partition without eliminated rows.
+    """
+
+    def __init__(self, system, partition, imposed: Callable[[float], float], kp: float, kd: float,
+                 home: np.ndarray | None = None):
+        self.model, self.nv = system.mj_model, system.mj_model.nv
+        if system.bridge.free or partition.eliminate:
+            raise ValueError(f"MuJoCo reference: robot {system.name!r}, partition {partition.name!r}: the foot-balance "
+                             "reference needs a base of hinge/slide joints and no eliminated rows")
+        self.b = np.array(partition.base, dtype=int)
+        self.dofs = np.array(partition.active, dtype=int)  # what ReferenceCertificate compares
+        self._qadr = self.model.jnt_qposadr[self.model.dof_jntid[self.dofs]]
+        if home is None:  # MuJoCo's own "home" keyframe (the posture's target)
+            home = self.model.key("home").qpos[self._qadr] - self.model.qpos0[self._qadr]
+        self.home = np.asarray(home, dtype=float)
+        if self.home.shape != (len(self.dofs),):
+            raise ValueError(f"MuJoCo reference: home has shape {self.home.shape}, expected ({len(self.dofs)},) "
+                             f"(the active joints of partition {partition.name!r})")
+        self.imposed, self.kp, self.kd = imposed, kp, kd
+        self.name = f"robot {system.name!r}, partition {partition.name!r}"
+        self._scratch = mujoco.MjData(self.model)
+
+    def reset(self) -> None:  # stateless (F_ref's feedback keeps its own state)
+        pass
+
+    def ddq(self, data: mujoco.MjData) -> np.ndarray:
+        """The law's acceleration (nv): the active joints' [rad/s²], NaN elsewhere (not compared)."""
+        M = np.zeros((self.nv, self.nv))
+        mujoco.mj_fullM(self.model, data, M)
+        Md = mass_rate(self.model, data, self._scratch)
+        b, m = self.b, self.dofs
+        A, dth = M[np.ix_(b, m)], data.qvel[m]
+        U, S, Vt = np.linalg.svd(A, full_matrices=False)
+        r = len(b)
+        out = np.full(self.nv, np.nan)
+        if _singular(self.name, S, r):
+            return out
+        Ainv = (Vt[:r].T / S[:r]) @ U[:, :r].T
+        th = data.qpos[self._qadr] - self.model.qpos0[self._qadr]
+        a = self.kp * (self.home - th) - self.kd * dth
+        F = np.atleast_1d(np.asarray(self.imposed(float(data.time)), dtype=float))
+        out[m] = Ainv @ (F - Md[np.ix_(b, m)] @ dth) + a - Vt[:r].T @ (Vt[:r] @ a)
+        return out
