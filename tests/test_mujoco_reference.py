@@ -149,8 +149,12 @@ def test_a_rank_drop_is_nan_with_a_warning(monkeypatch):
 
 
 # ---- Eq. 37 (S5, fixed base B): the end-link law from MuJoCo's matrices -------------------------------
-@pytest.mark.parametrize("name", ["endlink-osf", "endlink-osf-near-singular"])
-@pytest.mark.parametrize("controller", ["qp", "closed-form"])
+# one run per path and per controller by default (a S5 second costs ~10 s here); the other two are slow
+@pytest.mark.parametrize("name,controller", [
+    ("endlink-osf", "qp"), ("endlink-osf-near-singular", "closed-form"),
+    pytest.param("endlink-osf", "closed-form", marks=pytest.mark.slow),
+    pytest.param("endlink-osf-near-singular", "qp", marks=pytest.mark.slow),
+])
 def test_endlink_plan_equals_the_mujoco_eq37(name, controller):
     """Both RNS controllers' plans are Eq. 37's joint acceleration as MuJoCo's own M, bias and Jacobians give
     it (point on the path, passive p4 torque-free, nothing in ker M_Am). The hand starts at rest while the
@@ -218,8 +222,11 @@ def _kernel(A):
 
 
 # ---- Eq. 41 with the imposed foot moment (S6, planar stance foot) --------------------------------------
-@pytest.mark.parametrize("name", ["balance-sagittal", "balance-frontal"])
-@pytest.mark.parametrize("controller", ["qp", "closed-form"])
+@pytest.mark.parametrize("name,controller", [
+    ("balance-sagittal", "qp"), ("balance-frontal", "closed-form"),
+    pytest.param("balance-sagittal", "closed-form", marks=pytest.mark.slow),
+    pytest.param("balance-frontal", "qp", marks=pytest.mark.slow),
+])
 def test_balance_plan_equals_the_mujoco_eq41(name, controller):
     """Both balance controllers' joint accelerations are ``M_fm^+ (F_ref - dM_fm/dt dθ) + P_fm a`` with M_fm
     and its rate from MuJoCo's ``mj_fullM`` and the posture's PD from MuJoCo's joint state, on every tick of the
