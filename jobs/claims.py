@@ -267,9 +267,7 @@ CLAIMS: dict[str, Claim] = {c.scenario: c for c in (
           "reconfiguration, where the operational-space formulation (Eqs. 31-36) reconfigures the arm.",
           "Sect. 5, Eqs. 31-39; Figs. 9, 10",
           (Target("path_error_rms_mm", "qp", "<=", 1.0, unit="mm"),
-           Target("force_error_rms_N", "qp", "<=", 0.5, unit="N"),
-           Target("a1_excursion_rad", "qp", "<=", of="osf", factor=0.5,
-                  note="this report's reading of Fig. 10: the shoulder moves less than under OSF")),
+           Target("force_error_rms_N", "qp", "<=", 0.5, unit="N")),
           _EL_PLOTS, _EL_BETTER, {"a1_excursion_rad": 1e-4}, camera=(90.0, 0.0)),
     Claim("endlink-osf-near-singular",
           "The same task from a stretched arm (99.5 % of its reach): the end-link RNS stays on the path. On this "
@@ -278,6 +276,18 @@ CLAIMS: dict[str, Claim] = {c.scenario: c for c in (
           "Sect. 5, Eqs. 33-39",
           (Target("path_error_rms_mm", "qp", "<=", 1.0, unit="mm", note="this report's target: endlink-osf's"),
            Target("force_error_rms_N", "qp", "<=", 0.5, unit="N", note="as endlink-osf")),
+          _EL_PLOTS, _EL_BETTER, {"a1_excursion_rad": 1e-4}, camera=(90.0, 0.0)),
+    Claim("endlink-osf-singular-end",
+          "Near a kinematic singularity OSF reconfigures the arm (spurious link motion, higher joint speeds) where "
+          "the end-link RNS does not: the near-singular semicircle run backward, the hand coming to rest with p4 at "
+          "99.91 % of the reach. Both track the path and the force equally.",
+          "Sect. 5, Eqs. 31-39; Fig. 10",
+          (Target("path_error_rms_mm", "qp", "<=", 1.0, unit="mm", note="as endlink-osf"),
+           Target("path_error_rms_mm", "osf", "<=", 1.0, unit="mm", note="equal tracking: as endlink-osf"),
+           Target("joint_speed_peak_rad_s", "osf", ">=", of="qp", factor=2.0, full_only=True,
+                  note="this report's reading of Fig. 10 (tests/test_endlink_fig10.py: measured 3.4x)"),
+           Target("joint_speed_after_path_rad_s", "osf", ">=", of="qp", factor=10.0, full_only=True,
+                  note="self-motion once the hand has stopped (measured 880x)")),
           _EL_PLOTS, _EL_BETTER, {"a1_excursion_rad": 1e-4}, camera=(90.0, 0.0)),
     Claim("balance-sagittal",
           "Hip strategy by reactionless motion w.r.t. the foot moment (Eq. 41): a continuous push on the back "

@@ -9,6 +9,7 @@ The surface, the timeline, the controllers, the measurements and the metric keys
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -110,6 +111,29 @@ def _model_file(center: tuple[float, float], radius: float, mu: float) -> Path:
             f'contype="1" conaffinity="1" condim="{condim}" priority="1" friction="{mu} 0 0" solref="0.005 1" '
             'rgba="0.6 0.5 0.4 0.6"/>')
     return model_variant(robot_path(ROBOT), {"wall": geom})
+
+
+ARRIVE_SHIFT = 0.004  # m: endlink-osf-singular-end's cylinder moved out, so the hand stops with p4 at 99.91 % of the reach
+
+
+def arriving(base: PathSpec, shift: float) -> PathSpec:
+    """``base`` run backward, its cylinder moved out by ``shift`` [m] along p4's direction at base's start: the
+    hand comes to rest where ``base`` starts (the stretched arm). Fig. 10's effect shows when the path ends in
+    the singular region, not when it leaves it (docs/systems/S5-endlink.md)."""
+    system = scenario_system(base)
+    st = initial_state(system, base)
+    p4 = system.dynamics(st.q, st.v).frame_placement(LINK_A).translation[[0, 2]]
+    c = np.asarray(base.center) + shift * p4 / np.linalg.norm(p4)
+    return dataclasses.replace(base, name=f"{base.name} backward, +{shift * 1e3:g} mm", center=(float(c[0]), float(c[1])),
+                               psi0=base.psi1, psi1=base.psi0,
+                               description=f"{base.name} semicircle run backward, ending with p4 near full reach")
+
+
+def path_spec(name: str) -> PathSpec:
+    """A path of :data:`PATHS` by name, or ``"singular-end"``: the near-singular one arriving (:func:`arriving`)."""
+    if name == "singular-end":
+        return arriving(PATHS["near-singular"], ARRIVE_SHIFT)
+    return PATHS[name]
 
 
 def scenario_system(spec: PathSpec, mu: float | None = None) -> System:
@@ -239,10 +263,8 @@ def _logger(system: System, spec: PathSpec, path: Arc, force_ref: MinJerkLine):
 # ---- the scenarios: build, metrics, figures -----------------------------------------------------------
 def _builder(path_name: str):
     """The build function of the scenario on path ``path_name`` (``mu``: the surface's friction, default 0)."""
-    spec = PATHS[path_name]
-
     def build(controller: str, mu: float = SURFACE_MU) -> Setup:
-        mu = float(mu)
+        spec, mu = path_spec(path_name), float(mu)
         system = scenario_system(spec, mu)
         ctrl, _ = make_controller(system, spec, controller, mu)
         # the independent certificate (Eq. 37 from MuJoCo's matrices; frictionless only): the RNS controllers
@@ -289,4 +311,9 @@ SCENARIOS = [
              metrics, figures, "S5: the same task starting with the arm stretched to 99.5 % of its reach",
              {"path_error_rms_mm": "reported", "force_error_rms_N": "reported",
               "jacobian_sigma_min_m": "reported: distance to the singularity", **_KEYS_REPORTED}),
+    Scenario("endlink-osf-singular-end", ROBOT, CONTROLLERS, DURATION, QUICK_DURATION, _builder("singular-end"),
+             metrics, figures, "S5: the near-singular semicircle run backward, the hand coming to rest with the arm "
+             "stretched (p4 at 99.91 % of its reach): Fig. 10's setting",
+             {"path_error_rms_mm": "<= 1 mm (qp, osf)", "joint_speed_peak_rad_s": "osf >= 2 x qp (full run)",
+              "joint_speed_after_path_rad_s": "osf >= 10 x qp (full run)", "a1_excursion_rad": _KEYS_REPORTED["a1_excursion_rad"]}),
 ]

@@ -28,8 +28,6 @@ near a singularity. Marked slow: four 4 s runs, ~35 s of CPU.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -42,14 +40,9 @@ TAU_STATIC = 2 * S.F_REF * 1.10  # N·m: the 5 N press at the hand's full reach,
 
 
 def arrive(shift: float) -> S.PathSpec:
-    """The near-singular semicircle run backward, its cylinder moved out by ``shift`` [m] along p4's end direction."""
-    base = S.PATHS["near-singular"]
-    system = S.scenario_system(base)
-    st = S.initial_state(system, base)
-    p4 = system.dynamics(st.q, st.v).frame_placement(S.LINK_A).translation[[0, 2]]
-    c = np.asarray(base.center) + shift * p4 / np.linalg.norm(p4)
-    return dataclasses.replace(base, name=f"arrive+{shift * 1e3:g}mm", center=(float(c[0]), float(c[1])),
-                               psi0=base.psi1, psi1=base.psi0, description="near-singular run backward")
+    """The near-singular semicircle run backward, its cylinder moved out by ``shift`` [m] (the scenario
+    endlink-osf-singular-end is shift ARRIVE_SHIFT = 4 mm)."""
+    return S.arriving(S.PATHS["near-singular"], shift)
 
 
 def run(spec: S.PathSpec, controller: str) -> dict:

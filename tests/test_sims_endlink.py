@@ -180,15 +180,14 @@ def test_qp_slides_the_hand_round_the_cylinder_pressing_5_N(short_runs):
     assert m["qp_vs_closed_form_max"] < 1e-8
 
 
-def test_osf_tracks_equally_but_moves_the_shoulder(short_runs):
-    qp, osf = short_runs["qp"].metrics, short_runs["osf"].metrics
-    print(f"\nosf: path error rms {osf['path_error_rms_mm']:.4f} mm, force error rms {osf['force_error_rms_N']:.4f} N, "
-          f"a1 moved {osf['a1_excursion_rad']:.2e} rad (qp {qp['a1_excursion_rad']:.2e})")
+def test_osf_tracks_equally(short_runs):
+    """Equal end-link performance (the paper's claim): OSF within the same targets. (That OSF moves the shoulder
+    and the RNS controllers do not is true by construction here, ker M_Am = span(e_a1); the comparison that
+    could fail, Fig. 10's, is endlink-osf-singular-end's: tests/test_targets.py, tests/test_endlink_fig10.py.)"""
+    osf = short_runs["osf"].metrics
+    print(f"\nosf: path error rms {osf['path_error_rms_mm']:.4f} mm, force error rms {osf['force_error_rms_N']:.4f} N")
     assert osf["nan_ticks"] == 0
-    # equal end-link performance (the paper's claim): both within the issue's targets
     assert osf["path_error_rms_mm"] <= 1.0 and osf["force_error_rms_N"] <= 0.5
-    # the dynamically consistent inverse spreads the motion over all actuated joints, the shoulder included
-    assert osf["a1_excursion_rad"] > 5 * qp["a1_excursion_rad"]
 
 
 def test_closed_form_controller_drives_mujoco_like_the_qp(inner):

@@ -242,6 +242,20 @@ def test_endlink_near_singular_meets_the_same_targets(full, key, target):
     assert m[key] <= target
 
 
+def test_endlink_singular_end_osf_reconfigures_the_arm(full):
+    """Fig. 10 (scenario endlink-osf-singular-end: the hand comes to rest with p4 at 99.91 % of the reach):
+    both controllers track within 1 mm rms, but OSF's peak joint speed is >= 2x the end-link RNS one and its
+    self-motion once the hand has stopped >= 10x (tests/test_endlink_fig10.py measured 3.4x and 880x on the
+    same path: the factors are the claim's, about half of those)."""
+    qp, osf = full("endlink-osf-singular-end", "qp"), full("endlink-osf-singular-end", "osf")
+    _healthy(qp)
+    print(f"singular end: joint speed peak qp {qp['joint_speed_peak_rad_s']:.3f}, osf {osf['joint_speed_peak_rad_s']:.3f} "
+          f"rad/s; after the path qp {qp['joint_speed_after_path_rad_s']:.4f}, osf {osf['joint_speed_after_path_rad_s']:.4f}")
+    assert qp["path_error_rms_mm"] <= 1.0 and osf["path_error_rms_mm"] <= 1.0
+    assert osf["joint_speed_peak_rad_s"] >= 2.0 * qp["joint_speed_peak_rad_s"]
+    assert osf["joint_speed_after_path_rad_s"] >= 10.0 * qp["joint_speed_after_path_rad_s"]
+
+
 # ---- S6 balance (sims/balance.py) ------------------------------------------------------------------------
 BISECT_RES = 24.0 / 2 ** 6  # N: the bisection brackets each threshold within this (balance.BISECT_*)
 
@@ -312,7 +326,7 @@ def test_cleaning_force_error_within_half_a_newton(full, name):
 # ---- the certificate, every scenario -------------------------------------------------------------------------
 # named, not list(SCENARIOS): a scenario added later brings its own full-length run (and its CI time) explicitly
 ALL = ["space-arm7", "space-ets7", "space-attitude", "flexible-base", "macro-mini", "upper-body", "upper-body-torso",
-       "endlink-osf", "endlink-osf-near-singular", "balance-sagittal", "balance-frontal", "balance-frontal-liftleg",
+       "endlink-osf", "endlink-osf-near-singular", "endlink-osf-singular-end", "balance-sagittal", "balance-frontal", "balance-frontal-liftleg",
        "cleaning", "cleaning-balance"]
 
 
