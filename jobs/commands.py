@@ -36,7 +36,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         only = [x.strip() for x in args.only.split(",") if x.strip()] if args.only else None
         try:
             return run_all(args.out or "results", quick=args.quick, scenarios=only, progress=not args.no_progress,
-                           workers=args.workers, model_error=error)
+                           workers=args.workers, model_error=error,
+                           model_error_study=False if args.no_model_error_study else None)
         except ValueError as exc:
             print(f"rnsqp run all: {exc}", file=sys.stderr)
             return 2
@@ -88,6 +89,8 @@ def register(subparsers) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="NAME only: a bisection's trials on this dask.distributed "
                    "scheduler, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-model-error-study", action="store_true",
+                   help="`all` on full length: skip the model-error study (each headline at 0, 2, 5, 10 %%)")
     p.add_argument("--model-error", type=float, default=None, metavar="P",
                    help="the controller plans with masses, CoMs and inertias off by up to P %% (MuJoCo keeps the file's)")
     p.add_argument("--seed", type=int, default=None, help="the model error's random draw (default 0)")

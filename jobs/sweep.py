@@ -44,13 +44,19 @@ AXES = ("scenario", "controller", "duration", "model_error", "seed")  # model_er
 
 
 def read_spec(path: str | Path) -> dict:
-    """The spec as a dict, checked: unknown keys, scenarios, controllers and parameters are errors naming them."""
-    from rnsqp.sims.registry import SCENARIOS  # here, not at import: every `rnsqp` command registers this module
+    """The spec file as a dict, checked (:func:`check_spec`)."""
     path = Path(path)
     try:
         doc = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ValueError(f"{path}: cannot read the sweep spec ({exc})") from exc
+    return check_spec(doc, str(path))
+
+
+def check_spec(doc: dict, path: str = "sweep spec") -> dict:
+    """A spec (the TOML's tables as a dict) checked: unknown keys, scenarios, controllers and parameters are
+    errors naming them and ``path`` (where the spec comes from)."""
+    from rnsqp.sims.registry import SCENARIOS  # here, not at import: every `rnsqp` command registers this module
     for k in doc:
         if k not in ("grid", "output"):
             raise ValueError(f"{path}: unknown table [{k}] (have [grid], [output])")
@@ -150,11 +156,18 @@ def run_sweep(spec_path: str | Path, out: str | Path | None = None, workers: int
 
     Returns (exit code, path of the table): 0 when every point ran, 1 when a point failed twice.
     """
+    spec = read_spec(spec_path)
+    out = Path(out) if out else Path(spec_path).with_suffix("").parent / (Path(spec_path).stem + "-sweep")
+    return run_grid(spec, out, workers, scheduler, progress, fmt)
+
+
+def run_grid(spec: dict, out: str | Path, workers: int = 2, scheduler: str | None = None, progress: bool = True,
+             fmt: str = "csv") -> tuple[int, Path]:
+    """:func:`run_sweep` for a checked spec (:func:`check_spec`) into ``out``."""
     if fmt not in ("csv", "parquet"):
         raise ValueError(f"table format must be csv or parquet, got {fmt!r}")
-    spec = read_spec(spec_path)
     pts = points(spec)
-    out = Path(out) if out else Path(spec_path).with_suffix("").parent / (Path(spec_path).stem + "-sweep")
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     results: dict[str, dict] = {}
     for p in pts:

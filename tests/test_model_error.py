@@ -83,3 +83,27 @@ def test_a_sweep_has_model_error_and_seed_axes(tmp_path):
     spec.write_text('[grid]\nscenario = ["space-arm7"]\nmodel_error = [150]\n')
     with pytest.raises(ValueError, match="model_error"):
         sweep.read_spec(spec)
+
+
+def test_the_main_jobs_model_error_study_reports_what_its_runs_measured(tmp_path):
+    """The full-length job's study (jobs/model_error_study.py): each table cell is the headline metric of the run
+    at that error, a run made with the same model error directly gives the same number (deterministic runs), the
+    reaction leaks with the error (space-arm7's base rotation at 5 % > 10x the exact model's: measured 9.9e-6 vs
+    3.5e-8 deg), and report.html shows the table; a quick job's report says the study did not run."""
+    from rnsqp.jobs.claims import format_value
+    from rnsqp.jobs.html import write_report
+    from rnsqp.jobs.model_error_study import run_study, table
+    from rnsqp.jobs.runall import run_one
+
+    assert run_study(tmp_path, ["space-arm7"], workers=1, progress=False, errors=(0.0, 5.0)) == 0
+    (row,) = table(tmp_path, ["space-arm7"], errors=(0.0, 5.0))
+    assert (row.metric, row.controller) == ("base_attitude_max_deg", "qp")
+    direct = run_one("space-arm7", "qp", tmp_path / "direct", duration=SCENARIOS["space-arm7"].quick_duration_s,
+                     render=False, model_error=(5.0, 0))
+    assert row.values[5.0] == direct["base_attitude_max_deg"]
+    assert row.values[5.0] > 10 * row.values[0.0] and row.bad_ticks[5.0] == (0, 0)
+    page = write_report(tmp_path, quick=False).read_text()
+    assert "model-error-table" in page and f"<td>{format_value(row.values[5.0])}</td>" in page
+    quick = tmp_path / "quick"
+    quick.mkdir()
+    assert "Not run" in write_report(quick, quick=True).read_text()
