@@ -4,8 +4,9 @@
 this process) or, when ``scheduler`` names one, on a Dask distributed cluster; the pool lives as long as the
 ``with`` block, so the workers' imports and caches (e.g. a scenario's settled stance) are paid once.
 :class:`TrialPool` is an :class:`~rnsqp.sim.bisection.TrialRunner` on an executor: a bisection round's pushes
-run at once, ``width`` = the workers (a Dask cluster's threads); a trial that fails is run once more, and a
-trial that fails twice stops the search with an error naming the push (a bisection cannot skip a push).
+run at once, ``width`` = the workers (a Dask cluster's threads), each outcome handed back as it finishes (the
+bisection saves it then: :mod:`rnsqp.sim.trialstore`); a trial that fails is run once more, and a trial that
+fails twice stops the search with an error naming the push (a bisection cannot skip a push).
 """
 
 from __future__ import annotations
@@ -58,19 +59,45 @@ class Executor:
             self._client = Client(self.scheduler)
         return self._client
 
-    def map(self, fn: Callable, items: Sequence, *args) -> list:
+    def map(self, fn: Callable, items: Sequence, *args, done: Callable[[int, Any], None] | None = None) -> list:
+        """The results in order; ``done(i, result)``, when given, is called here as each call ``i`` finishes
+        (in the order they finish)."""
         if not items:
             return []
+        results: list[Any] = [None] * len(items)
         if self.scheduler:
+            from dask.distributed import as_completed
+
             client = self._dask()
-            return client.gather(client.map(fn, list(items), *[[a] * len(items) for a in args], pure=False))
+            futures = client.map(fn, list(items), *[[a] * len(items) for a in args], pure=False)
+            if done is None:
+                return client.gather(futures)
+            index = {f.key: i for i, f in enumerate(futures)}
+            for f in as_completed(futures):
+                i = index[f.key]
+                results[i] = f.result()
+                done(i, results[i])
+            return results
         if self.workers <= 1:
-            return [fn(x, *args) for x in items]
+            for i, x in enumerate(items):
+                results[i] = fn(x, *args)
+                if done is not None:
+                    done(i, results[i])
+            return results
         if self._pool is None:
             from concurrent.futures import ProcessPoolExecutor
 
             self._pool = ProcessPoolExecutor(max_workers=self.workers)
-        return list(self._pool.map(fn, items, *[[a] * len(items) for a in args]))
+        if done is None:
+            return list(self._pool.map(fn, items, *[[a] * len(items) for a in args]))
+        from concurrent.futures import as_completed as finished
+
+        futures = {self._pool.submit(fn, x, *args): i for i, x in enumerate(items)}
+        for f in finished(futures):
+            i = futures[f]
+            results[i] = f.result()
+            done(i, results[i])
+        return results
 
 
 def _run_trial(push: float, trial: Callable[[float], Any], error: tuple[float, int] | None) -> dict:
@@ -90,9 +117,11 @@ class TrialPool(Executor):
     """A :class:`~rnsqp.sim.bisection.TrialRunner` on the sweep's executor (a bisection's pushes at once).
 
     The controller's model error active when :meth:`map` is called (:func:`rnsqp.model_error`) is set in the
-    workers too; one pool serves runs with one model error (the workers cache what a scenario settles)."""
+    workers too (what a worker caches, e.g. a scenario's settled stance, is keyed by it)."""
 
-    def map(self, trial: Callable[[float], Any], pushes: Sequence[float], *args) -> list:
+    def map(self, trial: Callable[[float], Any], pushes: Sequence[float], *args,
+            done: Callable[[int, Any], None] | None = None) -> list:
+        """The outcomes of ``trial`` at ``pushes``, in order; ``done(i, outcome)`` here as each one finishes."""
         if args:
             raise TypeError("TrialPool.map(trial, pushes) takes no further arguments")
         from rnsqp.model_error import active
@@ -103,9 +132,15 @@ class TrialPool(Executor):
         results: list[Any] = [None] * len(pushes)
         failed: dict[int, dict] = {}
         for attempt in (1, 2):  # a failing trial is run once more
-            res = super().map(_run_trial, [pushes[i] for i in todo], trial, error)
+            batch = list(todo)
+
+            def finished(k: int, r: dict) -> None:  # as each trial of the batch ends
+                if r["ok"] and done is not None:
+                    done(batch[k], r["outcome"])
+
+            res = super().map(_run_trial, [pushes[i] for i in batch], trial, error, done=finished)
             retry = []
-            for i, r in zip(todo, res):
+            for i, r in zip(batch, res):
                 if r["ok"]:
                     results[i] = r["outcome"]
                 else:

@@ -21,6 +21,7 @@ import numpy as np
 import rnsqp
 from rnsqp.sim.bisection import TrialRunner
 from rnsqp.sim.record import json_safe
+from rnsqp.sim.trialstore import TRIALS_FILE
 
 from .claims import CLAIMS
 from .executor import TrialPool
@@ -81,7 +82,7 @@ def run_one(name: str, controller: str, out: Path, quick: bool = True, duration:
     t0 = time.perf_counter()
     with rnsqp.model_error(*model_error) if model_error else contextlib.nullcontext():
         run = scen.run(controller=controller, duration=duration, out=None, progress=progress,
-                       trial_runner=trial_runner, **params)
+                       trial_runner=trial_runner, trials_file=Path(out) / TRIALS_FILE, **params)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     metrics = dict(run.metrics)

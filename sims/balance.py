@@ -31,7 +31,7 @@ from rnsqp.tasks import EndLinkMotion, PlanarContact, Posture
 from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .balance_figures import plot_snapshots, plot_timeseries
-from .balance_monitors import BoxSoleMonitor, PushTrials, finite
+from .balance_monitors import BoxSoleMonitor, PushTrials, finite, model_error_key
 from .scenario import Scenario, Setup
 
 CONTROLLERS = ("qp", "closed-form", "none")
@@ -196,17 +196,25 @@ def make_controller(plant: Plant, controller: str, system: System | None = None,
 
 
 # ---- runs --------------------------------------------------------------------------------------------
-_SETTLED: dict[str, State] = {}
+_SETTLED: dict[tuple, State] = {}
+
+
+def settle_key(plant: Plant) -> tuple:
+    """Everything the settled stance depends on: the robot, its soles (the contacts), the settling time and gains,
+    and the controller's model error (the stiff posture control plans with it, so the stance it settles in moves)."""
+    return plant.robot, plant.soles, SETTLE_S, STIFF_KP, STIFF_KD, model_error_key()
 
 
 def settled_state(plant: Plant) -> State:
-    """The home stance after SETTLE_S of stiff posture control (the soft contact sunk in), time reset to 0."""
-    if plant.robot not in _SETTLED:
+    """The home stance after SETTLE_S of stiff posture control (the soft contact sunk in), time reset to 0; one
+    settling per :func:`settle_key` in a process."""
+    key = settle_key(plant)
+    if key not in _SETTLED:
         system = rnsqp.load(plant.robot)
         stiff = Controller(system, Posture(kp=STIFF_KP, kd=STIFF_KD, name="posture"), contacts=sole_contacts(plant.soles))
         run = simulate(system, stiff, SETTLE_S, progress=False)
-        _SETTLED[plant.robot] = State(q=run.log["q"][-1].copy(), v=run.log["v"][-1].copy(), t=0.0)
-    s = _SETTLED[plant.robot]
+        _SETTLED[key] = State(q=run.log["q"][-1].copy(), v=run.log["v"][-1].copy(), t=0.0)
+    s = _SETTLED[key]
     return State(q=s.q.copy(), v=s.v.copy(), t=0.0)
 
 
@@ -223,6 +231,9 @@ class Outcome:
     fell_at_s: float | None = None
     joint_error_final_deg: float | None = None
     switches: list = field(default_factory=list)
+
+    def __post_init__(self):
+        self.switches = [tuple(s) for s in self.switches]  # (t [s], phase); a saved trial reads back lists
 
 
 def _outcome(push_N: float, run: Run | None, mon: BoxSoleMonitor) -> Outcome:
@@ -260,7 +271,10 @@ def full_duration() -> float:
 def trials(plant: Plant) -> PushTrials:
     """The push trials of ``plant``'s scenario: ``.run(controller, push_N, ...)`` -> (run, :class:`Outcome`), and
     the bisection over the push in [0, BISECT_HI_N] N."""
-    return PushTrials(plant.scenario, partial(build_push, plant), _outcome, full_duration(), BISECT_HI_N, BISECT_ITERS)
+    key = {"push_site": plant.push_site, "push_direction": list(plant.push_dir), "push_t0_s": PUSH_T0,
+           "push_duration_s": PUSH_DURATION, "push_ramp_s": PUSH_RAMP, "tilt_limit_deg": TILT_LIMIT_DEG}
+    return PushTrials(plant.scenario, partial(build_push, plant), _outcome, full_duration(), BISECT_HI_N, BISECT_ITERS,
+                      outcome_type=Outcome, key=key)
 
 
 def metrics(run: Run, setup: Setup) -> dict:
@@ -304,7 +318,8 @@ def metrics(run: Run, setup: Setup) -> dict:
         m["max_push_survived_N"] = None  # bisection: full-length runs only (rnsqp run without --duration)
         return m
     bisection, outcomes = trials(plant).bisection(run.controller_name, setup.progress, (
-        "push_N", "survived", "foot_tilt_max_deg", "cop_margin_min_m", "recovered"), setup.trial_runner)
+        "push_N", "survived", "foot_tilt_max_deg", "cop_margin_min_m", "recovered"), setup.trial_runner,
+        setup.trials_file)
     m.update(bisection)
     best = [o for o in outcomes if o.survived and o.push_N == bisection["max_push_survived_N"]]
     if best:

@@ -10,14 +10,16 @@ Definitions: docs/systems/S6-balance.md.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, field, is_dataclass
 from functools import partial
-from typing import Any, Callable, Sequence
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from rnsqp.laws.balance import Fell
 from rnsqp.sim.bisection import TrialRunner, bisect_push
+from rnsqp.sim.trialstore import TrialStore
 from rnsqp.sim.record import Run
 from rnsqp.sim.disturbance import SitePush
 from rnsqp.sim.probes import (CopWindow, box_corners, centre_of_pressure, hull, normal_loads, polygon_margin,
@@ -143,12 +145,24 @@ def finite(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
+def model_error_key() -> tuple[float, int] | None:
+    """The active controller-model error as (percent, seed) (:func:`rnsqp.model_error`), None without one: part
+    of the key of anything cached or saved that the controller's model changes (a settled stance, a trial)."""
+    from rnsqp.model_error import active
+
+    spec = active()
+    return None if spec is None else (spec.percent, spec.seed)
+
+
 @dataclass(frozen=True)
 class PushTrials:
     """The push trials of a balance scenario: one run at a push, and the bisection over the push.
 
     ``build(controller, push_N, abort)``: the run's :class:`Setup`, its ``context`` the monitor; ``outcome(push_N, run, monitor)``: what the run did (``run`` None: it aborted, :class:`Fell`);
     ``duration`` [s]: the full-length run; the bisection tries ``iters`` pushes in [0, ``hi``] [N].
+    ``outcome_type``: the outcome's dataclass (a saved trial is read back as one); ``key``: what else determines
+    a trial's outcome besides the scenario, controller, duration, push and model error (the push's direction,
+    where it acts, its profile, the fall rule), for the saved trials' key.
     """
 
     label: str
@@ -157,6 +171,8 @@ class PushTrials:
     duration: float
     hi: float
     iters: int
+    outcome_type: type | None = None
+    key: Mapping[str, Any] = field(default_factory=dict)
 
     def run(self, controller: str, push_N: float, duration: float | None = None, progress: bool = False,
             log_every: int = 1, abort: bool = False) -> tuple[Run | None, Any]:
@@ -173,17 +189,33 @@ class PushTrials:
         method: a runner may send it to worker processes)."""
         return self.run(controller, push_N, log_every=1000, abort=True)[1]
 
-    def max_survived(self, controller: str, progress: bool = False,
-                     runner: TrialRunner | None = None) -> tuple[float, float, list]:
+    def trial_key(self, controller: str) -> dict:
+        """Everything that determines a trial of ``controller`` but its push (the saved trials' key): scenario,
+        controller, duration [s], the model error active now (percent, seed; None: none), and :attr:`key`."""
+        error = model_error_key()
+        return {"scenario": self.label, "controller": controller, "duration_s": float(self.duration),
+                "model_error_pct": None if error is None else error[0],
+                "model_error_seed": None if error is None else error[1], "abort": True, **self.key}
+
+    def store(self, controller: str, path: str | Path) -> TrialStore:
+        """The saved trials of ``controller``'s bisection in the JSON-lines file ``path`` (see :meth:`trial_key`)."""
+        if self.outcome_type is None or not is_dataclass(self.outcome_type):
+            raise TypeError(f"{self.label}: saving trials needs PushTrials.outcome_type, the outcome's dataclass")
+        return TrialStore(path, self.trial_key(controller), asdict, lambda d: self.outcome_type(**d))
+
+    def max_survived(self, controller: str, progress: bool = False, runner: TrialRunner | None = None,
+                     trials_file: str | Path | None = None) -> tuple[float, float, list]:
         """The bisection over the push (aborted trials, ``runner.width`` at once; None: one after the other here):
-        (largest survived, smallest fallen [N], the outcomes)."""
+        (largest survived, smallest fallen [N], the outcomes). ``trials_file``: each trial saved there as it
+        finishes, and the trials saved there with the same key read back instead of run (the search resumes)."""
+        store = None if trials_file is None else self.store(controller, trials_file)
         return bisect_push(partial(self.trial, controller), self.hi, self.iters, f"{self.label}/{controller}",
-                           progress, runner)
+                           progress, runner, store)
 
     def bisection(self, controller: str, progress: bool = False, fields: Sequence[str] | None = None,
-                  runner: TrialRunner | None = None) -> tuple[dict, list]:
+                  runner: TrialRunner | None = None, trials_file: str | Path | None = None) -> tuple[dict, list]:
         """The bisection's metrics (``max_push_survived_N``, ``max_push_fell_N``, ``bisection``: each trial's
         outcome, its ``fields`` or all) and the outcomes."""
-        lo, hi, trials = self.max_survived(controller, progress, runner)
+        lo, hi, trials = self.max_survived(controller, progress, runner, trials_file)
         rows = [dict(vars(o)) if fields is None else {k: getattr(o, k) for k in fields} for o in trials]
         return {"max_push_survived_N": lo, "max_push_fell_N": hi, "bisection": rows}, trials

@@ -19,6 +19,7 @@ from typing import Any, Callable, Sequence
 from rnsqp.sim.bisection import TrialRunner
 from rnsqp.sim.loop import simulate
 from rnsqp.sim.record import Run
+from rnsqp.sim.trialstore import TRIALS_FILE
 from rnsqp.system import State, System
 
 
@@ -42,6 +43,8 @@ class Setup:
         trial_runner: set by :meth:`Scenario.run`: what runs the further closed loops a scenario's ``metrics``
             make (a push bisection's trials, :class:`rnsqp.sim.bisection.TrialRunner`); None: one after the
             other in this process.
+        trials_file: set by :meth:`Scenario.run`: where the trials of a full-length run's push bisection are saved
+            as they finish and read back when the run is made again (:mod:`rnsqp.sim.trialstore`); None: not saved.
         certificates: per-run checks that see every tick (``reset()``, ``on_tick(t, state, command, data)``,
             ``metrics() -> dict``), e.g. :class:`rnsqp.sim.mujoco_reference.ReferenceCertificate`; their
             metrics join the run's in :meth:`Scenario.run`.
@@ -58,6 +61,7 @@ class Setup:
     full_length: bool = False
     progress: bool = False
     trial_runner: TrialRunner | None = None
+    trials_file: Path | None = None
     certificates: Sequence[Any] = ()
 
     def simulate(self, controller: str, duration: float, progress: bool = False, log_every: int = 1) -> Run:
@@ -110,9 +114,11 @@ class Scenario:
         return tuple(p for p in inspect.signature(self.build).parameters if p != "controller")
 
     def run(self, controller: str = "qp", duration: float | None = None, out: str | Path | None = None,
-            progress: bool = True, trial_runner: TrialRunner | None = None, **params) -> Run:
+            progress: bool = True, trial_runner: TrialRunner | None = None, trials_file: str | Path | None = None,
+            **params) -> Run:
         """Simulate one controller; with ``out``: save metrics.json, log.npz, the signal plots and the figures.
-        ``trial_runner``: runs the trials the metrics make (see :attr:`Setup.trial_runner`)."""
+        ``trial_runner``: runs the trials the metrics make (see :attr:`Setup.trial_runner`); ``trials_file``: where
+        they are saved and resumed from (default with ``out``: ``out/trials.jsonl``; see :attr:`Setup.trials_file`)."""
         if controller not in self.controllers:
             raise ValueError(f"scenario {self.name!r}: controller must be one of {self.controllers}, got {controller!r}")
         unknown = set(params) - set(self.parameters)
@@ -120,6 +126,9 @@ class Scenario:
             raise ValueError(f"scenario {self.name!r} takes no parameter {sorted(unknown)} (takes: {list(self.parameters)})")
         setup = self.build(controller, **params)
         setup.full_length, setup.progress, setup.trial_runner = duration is None, progress, trial_runner
+        if trials_file is None and out is not None:
+            trials_file = Path(out) / TRIALS_FILE
+        setup.trials_file = None if trials_file is None else Path(trials_file)
         run = setup.simulate(controller, self.duration_s if duration is None else duration, progress)
         if self.metrics is not None:
             run.metrics.update(self.metrics(run, setup))

@@ -28,7 +28,7 @@ from rnsqp.tasks import CenterOfMass, EndLinkMotion, PlanarContact, Posture
 from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .balance import GIVE_UP_DEG, PUSH_DURATION, PUSH_RAMP, PUSH_T0, SETTLE_S, TILT_LIMIT_DEG, full_duration, push_profile
-from .balance_monitors import MeshFootMonitor, PushTrials, finite
+from .balance_monitors import MeshFootMonitor, PushTrials, finite, model_error_key
 from .scenario import Scenario, Setup
 
 CONTROLLERS = ("qp", "none")
@@ -158,16 +158,24 @@ def make_controller(controller: str, system: System | None = None, sole: tuple[f
 
 
 # ---- runs ---------------------------------------------------------------------------------------------
-_SETTLED: list[State] = []
+_SETTLED: dict[tuple, State] = {}
+
+
+def settle_key() -> tuple:
+    """Everything the settled stance depends on: the robot, the physics step, the settling time, and the
+    controller's model error (``none`` plans its gravity compensation with it, so the stance it settles in moves)."""
+    return ROBOT, DT, SETTLE_S, model_error_key()
 
 
 def settled_state() -> State:
-    """half_sitting after SETTLE_S of ``none`` from the home key (the soft contact sunk in), time reset to 0."""
-    if not _SETTLED:
+    """half_sitting after SETTLE_S of ``none`` from the home key (the soft contact sunk in), time reset to 0; one
+    settling per :func:`settle_key` in a process."""
+    key = settle_key()
+    if key not in _SETTLED:
         system = load_talos()
         run = simulate(system, make_controller("none", system).ctrl, SETTLE_S, progress=False)
-        _SETTLED.append(State(q=run.log["q"][-1].copy(), v=run.log["v"][-1].copy(), t=0.0))
-    s = _SETTLED[0]
+        _SETTLED[key] = State(q=run.log["q"][-1].copy(), v=run.log["v"][-1].copy(), t=0.0)
+    s = _SETTLED[key]
     return State(q=s.q.copy(), v=s.v.copy(), t=0.0)
 
 
@@ -218,7 +226,11 @@ def build_push(controller: str, push_N: float, abort: bool = False) -> Setup:
 
 
 # ``TRIALS.run(controller, push_N, ...)`` -> (run, Outcome); the bisection over the push in [0, BISECT_HI_N] N
-TRIALS = PushTrials("talos-balance", build_push, _outcome, full_duration(), BISECT_HI_N, BISECT_ITERS)
+TRIALS = PushTrials("talos-balance", build_push, _outcome, full_duration(), BISECT_HI_N, BISECT_ITERS,
+                    outcome_type=Outcome,
+                    key={"push_body": PUSH_BODY, "push_direction": list(PUSH_DIR), "push_t0_s": PUSH_T0,
+                         "push_duration_s": PUSH_DURATION, "push_ramp_s": PUSH_RAMP, "tilt_limit_deg": TILT_LIMIT_DEG,
+                         "dt_s": DT})
 
 
 # ---- scenarios ------------------------------------------------------------------------------------------
@@ -240,7 +252,8 @@ def metrics_pushed(run: Run, setup: Setup) -> dict:
     """:func:`metrics`; full length: + the bisection over the push."""
     m = metrics(run, setup)
     if setup.full_length:
-        m.update(TRIALS.bisection(run.controller_name, setup.progress, runner=setup.trial_runner)[0])
+        m.update(TRIALS.bisection(run.controller_name, setup.progress, runner=setup.trial_runner,
+                                  trials_file=setup.trials_file)[0])
     return m
 
 

@@ -58,6 +58,22 @@ def test_resume_runs_nothing_again(local_sweep, monkeypatch):
     assert code == 0 and calls == [] and _rows(again) == _rows(csv_path)
 
 
+def test_an_interrupted_sweep_runs_only_the_points_not_finished(local_sweep, tmp_path, monkeypatch):
+    # a sweep stopped after 3 of its 4 points (the 4th's metrics.json never written): run again into the same
+    # folder it runs that point alone, and the table equals the uninterrupted one (deterministic runs)
+    import shutil
+
+    _, csv_path, spec = local_sweep
+    out = tmp_path / "out"
+    shutil.copytree(csv_path.parent, out)
+    missing = sweep.points(sweep.read_spec(spec))[3]
+    (out / "points" / sweep.point_id(missing) / "metrics.json").unlink()
+    calls, real = [], sweep.run_point
+    monkeypatch.setattr(sweep, "run_point", lambda p, o: calls.append(p) or real(p, o))
+    code, again = sweep.run_sweep(spec, out, workers=1, progress=False)
+    assert code == 0 and calls == [missing] and _rows(again) == _rows(csv_path)
+
+
 def test_dask_local_cluster_gives_the_local_results(local_sweep, tmp_path):
     distributed = pytest.importorskip("distributed")
     _, csv_path, spec = local_sweep

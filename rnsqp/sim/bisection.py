@@ -9,6 +9,12 @@ round cuts the bracket ~k + 1 times (2 workers: 4 rounds of 2 instead of 6 round
 end on a bracket one grid step wide (``hi / 2**iters``, the resolution), so when survival is monotone in the
 push the bracket is the same whatever the width. Each trial is a whole closed-loop run, so a search is a long
 run: with ``progress`` every round's pushes, their verdicts and the new bracket go to stderr.
+
+With a :class:`~rnsqp.sim.trialstore.TrialStore` each trial is saved as it finishes, and a trial the store
+already holds (same key, same push) is read back instead of run: an interrupted search, run again on the same
+store, walks the same rounds and runs only the trials it had not finished (the progress line marks the others
+``(resumed)``). A trial that raises is reported on stderr and run once more; failing twice, it stops the search
+with an error naming its push (a bisection cannot skip a push) — the trials finished before stay saved.
 """
 
 from __future__ import annotations
@@ -16,20 +22,25 @@ from __future__ import annotations
 import sys
 from typing import Callable, Protocol, Sequence, TypeVar
 
+from .trialstore import TrialStore
+
 __all__ = ["TrialRunner", "InProcess", "bisect_push", "grid_candidates"]
 
 T = TypeVar("T")
 
 
 class TrialRunner(Protocol):
-    """Runs independent trials, up to ``width`` at once; ``map(trial, pushes)``: the outcomes, in order.
+    """Runs independent trials, up to ``width`` at once; ``map(trial, pushes, done)``: the outcomes, in order.
 
-    A runner that uses other processes needs ``trial`` picklable (a module-level function, a ``partial`` of one
-    or a bound method of a picklable object)."""
+    ``done(i, outcome)``, when given, is called in this process as each trial ``i`` finishes (so it can be saved
+    before the others end). A trial that raises is reported and run once more; failing twice, ``map`` raises
+    naming its push. A runner that uses other processes needs ``trial`` picklable (a module-level function, a
+    ``partial`` of one or a bound method of a picklable object)."""
 
     width: int
 
-    def map(self, trial: Callable[[float], T], pushes: Sequence[float]) -> list[T]: ...
+    def map(self, trial: Callable[[float], T], pushes: Sequence[float],
+            done: Callable[[int, T], None] | None = None) -> list[T]: ...
 
 
 class InProcess:
@@ -37,8 +48,23 @@ class InProcess:
 
     width = 1
 
-    def map(self, trial: Callable[[float], T], pushes: Sequence[float]) -> list[T]:
-        return [trial(p) for p in pushes]
+    def map(self, trial: Callable[[float], T], pushes: Sequence[float],
+            done: Callable[[int, T], None] | None = None) -> list[T]:
+        out = []
+        for i, p in enumerate(pushes):
+            for attempt in (1, 2):  # a failing trial is run once more
+                try:
+                    oc = trial(p)
+                    break
+                except Exception as exc:
+                    why = f"{type(exc).__name__}: {exc}"
+                    sys.stderr.write(f"trial at push {p:.3f} N failed (attempt {attempt}): {why}\n")
+                    if attempt == 2:
+                        raise RuntimeError(f"the trial at push {p:.3f} N failed twice: {why}") from exc
+            if done is not None:
+                done(i, oc)
+            out.append(oc)
+        return out
 
 
 def grid_candidates(a: int, b: int, k: int) -> list[int]:
@@ -51,35 +77,54 @@ def grid_candidates(a: int, b: int, k: int) -> list[int]:
 
 
 def bisect_push(trial: Callable[[float], T], hi: float, iters: int, label: str = "", progress: bool = False,
-                runner: TrialRunner | None = None) -> tuple[float, float, list[T]]:
+                runner: TrialRunner | None = None, store: TrialStore[T] | None = None) -> tuple[float, float, list[T]]:
     """The search over the push magnitude [N] in [0, ``hi``]: (largest survived, smallest fallen, the trials).
 
     ``trial(P)`` runs one push of ``P`` [N] and returns an outcome with ``.survived``; the pushes tried are grid
     points ``hi * j / 2**iters`` (resolution ``hi / 2**iters``), ``runner.width`` per round (default
     :class:`InProcess`: one, the plain bisection's midpoints). The trials are returned round by round, each
-    round's in increasing push. ``label`` names the search in the progress lines.
+    round's in increasing push. ``label`` names the search in the progress lines. ``store``: the trials saved
+    as they finish, and those it already holds read back instead of run (the search resumes).
     """
     if iters < 1 or not hi > 0:
         raise ValueError(f"bisect_push {label!r}: needs iters >= 1 and hi > 0 N, got iters={iters}, hi={hi}")
     runner = runner or InProcess()
     width = max(1, int(runner.width))
     n = 2 ** iters
-    a, b, trials, rnd = 0, n, [], 0
+    a, b, trials, rnd, n_run = 0, n, [], 0, 0
     while b - a > 1:
         rnd += 1
         idx = grid_candidates(a, b, width)
         pushes = [hi * j / n for j in idx]
-        outcomes = runner.map(trial, pushes)
-        if len(outcomes) != len(pushes):
-            raise RuntimeError(f"bisect_push {label!r}: the runner returned {len(outcomes)} outcomes for "
-                               f"{len(pushes)} pushes")
+        outcomes = [None if store is None else store.get(p) for p in pushes]
+        resumed = [oc is not None for oc in outcomes]
+        todo = [k for k, oc in enumerate(outcomes) if oc is None]
+        if todo:
+            batch, saved = [pushes[k] for k in todo], set()
+
+            def save(i: int, oc: T) -> None:  # as each trial finishes
+                store.put(batch[i], oc)
+                saved.add(i)
+
+            ran = runner.map(trial, batch) if store is None else runner.map(trial, batch, done=save)
+            if len(ran) != len(todo):
+                raise RuntimeError(f"bisect_push {label!r}: the runner returned {len(ran)} outcomes for "
+                                   f"{len(todo)} pushes")
+            for i, (k, oc) in enumerate(zip(todo, ran)):
+                outcomes[k] = oc
+                if store is not None and i not in saved:  # a runner that did not call done
+                    save(i, oc)
+        n_run += len(todo)
         trials.extend(outcomes)
         survived = [j for j, oc in zip(idx, outcomes) if oc.survived]
         if survived:  # the largest survived, and the next push tried above it (or the old upper end)
             a = max(survived)
         b = min([j for j in idx if j > a] + [b])
         if progress:
-            verdicts = ", ".join(f"{p:.3f} N {'survived' if oc.survived else 'fell'}" for p, oc in zip(pushes, outcomes))
+            verdicts = ", ".join(f"{p:.3f} N {'survived' if oc.survived else 'fell'}{' (resumed)' if r else ''}"
+                                 for p, oc, r in zip(pushes, outcomes, resumed))
             sys.stderr.write(f"  {label}: round {rnd}: {verdicts} -> [{hi * a / n:.3f}, {hi * b / n:.3f}] N\n")
             sys.stderr.flush()
+    if progress and store is not None:
+        sys.stderr.write(f"  {label}: {len(trials) - n_run} of {len(trials)} trials resumed from {store.path}\n")
     return hi * a / n, hi * b / n, trials
