@@ -274,7 +274,7 @@ def trials(plant: Plant) -> PushTrials:
     key = {"push_site": plant.push_site, "push_direction": list(plant.push_dir), "push_t0_s": PUSH_T0,
            "push_duration_s": PUSH_DURATION, "push_ramp_s": PUSH_RAMP, "tilt_limit_deg": TILT_LIMIT_DEG}
     return PushTrials(plant.scenario, partial(build_push, plant), _outcome, full_duration(), BISECT_HI_N, BISECT_ITERS,
-                      outcome_type=Outcome, key=key)
+                      outcome_type=Outcome, robot=plant.robot, key=key)
 
 
 def metrics(run: Run, setup: Setup) -> dict:

@@ -9,9 +9,10 @@ Definitions: docs/systems/S6-balance.md.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import asdict, dataclass, field, is_dataclass
-from functools import partial
+from functools import lru_cache, partial
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -154,15 +155,38 @@ def model_error_key() -> tuple[float, int] | None:
     return None if spec is None else (spec.percent, spec.seed)
 
 
+@lru_cache(maxsize=None)
+def code_fingerprint(robot: str) -> str:
+    """What a trial's outcome may change with beyond its key, as 12 hex digits of a SHA-1: every ``.py`` of
+    rnsqp's engine, tasks and sims, the robot's model file, and the MuJoCo and Pinocchio versions (a saved
+    trial is not reused after any of them changed)."""
+    import importlib.util
+
+    import mujoco
+    import pinocchio
+
+    from rnsqp.system import robot_path
+
+    h = hashlib.sha1(f"mujoco {mujoco.__version__} pinocchio {pinocchio.__version__}\n".encode())
+    for pkg in ("rnsqp", "rnsqp.tasks", "rnsqp.sims"):
+        for root in importlib.util.find_spec(pkg).submodule_search_locations:
+            for f in sorted(Path(root).rglob("*.py")):
+                h.update(f"{pkg}/{f.relative_to(root).as_posix()}\n".encode())
+                h.update(f.read_bytes())
+    h.update(robot_path(robot).read_bytes())
+    return h.hexdigest()[:12]
+
+
 @dataclass(frozen=True)
 class PushTrials:
     """The push trials of a balance scenario: one run at a push, and the bisection over the push.
 
     ``build(controller, push_N, abort)``: the run's :class:`Setup`, its ``context`` the monitor; ``outcome(push_N, run, monitor)``: what the run did (``run`` None: it aborted, :class:`Fell`);
     ``duration`` [s]: the full-length run; the bisection tries ``iters`` pushes in [0, ``hi``] [N].
-    ``outcome_type``: the outcome's dataclass (a saved trial is read back as one); ``key``: what else determines
-    a trial's outcome besides the scenario, controller, duration, push and model error (the push's direction,
-    where it acts, its profile, the fall rule), for the saved trials' key.
+    ``outcome_type``: the outcome's dataclass (a saved trial is read back as one); ``robot``: the robot's name
+    (its model file is part of :func:`code_fingerprint`); ``key``: what else determines a trial's outcome besides
+    the scenario, controller, duration, push, model error and code (the push's direction, where it acts, its
+    profile, the fall rule), for the saved trials' key.
     """
 
     label: str
@@ -172,6 +196,7 @@ class PushTrials:
     hi: float
     iters: int
     outcome_type: type | None = None
+    robot: str | None = None
     key: Mapping[str, Any] = field(default_factory=dict)
 
     def run(self, controller: str, push_N: float, duration: float | None = None, progress: bool = False,
@@ -191,11 +216,15 @@ class PushTrials:
 
     def trial_key(self, controller: str) -> dict:
         """Everything that determines a trial of ``controller`` but its push (the saved trials' key): scenario,
-        controller, duration [s], the model error active now (percent, seed; None: none), and :attr:`key`."""
+        controller, duration [s], the model error active now (percent, seed; None: none), the code
+        (:func:`code_fingerprint`) and :attr:`key`."""
+        if self.robot is None:
+            raise TypeError(f"{self.label}: saving trials needs PushTrials.robot (its model file is in the key)")
         error = model_error_key()
         return {"scenario": self.label, "controller": controller, "duration_s": float(self.duration),
                 "model_error_pct": None if error is None else error[0],
-                "model_error_seed": None if error is None else error[1], "abort": True, **self.key}
+                "model_error_seed": None if error is None else error[1], "abort": True,
+                "code": code_fingerprint(self.robot), **self.key}
 
     def store(self, controller: str, path: str | Path) -> TrialStore:
         """The saved trials of ``controller``'s bisection in the JSON-lines file ``path`` (see :meth:`trial_key`)."""

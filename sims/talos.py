@@ -227,7 +227,7 @@ def build_push(controller: str, push_N: float, abort: bool = False) -> Setup:
 
 # ``TRIALS.run(controller, push_N, ...)`` -> (run, Outcome); the bisection over the push in [0, BISECT_HI_N] N
 TRIALS = PushTrials("talos-balance", build_push, _outcome, full_duration(), BISECT_HI_N, BISECT_ITERS,
-                    outcome_type=Outcome,
+                    outcome_type=Outcome, robot=ROBOT,
                     key={"push_body": PUSH_BODY, "push_direction": list(PUSH_DIR), "push_t0_s": PUSH_T0,
                          "push_duration_s": PUSH_DURATION, "push_ramp_s": PUSH_RAMP, "tilt_limit_deg": TILT_LIMIT_DEG,
                          "dt_s": DT})

@@ -1,15 +1,16 @@
 """The finished trials of a push bisection, one JSON line each, so that an interrupted search resumes.
 
 Each line is ``{"key": {...}, "outcome": {...}}``: ``key`` is everything that determines the trial (the
-search's own key — scenario, controller, duration, push direction and profile, model error and its seed —
-plus the trial's ``push_N`` [N]), ``outcome`` the trial's outcome as a dict (its verdict ``survived`` and the
+search's own key — e.g. scenario, controller, duration, push direction and profile, model error and its seed,
+code — plus the trial's ``push_N`` [N]), ``outcome`` the trial's outcome as a dict (its verdict ``survived`` and the
 measurements that decided it). A line is written as the trial finishes (one ``write`` of one line, flushed),
 so a search stopped at any point keeps every trial finished before. A later search with the same key reads
 a trial back instead of running it; a line whose key differs in anything (another model error, controller,
 duration...) is never used. A line that cannot be read (a write cut short) is skipped with a warning naming
 the file and line: that trial runs again.
 
-The key holds no code version: after changing what a trial does, use a new output folder (or delete the file).
+The store compares keys and nothing else: whoever makes the key puts in it all that can change a trial (S6's
+:class:`~rnsqp.sims.balance_monitors.PushTrials` adds a fingerprint of the code and the robot file).
 """
 
 from __future__ import annotations
