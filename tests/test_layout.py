@@ -111,7 +111,7 @@ def test_no_scenario_module_is_over_400_lines():
     assert not big, f"sims/ files over 400 lines: {big}"
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9 target missed: sims/ is 2,732 lines (+45: the MuJoCo-reference certificate hook and its wiring) against < 2,500; what remains "
+@pytest.mark.xfail(strict=True, reason="issue 9 target missed: sims/ is 2,838 lines (+45: the MuJoCo-reference certificate hook and its wiring; +67: the push trials' saved key and the settled-stance keys, issue 12) against < 2,500; what remains "
                                        "is configuration, metrics and the paper's figures, no duplicated block left")
 def test_sims_is_under_2500_lines():
     assert sum(_sims_lines().values()) < 2500
