@@ -35,9 +35,17 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         only = [x.strip() for x in args.only.split(",") if x.strip()] if args.only else None
         try:
+            study = None
+            if not (args.quick or error or args.no_model_error_study):  # full length, exact model: the study too
+                from .model_error_study import run_study
+
+                def study(out, names):
+                    if not args.no_progress:
+                        print("model-error study: each scenario's headline at 0, 2, 5, 10 % (quick durations)",
+                              file=sys.stderr)
+                    return run_study(out, names, workers=max(2, args.workers), progress=not args.no_progress)
             return run_all(args.out or "results", quick=args.quick, scenarios=only, progress=not args.no_progress,
-                           workers=args.workers, model_error=error,
-                           model_error_study=False if args.no_model_error_study else None)
+                           workers=args.workers, model_error=error, after_runs=study)
         except ValueError as exc:
             print(f"rnsqp run all: {exc}", file=sys.stderr)
             return 2

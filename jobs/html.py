@@ -158,34 +158,36 @@ def write_report(out: str | Path, quick: bool, failures: dict[str, str] | None =
     for key, why in failures.items():
         summary.append(f"<tr><td>{esc(key)}</td><td colspan='4' class='missed'>run failed: {esc(why)}</td></tr>")
     summary.append("</table>")
-    text = "\n".join(head + summary + [_model_error_section(out, list(SCENARIOS))] + body + [_LOAD_CHECK, "</body></html>"])
+    text = "\n".join(head + summary + [_model_error_section(out)] + body + [_LOAD_CHECK, "</body></html>"])
     path = out / "report.html"
     path.write_text(text, encoding="utf-8")
     return path
 
 
-def _model_error_section(out: Path, names: list[str]) -> str:
-    """The model-error study's table (:mod:`.model_error_study`), or why there is none."""
-    from .model_error_study import ERRORS_PCT, SEED, table
-
+def _model_error_section(out: Path) -> str:
+    """The model-error study's table (``out/model-error/headlines.json``, :mod:`.model_error_study`), or why
+    there is none."""
     esc = html.escape
     s = ["<h2 id='model-error'>Model error</h2>"]
-    rows = table(out, names)
-    if not rows:
+    f = out / "model-error" / "headlines.json"
+    if not f.is_file():
         s.append("<p class='nd'>Not run: the study runs with the full-length job (<code>./run.sh</code> without "
                  "<code>--quick</code>; <code>rnsqp run all --no-model-error-study</code> skips it). "
                  "docs/model-error.md has a measured table.</p>")
         return "\n".join(s)
+    doc = json.loads(f.read_text())
+    errors = doc["errors_pct"]
     s.append("<p>The controller plans with masses, centres of mass and rotational inertias off by up to P % (one "
-             f"seeded draw per body, seed {SEED}); MuJoCo simulates the file as written. Each scenario's "
+             f"seeded draw per body, seed {doc['seed']}); MuJoCo simulates the file as written. Each scenario's "
              "headline metric (its first target) from a run at the scenario's quick duration; – where that run "
              "cannot decide it or the point failed.</p>")
     s.append("<table id='model-error-table'><tr><th>scenario</th><th>headline (controller)</th>"
-             + "".join(f"<th>{p:g} %</th>" for p in ERRORS_PCT) + "<th>nan / infeasible ticks</th></tr>")
-    for r in rows:
-        bad = ", ".join(f"{'?' if n is None else n}/{'?' if i is None else i}" for n, i in (r.bad_ticks[p] for p in ERRORS_PCT))
-        s.append(f"<tr><td><a href='#{esc(r.scenario)}'>{esc(r.scenario)}</a></td><td>{esc(r.metric)} ({esc(r.controller)})</td>"
-                 + "".join(f"<td>{esc(format_value(r.values.get(p)))}</td>" for p in ERRORS_PCT) + f"<td>{esc(bad)}</td></tr>")
+             + "".join(f"<th>{p:g} %</th>" for p in errors) + "<th>nan / infeasible ticks</th></tr>")
+    for r in doc["rows"]:
+        bad = ", ".join(f"{'?' if n is None else n}/{'?' if i is None else i}" for n, i in r["bad_ticks"])
+        s.append(f"<tr><td><a href='#{esc(r['scenario'])}'>{esc(r['scenario'])}</a></td>"
+                 f"<td>{esc(r['metric'])} ({esc(r['controller'])})</td>"
+                 + "".join(f"<td>{esc(format_value(v))}</td>" for v in r["values"]) + f"<td>{esc(bad)}</td></tr>")
     s.append("</table>")
     return "\n".join(s)
 

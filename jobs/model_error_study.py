@@ -4,14 +4,14 @@ The controller plans with masses, centres of mass and rotational inertias off by
 one seeded draw); MuJoCo simulates the robot file as written. Each scenario's headline target (the first of its
 claim, ``jobs/claims.py``) is read from a run of that target's controller at the scenario's quick duration, the
 sweep's points (:func:`.sweep.run_grid`: retried once, resumed, failures reported). ``rnsqp run all`` runs it
-after the full-length scenarios and ``report.html`` shows the table (:func:`table`); docs/model-error.md
+after the full-length scenarios and ``report.html`` shows its table (``TABLE``); docs/model-error.md
 discusses one such table, with the balance pushes survived at their limit (bisections) under model error.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from .claims import CLAIMS
@@ -20,6 +20,7 @@ from .sweep import check_spec, point_id, points, run_grid
 ERRORS_PCT = (0.0, 2.0, 5.0, 10.0)
 SEED = 0
 FOLDER = "model-error"  # under the run-all output folder
+TABLE = "headlines.json"  # the table, in FOLDER: {"errors_pct", "seed", "rows": [{"scenario", "metric", "controller", "values", ...}]}
 
 
 def _headline(name: str) -> tuple[str, str]:
@@ -41,11 +42,16 @@ def spec(names: list[str], errors: tuple[float, ...] = ERRORS_PCT) -> list[dict]
 
 def run_study(out: str | Path, names: list[str], workers: int = 2, progress: bool = True,
               errors: tuple[float, ...] = ERRORS_PCT) -> int:
-    """Run the study into ``out/model-error``; 0 if every point ran (a point failing twice is reported)."""
+    """Run the study into ``out/model-error`` and write its table there (``TABLE``, what report.html shows);
+    0 if every point ran (a point failing twice is reported and its cells read None)."""
     code = 0
     for s in spec(names, errors):
         c, _ = run_grid(s, Path(out) / FOLDER, workers=workers, progress=progress)
         code = max(code, c)
+    doc = {"errors_pct": list(errors), "seed": SEED,
+           "rows": [{**asdict(r), "values": [r.values[e] for e in errors], "bad_ticks": [r.bad_ticks[e] for e in errors]}
+                    for r in table(out, names, errors)]}
+    (Path(out) / FOLDER / TABLE).write_text(json.dumps(doc, indent=2) + "\n")
     return code
 
 

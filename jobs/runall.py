@@ -15,6 +15,7 @@ import sys
 import time
 import traceback
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -178,12 +179,11 @@ def _run_parallel(jobs, out: Path, quick: bool, workers: int, bar: Progress, fai
 
 def run_all(out: str | Path = "results", quick: bool = False, scenarios: list[str] | None = None,
             progress: bool = True, workers: int = 1, model_error: tuple[float, int] | None = None,
-            model_error_study: bool | None = None) -> int:
+            after_runs: Callable[[Path, list[str]], int] | None = None) -> int:
     """Run every scenario (or ``scenarios``) with each controller into ``out``, then write report.html.
 
-    ``model_error_study`` (default: on full-length runs without ``model_error``): then every scenario's headline
-    at 0, 2, 5 and 10 % model error too (:mod:`.model_error_study`, into ``out/model-error``, at least 2 workers),
-    a table of the report.
+    ``after_runs(out, names)``: more work before the report is written, its exit code kept (``rnsqp run all``:
+    the model-error study, :mod:`.model_error_study`, whose table the report then shows).
 
     ``workers`` > 1 runs that many scenario runs at once in worker processes (one overall progress line); on
     full length the runs with a push bisection run in this process after them, each bisection's trials
@@ -233,18 +233,11 @@ def run_all(out: str | Path = "results", quick: bool = False, scenarios: list[st
     if pool is not None:
         pool.close()
     bar.close()
-    if model_error_study is None:
-        model_error_study = not quick and model_error is None
-    if model_error_study:
-        from .model_error_study import run_study
-
-        if progress:
-            print("model-error study: each scenario's headline at 0, 2, 5, 10 % (quick durations)", file=sys.stderr)
-        code = max(code, run_study(out, names, workers=max(2, workers), progress=progress))
+    if after_runs is not None:
+        code = max(code, after_runs(out, names))
     wall = time.perf_counter() - t0
     (out / "run_all.json").write_text(json.dumps({"quick": quick, "wall_s": wall, "failures": failures,
-                                                  "scenarios": names, "model_error_study": model_error_study},
-                                                 indent=2) + "\n")
+                                                  "scenarios": names}, indent=2) + "\n")
     path = write_report(out, quick=quick, failures=failures, wall_s=wall)
     print(f"report written to {path} ({len(jobs)} runs, {wall:.0f} s)")
     return code

@@ -168,7 +168,7 @@ def test_run_all_on_full_length_gives_the_bisection_runs_the_workers(monkeypatch
     monkeypatch.setattr(runall, "_run_parallel", fake_parallel)
     monkeypatch.setattr("rnsqp.jobs.html.write_report", lambda out, **kw: out / "report.html")
     names = ["balance-sagittal", "space-attitude", "talos-balance"]
-    assert runall.run_all(tmp_path, quick=False, scenarios=names, progress=False, workers=2, model_error_study=False) == 0
+    assert runall.run_all(tmp_path, quick=False, scenarios=names, progress=False, workers=2) == 0
     ctrls = {n: runall.SCENARIOS[n].controllers for n in names}
     assert seen == [(n, c, 2) for n in ("balance-sagittal", "talos-balance") for c in ctrls[n]]
     assert parallel == [("space-attitude", c) for c in ctrls["space-attitude"]]
