@@ -75,6 +75,21 @@ class StateBridge:
             qpos[f.qadr + 3 : f.qadr + 7] = [quat.w, quat.x, quat.y, quat.z]
         return qpos
 
+    def base_rotation(self, q: np.ndarray, which: int = 0) -> np.ndarray:
+        """World orientation (3x3) of free joint ``which``'s body at the Pinocchio configuration ``q``."""
+        f = self.free[which]
+        return (f.placement * pin.XYZQUATToSE3(q[f.qadr : f.qadr + 7])).rotation
+
+    def rotate_base(self, q: np.ndarray, dR: np.ndarray, which: int = 0) -> np.ndarray:
+        """``q`` with free joint ``which``'s body turned by ``dR`` (3x3, world axes: R_world -> dR R_world), the
+        joint's translation kept."""
+        f = self.free[which]
+        q = np.array(q, dtype=float)
+        M0 = pin.XYZQUATToSE3(q[f.qadr : f.qadr + 7])
+        R_world = (f.placement * M0).rotation
+        q[f.qadr : f.qadr + 7] = pin.SE3ToXYZQUAT(pin.SE3(f.placement.rotation.T @ dR @ R_world, M0.translation))
+        return q
+
     # ---- velocity map T ----------------------------------------------------------------------
     def _base_rotations(self, q: np.ndarray) -> list[np.ndarray]:
         return [(f.placement * pin.XYZQUATToSE3(q[f.qadr : f.qadr + 7])).rotation for f in self.free]

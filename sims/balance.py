@@ -22,17 +22,19 @@ from rnsqp.hooks import JointImpedance
 from rnsqp.laws.balance import GRAVITY as G
 from rnsqp.laws.balance import Eq41Balance, FallGuard, FootBalance, LiftLegSwitch, SingleSupportCascade, total_mass
 from rnsqp.laws.phase_qp import PhaseQP
+from rnsqp.sim.bisection import PushTrials
 from rnsqp.sim.disturbance import SitePush
 from rnsqp.sim.loop import simulate
+from rnsqp.sim.metrics import finite_or_none
 from rnsqp.sim.record import Run
+from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System
 from rnsqp.trajectory import ForcePulse, SmoothstepMove
 from rnsqp.tasks import EndLinkMotion, PlanarContact, Posture
 from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .balance_figures import plot_snapshots, plot_timeseries
-from .balance_monitors import BoxSoleMonitor, PushTrials, finite
-from .scenario import Scenario, Setup
+from .balance_monitors import BoxSoleMonitor
 
 CONTROLLERS = ("qp", "closed-form", "none")
 
@@ -227,7 +229,7 @@ class Outcome:
 
 def _outcome(push_N: float, run: Run | None, mon: BoxSoleMonitor) -> Outcome:
     system, parts = mon.system, mon.parts
-    guard, raw, margin = parts.guard, finite(mon.margin_min_raw), finite(mon.margin_min)
+    guard, raw, margin = parts.guard, finite_or_none(mon.margin_min_raw), finite_or_none(mon.margin_min)
     switches = list(parts.switch.switches) if parts.switch is not None else []
     if run is None:  # aborted at the tilt limit (the tick the controller saw, before the monitor's)
         return Outcome(push_N, False, max(mon.tilt_max, guard.abort_tilt_deg), margin, False, raw, switches=switches)

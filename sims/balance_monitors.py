@@ -1,30 +1,22 @@
 """Measuring the S6 balance scenarios in MuJoCo (sims/balance.py, sims/talos.py): what both share.
 
 The monitors (``on_tick``) of the planar models (:class:`BoxSoleMonitor`) and of Talos (:class:`MeshFootMonitor`),
-built on the runner's probes (:mod:`rnsqp.sim.probes`: sole loads, windowed CoP, support margins), and the
-push trials (:class:`PushTrials`: one run at a push, the bisection over the push of
-:mod:`rnsqp.sim.bisection`; the push itself: :class:`rnsqp.sim.disturbance.SitePush`).
+built on the runner's probes (:mod:`rnsqp.sim.probes`: sole loads, windowed CoP, support margins); the push
+trials they decide are :class:`rnsqp.sim.bisection.PushTrials`, the push :class:`rnsqp.sim.disturbance.SitePush`.
 Definitions: docs/systems/S6-balance.md.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import partial
-from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from rnsqp.laws.balance import Fell
-from rnsqp.sim.bisection import TrialRunner, bisect_push
-from rnsqp.sim.record import Run
 from rnsqp.sim.disturbance import SitePush
 from rnsqp.sim.probes import (CopWindow, box_corners, centre_of_pressure, hull, normal_loads, polygon_margin,
                               rectangle_margin)
 from rnsqp.system import System
-
-from .scenario import Setup
 
 
 class BoxSoleMonitor:
@@ -137,53 +129,3 @@ class MeshFootMonitor:
             out.update(mu_hat_Nm=b.mu.copy(), lean_m=b.lean.copy(), L_G=b.L.copy(), F_ref_Nm=b.F.copy())
         return out
 
-
-def finite(x: float) -> float | None:
-    """x, or None if it is not finite (a metric never measured)."""
-    return float(x) if math.isfinite(x) else None
-
-
-@dataclass(frozen=True)
-class PushTrials:
-    """The push trials of a balance scenario: one run at a push, and the bisection over the push.
-
-    ``build(controller, push_N, abort)``: the run's :class:`Setup`, its ``context`` the monitor; ``outcome(push_N, run, monitor)``: what the run did (``run`` None: it aborted, :class:`Fell`);
-    ``duration`` [s]: the full-length run; the bisection tries ``iters`` pushes in [0, ``hi``] [N].
-    """
-
-    label: str
-    build: Callable[[str, float, bool], Setup]
-    outcome: Callable[[float, Run | None, Any], Any]
-    duration: float
-    hi: float
-    iters: int
-
-    def run(self, controller: str, push_N: float, duration: float | None = None, progress: bool = False,
-            log_every: int = 1, abort: bool = False) -> tuple[Run | None, Any]:
-        """One closed-loop run with a push of ``push_N`` [N] (None duration: full length); run None if it aborted."""
-        setup = self.build(controller, push_N, abort)
-        try:
-            run = setup.simulate(controller, self.duration if duration is None else duration, progress, log_every)
-        except Fell:
-            run = None
-        return run, self.outcome(push_N, run, setup.context)
-
-    def trial(self, controller: str, push_N: float) -> Any:
-        """One bisection trial: the outcome of an aborted full-length run at ``push_N`` [N] (picklable as a bound
-        method: a runner may send it to worker processes)."""
-        return self.run(controller, push_N, log_every=1000, abort=True)[1]
-
-    def max_survived(self, controller: str, progress: bool = False,
-                     runner: TrialRunner | None = None) -> tuple[float, float, list]:
-        """The bisection over the push (aborted trials, ``runner.width`` at once; None: one after the other here):
-        (largest survived, smallest fallen [N], the outcomes)."""
-        return bisect_push(partial(self.trial, controller), self.hi, self.iters, f"{self.label}/{controller}",
-                           progress, runner)
-
-    def bisection(self, controller: str, progress: bool = False, fields: Sequence[str] | None = None,
-                  runner: TrialRunner | None = None) -> tuple[dict, list]:
-        """The bisection's metrics (``max_push_survived_N``, ``max_push_fell_N``, ``bisection``: each trial's
-        outcome, its ``fields`` or all) and the outcomes."""
-        lo, hi, trials = self.max_survived(controller, progress, runner)
-        rows = [dict(vars(o)) if fields is None else {k: getattr(o, k) for k in fields} for o in trials]
-        return {"max_push_survived_N": lo, "max_push_fell_N": hi, "bisection": rows}, trials

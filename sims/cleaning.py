@@ -22,6 +22,7 @@ from rnsqp.laws.endlink import Eq37Law, NullSpaceDamping
 from rnsqp.sim.metrics import finite_max
 from rnsqp.sim.probes import contacts_world
 from rnsqp.sim.record import Run
+from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.sim.variant import model_variant
 from rnsqp.system import System, robot_path
 from rnsqp.trajectory import MinJerkLine
@@ -35,7 +36,6 @@ from rnsqp.tasks.sliding_contact import Plane, SlidingContact
 from rnsqp.tasks.sliding_contact_feedforward import FeedforwardSlidingContact
 
 from . import cleaning_report as report
-from .scenario import Scenario, Setup
 
 ROBOT = "cleaning"
 LINK_A, FOOT = "hand_link", "sole_center"

@@ -1,31 +1,15 @@
-"""S7 (sims/cleaning.py) from a run's log: the foot's motion, the metrics and the Fig.-14-like panels."""
+"""S7 (sims/cleaning.py) from a run's log: the metrics and the Fig.-14-like panels."""
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from rnsqp.sim import plots
-from rnsqp.sim.metrics import base_attitude_deg, finite_max, finite_min, finite_rms
+from rnsqp.sim.metrics import base_attitude_deg, finite_max, finite_min, finite_rms, free_body_motion
 from rnsqp.sim.record import Run
 from rnsqp.system import System
-
-
-def foot_motion(system: System, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per row of MuJoCo qpos: the foot's tilt (its z axis from the vertical, roll/pitch only) [deg], its yaw
-    relative to the first row [deg], and its horizontal slip from the first row [mm]."""
-    a = system.mj_model.jnt_qposadr[system.mj_model.joint("foot_free").id]
-    tilt, yaw = np.zeros(len(qpos)), np.zeros(len(qpos))
-    R = np.zeros(9)
-    for i, row in enumerate(qpos):
-        mujoco.mju_quat2Mat(R, row[a + 3 : a + 7] / np.linalg.norm(row[a + 3 : a + 7]))
-        tilt[i] = math.degrees(math.acos(min(1.0, R[8])))
-        yaw[i] = math.degrees(math.atan2(R[3], R[0]))
-    slip = np.linalg.norm(qpos[:, a : a + 2] - qpos[0, a : a + 2], axis=1) * 1e3
-    return tilt, yaw - yaw[0], slip
 
 
 def metrics(run: Run, system: System, line, plane, force_ref, transient: float, t_ramp: float, settle: float,
@@ -57,7 +41,8 @@ def metrics(run: Run, system: System, line, plane, force_ref, transient: float, 
     m["hand_force_mean_N"] = float(np.mean(fn[late])) if np.any(late) else None
     ft = log["hand_force"] - fn[:, None] * plane.n
     m["hand_friction_mean_N"] = float(np.mean(np.linalg.norm(ft, axis=1)[late])) if np.any(late) else None
-    tilt, yaw, slip = foot_motion(s, log["qpos"])
+    tilt, yaw, slip = free_body_motion(s, log["qpos"], "foot_free")
+    slip = slip * 1e3
     log["foot_tilt_deg"], log["foot_yaw_deg"], log["foot_slip_mm"] = tilt, yaw, slip
     m["foot_tilt_max_deg"] = finite_max(tilt)
     m["foot_yaw_max_deg"] = finite_max(np.abs(yaw))

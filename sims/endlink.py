@@ -22,6 +22,7 @@ from rnsqp.laws.endlink import Eq37Law
 from rnsqp.laws.osc import OperationalSpaceController
 from rnsqp.sim.probes import contact_force_world
 from rnsqp.sim.record import Run
+from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.sim.variant import model_variant
 from rnsqp.system import State, System, robot_path
 from rnsqp.trajectory import Arc, MinJerkLine
@@ -32,7 +33,6 @@ from rnsqp.tasks.sliding_contact import Cylinder, SlidingContact
 
 from . import endlink_report as report
 from .endlink_report import segment_clearance
-from .scenario import Scenario, Setup
 
 ROBOT = "endlink-planar"
 HAND, SPHERE, LINK_A = "hand", "hand_sphere", "endlink"

@@ -27,11 +27,10 @@ from rnsqp.sim import plots
 from rnsqp.sim.metrics import decay_amplitude, settling_time
 from rnsqp.sim.mujoco_reference import MujocoDampingInjection, ReferenceCertificate
 from rnsqp.sim.record import Run, sibling_runs
+from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System
 from rnsqp.tasks import Posture, Reactionless
 from rnsqp.tasks.centered_damping import CenteredInertialDamping
-
-from .scenario import Scenario, Setup
 
 CONTROLLERS = ("qp", "closed-form", "none")
 

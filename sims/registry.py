@@ -1,5 +1,5 @@
 """The scenario registry: every module of sims/ (rnsqp.sims) that defines ``SCENARIOS`` (a list of
-:class:`~rnsqp.sims.scenario.Scenario`) is collected here, so a new scenario module registers itself.
+:class:`~rnsqp.sim.scenario.Scenario`) is collected here, so a new scenario module registers itself.
 """
 
 from __future__ import annotations
@@ -7,9 +7,9 @@ from __future__ import annotations
 import importlib
 import pkgutil
 
-from .scenario import Scenario
+from rnsqp.sim.scenario import Scenario
 
-_SKIP = {"registry", "scenario"}
+_SKIP = {"registry"}
 
 
 def _collect() -> dict[str, Scenario]:

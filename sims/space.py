@@ -24,13 +24,12 @@ from rnsqp.laws.reactionless import BaseAccelerationLaw, ReactionlessLaw
 from rnsqp.laws.references import SineSpeed, SmoothRamp
 from rnsqp.laws.vector_field import FixedDirectionField, ReactionlessPath, ReactionlessVectorField
 from rnsqp.rns import coupling, reactionless_vector_field
-from rnsqp.sim.metrics import base_attitude_deg, settling_time
+from rnsqp.sim.metrics import base_attitude_deg, path_length, settling_time
 from rnsqp.sim.mujoco_reference import MujocoBaseAcceleration, MujocoReactionless, ReferenceCertificate
 from rnsqp.sim.record import Run
+from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System
 from rnsqp.tasks import BaseAttitude, EndLinkMotion, JointAcceleration, Posture, Reactionless
-
-from .scenario import Scenario, Setup
 
 CONTROLLERS = ("qp", "closed-form", "none")
 SPEED = 0.6  # rad/s: joint-speed norm of space-attitude's null-space motion (as tests/test_reactionless_mujoco.py)
@@ -135,13 +134,6 @@ def _tool_logger(system: System):
     return on_tick
 
 
-def _path_length(x: np.ndarray) -> float:
-    x = np.asarray(x, float)
-    ok = np.all(np.isfinite(x), axis=1)
-    x = x[ok]
-    return float(np.sum(np.linalg.norm(np.diff(x, axis=0), axis=1))) if len(x) > 1 else 0.0
-
-
 def reactionless_metrics(run: Run, setup: Setup) -> dict:
     """Base attitude change [deg] (MuJoCo's base quaternion; logged as ``base_attitude_deg``) and the tool [m]:
     path length, final and largest distance from its start, and (space-arm7) the largest distance from the
@@ -152,7 +144,7 @@ def reactionless_metrics(run: Run, setup: Setup) -> dict:
     reach = np.linalg.norm(tool - tool[0], axis=1)
     out = {"base_attitude_max_deg": float(np.nanmax(att)) if att.size else None,
            "base_attitude_final_deg": float(att[-1]) if att.size else None,
-           "ee_travel_m": _path_length(tool), "ee_displacement_m": float(reach[-1]),
+           "ee_travel_m": path_length(tool), "ee_displacement_m": float(reach[-1]),
            "ee_reach_max_m": float(np.nanmax(reach))}
     if setup.context is not None:  # NaN ticks (a diverged run) make the error NaN, never hide it
         ref = np.array([setup.context.sample(t)[0] for t in run.t])
@@ -163,14 +155,8 @@ def reactionless_metrics(run: Run, setup: Setup) -> dict:
 def rotated_home(system: System, angle_deg: float, axis: np.ndarray) -> tuple[State, np.ndarray]:
     """The home state with the base rotated by ``angle_deg`` about ``axis`` (world), and the home rotation."""
     st = system.keyframe()
-    f = system.bridge.free[0]
-    q = st.q.copy()
-    M0 = pin.XYZQUATToSE3(q[f.qadr : f.qadr + 7])
-    R_home_world = (f.placement * M0).rotation
     dR = pin.exp3(math.radians(angle_deg) * np.asarray(axis, float))
-    M = pin.SE3(f.placement.rotation.T @ dR @ R_home_world, M0.translation)  # rotate the world orientation
-    q[f.qadr : f.qadr + 7] = pin.SE3ToXYZQUAT(M)
-    return State(q=q, v=st.v.copy()), R_home_world
+    return State(q=system.bridge.rotate_base(st.q, dR), v=st.v.copy()), system.bridge.base_rotation(st.q)
 
 
 def build_attitude(controller: str) -> Setup:
@@ -192,10 +178,8 @@ def build_attitude(controller: str) -> Setup:
         ref = MujocoBaseAcceleration(system, p, R_home, ATT_KP, ATT_KD, KV, speed_profile,
                                      initial=lambda: vf.prev.copy())
         certificates.append(ReferenceCertificate(ref))
-    f = system.bridge.free[0]
-
     def on_tick(t, st, command, data):
-        R = (f.placement * pin.XYZQUATToSE3(st.q[f.qadr : f.qadr + 7])).rotation
+        R = system.bridge.base_rotation(st.q)
         return {"attitude_error_deg": math.degrees(np.linalg.norm(pin.log3(R_home.T @ R)))}
 
     return Setup(system, ctrl, state, on_tick=on_tick, metrics=metrics, certificates=certificates)

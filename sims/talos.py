@@ -10,7 +10,6 @@ measurements (why the joint impedance) and definitions: docs/systems/S6-balance.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import mujoco
@@ -20,16 +19,19 @@ import rnsqp
 from rnsqp.controller import Controller
 from rnsqp.hooks import JointImpedance
 from rnsqp.laws.balance import LeanTarget, SupportBalance
+from rnsqp.sim.bisection import PushTrials
 from rnsqp.sim.disturbance import Disturbance
 from rnsqp.sim.loop import simulate
+from rnsqp.sim.metrics import finite_or_none
+from rnsqp.sim.probes import contact_friction, flat_sole_rectangle
 from rnsqp.sim.record import Run
+from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System
 from rnsqp.tasks import CenterOfMass, EndLinkMotion, PlanarContact, Posture
 from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .balance import GIVE_UP_DEG, PUSH_DURATION, PUSH_RAMP, PUSH_T0, SETTLE_S, TILT_LIMIT_DEG, full_duration, push_profile
-from .balance_monitors import MeshFootMonitor, PushTrials, finite
-from .scenario import Scenario, Setup
+from .balance_monitors import MeshFootMonitor
 
 CONTROLLERS = ("qp", "none")
 ROBOT = "talos"
@@ -74,47 +76,18 @@ def load_talos() -> System:
 
 
 def sole_rectangle(system: System) -> tuple[float, float]:
-    """(length, width) [m] of the largest rectangle centred on the sole frame inside the foot mesh's flat bottom.
-
-    The flat bottom: the mesh vertices within ``FLAT_TOL`` of the lowest one at the home key (Talos: x in
-    [-0.103, 0.092], y in [-0.055, 0.062] about the left sole frame). The rectangle is symmetric because
-    PlanarContact's CoP rows are; the smaller half-extent of the two feet is kept.
-    """
-    m = system.mj_model
+    """(length, width) [m] of the soles' planar contact: :func:`rnsqp.sim.probes.flat_sole_rectangle` at the
+    home key (Talos: a flat bottom x in [-0.103, 0.092], y in [-0.055, 0.062] about the left sole frame)."""
     d = system.make_mujoco_data(system.keyframe())
-    mujoco.mj_kinematics(m, d)
-    hx = hy = math.inf
-    for foot, sole in zip(FEET, SOLES):
-        bid = m.body(foot).id
-        geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == bid and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
-        if not geoms:
-            raise ValueError(f"robot {system.name!r}: foot body {foot!r} has no collision mesh")
-        g = geoms[0]
-        k = m.geom_dataid[g]
-        v = m.mesh_vert[m.mesh_vertadr[k]: m.mesh_vertadr[k] + m.mesh_vertnum[k]]
-        w = d.geom_xpos[g] + v @ d.geom_xmat[g].reshape(3, 3).T
-        sb = m.body(sole).id
-        r = (w - d.xpos[sb]) @ d.xmat[sb].reshape(3, 3)  # sole axes
-        bottom = r[r[:, 2] < r[:, 2].min() + FLAT_TOL]
-        hx = min(hx, -bottom[:, 0].min(), bottom[:, 0].max())
-        hy = min(hy, -bottom[:, 1].min(), bottom[:, 1].max())
-    return 2.0 * hx, 2.0 * hy
-
-
-def floor_friction(system: System) -> float:
-    """Sliding friction of the sole-floor contacts: MuJoCo takes the larger of the two geoms' coefficients."""
-    m = system.mj_model
-    floor = m.geom("floor").id
-    feet = [m.body(f).id for f in FEET]
-    mus = [max(m.geom_friction[floor][0], m.geom_friction[g][0]) for g in range(m.ngeom) if m.geom_bodyid[g] in feet]
-    return float(min(mus))
+    mujoco.mj_kinematics(system.mj_model, d)
+    return flat_sole_rectangle(system.mj_model, d, FEET, SOLES, FLAT_TOL)
 
 
 def contacts(system: System, kd: float = CONTACT_KD, sole: tuple[float, float] | None = None) -> list[PlanarContact]:
     """The soles as PlanarContacts: ``sole`` (length, width) [m] (None: :func:`sole_rectangle`), the floor's
     friction, ``kd`` [1/s] on their drift."""
     length, width = sole_rectangle(system) if sole is None else sole
-    mu = floor_friction(system)
+    mu = contact_friction(system.mj_model, "floor", FEET)
     return [PlanarContact(s, length=length, width=width, mu=mu, name=f"contact:{s}", kd=kd) for s in SOLES]
 
 
@@ -188,7 +161,7 @@ class Outcome:
 
 def _outcome(push_N: float, run: Run | None, mon: MeshFootMonitor) -> Outcome:
     if run is None:  # aborted at the tilt limit
-        return Outcome(push_N, False, mon.tilt_max, finite(mon.margin_min), False, mon.relaxed_ticks, mon.com_drift_max)
+        return Outcome(push_N, False, mon.tilt_max, finite_or_none(mon.margin_min), False, mon.relaxed_ticks, mon.com_drift_max)
     system = run.system
     survived = (mon.tilt_max <= TILT_LIMIT_DEG and not mon.lost_contact and run.metrics["nan_ticks"] == 0
                 and not mon.parts.ctrl.halted)
@@ -197,7 +170,7 @@ def _outcome(push_N: float, run: Run | None, mon: MeshFootMonitor) -> Outcome:
     err = float(np.degrees(np.max(np.abs(q_end - home))))
     off = float(np.linalg.norm(run.log["com_mujoco_m"][-1][:2] - mon.com0[:2]))
     recovered = bool(survived and off <= RECOVERED_COM_M and err <= RECOVERED_DEG)
-    return Outcome(push_N, bool(survived), mon.tilt_max, finite(mon.margin_min), recovered, mon.relaxed_ticks,
+    return Outcome(push_N, bool(survived), mon.tilt_max, finite_or_none(mon.margin_min), recovered, mon.relaxed_ticks,
                    mon.com_drift_max, off, err)
 
 

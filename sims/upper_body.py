@@ -24,13 +24,12 @@ from rnsqp.laws.modes import axis_damping_gain, axis_damping_ratio
 from rnsqp.rns import pinv
 from rnsqp.sim import plots
 from rnsqp.sim.record import Run, sibling_runs
+from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System
 from rnsqp.trajectory import MinJerkLine
 from rnsqp.tasks import CompensatingSubsystem, EndLinkMotion, Posture
 from rnsqp.tasks.nullspace_posture import NullSpacePosture
 from rnsqp.tasks.static_balance import StaticBalance
-
-from .scenario import Scenario, Setup
 
 CONTROLLERS = ("qp", "closed-form", "none", "qp-balance")
 ROBOT = "upper-body"

@@ -9,14 +9,21 @@ round cuts the bracket ~k + 1 times (2 workers: 4 rounds of 2 instead of 6 round
 end on a bracket one grid step wide (``hi / 2**iters``, the resolution), so when survival is monotone in the
 push the bracket is the same whatever the width. Each trial is a whole closed-loop run, so a search is a long
 run: with ``progress`` every round's pushes, their verdicts and the new bracket go to stderr.
+
+:class:`PushTrials` is a scenario's side of it: one closed-loop run at a push (its outcome, or an aborted run:
+the fall rule raised :class:`rnsqp.laws.balance.Fell`) and the search over the push with those runs as trials.
 """
 
 from __future__ import annotations
 
 import sys
-from typing import Callable, Protocol, Sequence, TypeVar
+from dataclasses import dataclass
+from functools import partial
+from typing import Any, Callable, Protocol, Sequence, TypeVar
 
-__all__ = ["TrialRunner", "InProcess", "bisect_push", "grid_candidates"]
+from ..laws.balance import Fell
+
+__all__ = ["TrialRunner", "InProcess", "PushTrials", "bisect_push", "grid_candidates"]
 
 T = TypeVar("T")
 
@@ -83,3 +90,54 @@ def bisect_push(trial: Callable[[float], T], hi: float, iters: int, label: str =
             sys.stderr.write(f"  {label}: round {rnd}: {verdicts} -> [{hi * a / n:.3f}, {hi * b / n:.3f}] N\n")
             sys.stderr.flush()
     return hi * a / n, hi * b / n, trials
+
+
+@dataclass(frozen=True)
+class PushTrials:
+    """The push trials of a scenario: one closed-loop run at a push, and the bisection over the push.
+
+    ``build(controller, push_N, abort)``: the run's set-up (``simulate(controller, duration, progress,
+    log_every) -> Run``, ``context``: what ``outcome`` reads, e.g. a monitor), with ``abort`` one whose fall
+    rule raises :class:`~rnsqp.laws.balance.Fell` at the first tick beyond its limit; ``outcome(push_N, run,
+    context)``: what the run did (``run`` None: it aborted), with ``.survived``. ``duration`` [s]: the
+    full-length run; the bisection tries the grid of ``iters`` halvings of [0, ``hi``] [N]. ``label`` names
+    the search in the progress lines.
+    """
+
+    label: str
+    build: Callable[[str, float, bool], Any]
+    outcome: Callable[[float, Any, Any], Any]
+    duration: float
+    hi: float
+    iters: int
+
+    def run(self, controller: str, push_N: float, duration: float | None = None, progress: bool = False,
+            log_every: int = 1, abort: bool = False) -> tuple[Any, Any]:
+        """One closed-loop run with a push of ``push_N`` [N] (None duration: full length): (run, outcome); run
+        None if it aborted."""
+        setup = self.build(controller, push_N, abort)
+        try:
+            run = setup.simulate(controller, self.duration if duration is None else duration, progress, log_every)
+        except Fell:
+            run = None
+        return run, self.outcome(push_N, run, setup.context)
+
+    def trial(self, controller: str, push_N: float) -> Any:
+        """One bisection trial: the outcome of an aborted full-length run at ``push_N`` [N] (picklable as a bound
+        method: a runner may send it to worker processes)."""
+        return self.run(controller, push_N, log_every=1000, abort=True)[1]
+
+    def max_survived(self, controller: str, progress: bool = False,
+                     runner: TrialRunner | None = None) -> tuple[float, float, list]:
+        """The bisection over the push (aborted trials, ``runner.width`` at once; None: one after the other here):
+        (largest survived, smallest fallen [N], the outcomes)."""
+        return bisect_push(partial(self.trial, controller), self.hi, self.iters, f"{self.label}/{controller}",
+                           progress, runner)
+
+    def bisection(self, controller: str, progress: bool = False, fields: Sequence[str] | None = None,
+                  runner: TrialRunner | None = None) -> tuple[dict, list]:
+        """The bisection's metrics (``max_push_survived_N``, ``max_push_fell_N`` [N], ``bisection``: each trial's
+        outcome, its ``fields`` or all) and the outcomes."""
+        lo, hi, trials = self.max_survived(controller, progress, runner)
+        rows = [dict(vars(o)) if fields is None else {k: getattr(o, k) for k in fields} for o in trials]
+        return {"max_push_survived_N": lo, "max_push_fell_N": hi, "bisection": rows}, trials

@@ -14,7 +14,8 @@ import numpy as np
 
 from ..system import System
 
-__all__ = ["base_attitude_deg", "decay_amplitude", "dominant_period", "settling_time"]
+__all__ = ["base_attitude_deg", "decay_amplitude", "dominant_period", "finite_max", "finite_min", "finite_or_none",
+           "finite_rms", "free_body_motion", "path_length", "settling_time"]
 
 
 def _free_joint_qadr(system: System, which: int | str) -> int:
@@ -50,6 +51,30 @@ def base_attitude_deg(system: System, qpos_log: np.ndarray, body_or_free_joint_i
     rw = w0 * w - v @ v0
     rv = w0 * v + w[:, None] * v0 + np.cross(v0, v)
     return np.degrees(2.0 * np.arctan2(np.linalg.norm(rv, axis=1), np.abs(rw)))
+
+
+def free_body_motion(system: System, qpos_log: np.ndarray,
+                     free_joint: int | str = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per row of MuJoCo qpos, a free body's (a foot's, a base's) motion as a sole sees it: the tilt of its z axis
+    from the world vertical (roll and pitch only) [deg], its yaw about the vertical relative to the first row
+    [deg], and the horizontal slip of its origin from the first row [m, world x-y]. ``free_joint``: as
+    :func:`base_attitude_deg`."""
+    a = _free_joint_qadr(system, free_joint)
+    tilt, yaw = np.zeros(len(qpos_log)), np.zeros(len(qpos_log))
+    R = np.zeros(9)
+    for i, row in enumerate(qpos_log):
+        mujoco.mju_quat2Mat(R, row[a + 3 : a + 7] / np.linalg.norm(row[a + 3 : a + 7]))
+        tilt[i] = math.degrees(math.acos(min(1.0, R[8])))
+        yaw[i] = math.degrees(math.atan2(R[3], R[0]))
+    slip = np.linalg.norm(qpos_log[:, a : a + 2] - qpos_log[0, a : a + 2], axis=1)
+    return tilt, yaw - yaw[0], slip
+
+
+def path_length(x: np.ndarray) -> float:
+    """Length [m] of a sampled path (rows: points [m]) over its finite rows; 0.0 with fewer than two."""
+    x = np.asarray(x, float)
+    x = x[np.all(np.isfinite(x), axis=1)]
+    return float(np.sum(np.linalg.norm(np.diff(x, axis=0), axis=1))) if len(x) > 1 else 0.0
 
 
 def settling_time(t: np.ndarray, signal: np.ndarray, band: float, final: float | None = None) -> float:
@@ -107,6 +132,11 @@ def decay_amplitude(t: np.ndarray, signal: np.ndarray, t_at: float, period: floa
     if not np.any(sel):
         raise ValueError(f"decay_amplitude: no sample within one period ({T:g} s) of t = {t_at:g} s")
     return float(np.max(np.abs(x[sel])))
+
+
+def finite_or_none(x: float) -> float | None:
+    """``x`` as a float, or None if it is not finite (a running extreme never measured, e.g. still inf)."""
+    return float(x) if math.isfinite(x) else None
 
 
 def finite_rms(x) -> float | None:

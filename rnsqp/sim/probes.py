@@ -7,7 +7,9 @@ axes [N], at the contact point ``contact.pos`` [m, world].
 
 Support polygons (:class:`CopWindow`, :func:`box_corners`, :func:`rectangle_margin`, :func:`hull`,
 :func:`polygon_margin`): the CoP of contact forces summed over a window of ticks, and its distance to the
-edge of the support (> 0 inside) [m, world x-y].
+edge of the support (> 0 inside) [m, world x-y]. What a foot can stand on, from the model
+(:func:`flat_sole_rectangle`, :func:`contact_friction`): the rectangle a planar contact model may use on a
+mesh foot, and the friction MuJoCo applies between a surface and the feet.
 
 Unplanned constraint forces (:class:`ConstraintProbe`): after every physics step the loop asks which of
 MuJoCo's constraint rows carry force (``data.efc_force != 0``):
@@ -29,13 +31,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Collection, Mapping
+from typing import Collection, Mapping, Sequence
 
 import mujoco
 import numpy as np
 
 __all__ = ["ConstraintProbe", "CopWindow", "box_corners", "centre_of_pressure", "contact_force_world", "contacts_world",
-           "frame_body", "hull", "normal_loads", "polygon_margin", "rectangle_margin", "rigid_group"]
+           "contact_friction", "flat_sole_rectangle", "frame_body", "hull", "normal_loads", "polygon_margin",
+           "rectangle_margin", "rigid_group"]
 
 _CONTACT_TYPES = (mujoco.mjtConstraint.mjCNSTR_CONTACT_FRICTIONLESS, mujoco.mjtConstraint.mjCNSTR_CONTACT_PYRAMIDAL,
                   mujoco.mjtConstraint.mjCNSTR_CONTACT_ELLIPTIC)
@@ -222,3 +225,41 @@ def polygon_margin(polygon: np.ndarray, p: np.ndarray) -> float:
         e = b - a
         d = min(d, float((e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])) / np.linalg.norm(e)))
     return d
+
+
+def flat_sole_rectangle(model: mujoco.MjModel, data: mujoco.MjData, feet: Sequence[str], soles: Sequence[str],
+                        flat_tol: float) -> tuple[float, float]:
+    """(length, width) [m] of the largest rectangle centred on each sole frame inside its foot mesh's flat bottom.
+
+    ``feet[k]``: the body whose (first) collision mesh touches the floor, ``soles[k]``: the body of its sole frame
+    (x forward, z up); ``data``: kinematics computed (e.g. at the home key). The flat bottom: the mesh vertices
+    within ``flat_tol`` [m] of the lowest one along the sole's z. The rectangle is symmetric about the sole frame
+    (a planar contact's CoP rows are) and the smaller half-extent over the feet is kept.
+    """
+    hx = hy = math.inf
+    for foot, sole in zip(feet, soles, strict=True):
+        bid = model.body(foot).id
+        geoms = [g for g in range(model.ngeom)
+                 if model.geom_bodyid[g] == bid and model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
+        if not geoms:
+            raise ValueError(f"foot body {foot!r} has no collision mesh")
+        g = geoms[0]
+        k = model.geom_dataid[g]
+        v = model.mesh_vert[model.mesh_vertadr[k]: model.mesh_vertadr[k] + model.mesh_vertnum[k]]
+        w = data.geom_xpos[g] + v @ data.geom_xmat[g].reshape(3, 3).T
+        sb = model.body(sole).id
+        r = (w - data.xpos[sb]) @ data.xmat[sb].reshape(3, 3)  # sole axes
+        bottom = r[r[:, 2] < r[:, 2].min() + flat_tol]
+        hx = min(hx, -bottom[:, 0].min(), bottom[:, 0].max())
+        hy = min(hy, -bottom[:, 1].min(), bottom[:, 1].max())
+    return 2.0 * hx, 2.0 * hy
+
+
+def contact_friction(model: mujoco.MjModel, surface: str, bodies: Sequence[str]) -> float:
+    """Sliding friction of the contacts between geom ``surface`` and the geoms of ``bodies``: MuJoCo takes the
+    larger of the two geoms' coefficients; the smallest over the bodies' geoms is returned."""
+    s = model.geom(surface).id
+    ids = [model.body(b).id for b in bodies]
+    mus = [max(model.geom_friction[s][0], model.geom_friction[g][0]) for g in range(model.ngeom)
+           if model.geom_bodyid[g] in ids]
+    return float(min(mus))

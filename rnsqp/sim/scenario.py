@@ -1,4 +1,5 @@
-"""What a scenario is: a thin configuration with one shared ``run()``.
+"""What a scenario is: a thin configuration with one shared ``run()`` (the type the paper's scenarios, sims/,
+are written in, and any of one's own: nothing here is a scenario's configuration).
 
     SCENARIOS = [Scenario("space-arm7", robot="space-arm7", controllers=("qp", "closed-form", "none"),
                           duration_s=16.0, quick_duration_s=1.0, build=build, metrics=metrics, figures=figures)]
@@ -16,10 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from rnsqp.sim.bisection import TrialRunner
-from rnsqp.sim.loop import simulate
-from rnsqp.sim.record import Run
-from rnsqp.system import State, System
+from ..system import State, System
+from .bisection import TrialRunner
+from .loop import simulate
+from .record import Run
 
 
 @dataclass
