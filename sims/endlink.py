@@ -48,10 +48,7 @@ SLIP_SPEED = 0.005  # m/s: friction-direction smoothing of the model near rest
 KP, KD = 400.0, 40.0  # 1/s^2, 1/s: hand PD along the path (critically damped at 20 rad/s)
 KD_NORMAL = 20.0  # 1/s: damping of the normal gap rate (contact constraint; OSF's normal acceleration)
 T_RAMP, T_PATH, T_HOLD = 0.5, 3.0, 0.5  # s
-# QP backend: the default. This stack's level-1 Hessian has near-null directions (eigenvalues ~1e-9 and ~3e-6
-# against ~0.2, from the end-link's small inertia in p4's row), on which proxsuite's preconditioner reports a
-# spurious dual infeasibility; rnsqp/backends.py retries such a solve without the preconditioner.
-SOLVER = "proxsuite"
+SOLVER = "proxsuite"  # the QP backend (its near-null level-1 Hessian: docs/systems/S5-endlink.md)
 
 
 @dataclass(frozen=True)
@@ -82,15 +79,9 @@ class PathSpec:
 
 
 PATHS = {
-    # Both paths were laid out for the sub-arm a2-a3 from a fixed shoulder (the RNS controllers hold a1, see
-    # the module doc), with the links clear of the cylinder (links do not collide in the model: a link
-    # crossing the cylinder would pass through it unseen; ``link_clearance_min_mm`` reports the margin).
-    # inner: link 1 at 60 deg, the cylinder 0.55 m from the elbow at -30 deg; p4 within 54-71 % of the reach,
-    # the sub-arm within 68-86 % of its reach
+    # laid out for the sub-arm a2-a3 from a fixed shoulder, links clear of the cylinder (docs/systems/S5-endlink.md)
     "inner": PathSpec("inner", (0.6763, 0.0714), 0.05, math.radians(60.0), math.radians(240.0),
                       (-math.pi / 3, 1.2, 1.2, 0.0), "semicircle of radius 6 cm, p4 within 54-71 % of the reach"),
-    # near the singularity: link 1 at 20 deg, the arm starts stretched to 99.5 % of its reach (sub-arm 99 %)
-    # and the hand sweeps the semicircle inward, to 83-88 % of the reach
     "near-singular": PathSpec("near-singular", (0.9471, 0.2531), 0.05, math.radians(71.51), math.radians(251.51),
                               (-math.radians(20.0), -0.3, -0.3, 0.0),
                               "semicircle of radius 6 cm starting with the arm stretched to 99.5 % of its reach"),

@@ -35,11 +35,7 @@ CONTROLLERS = ("qp", "closed-form", "none")
 SPEED = 0.6  # rad/s: joint-speed norm of space-attitude's null-space motion (as tests/test_reactionless_mujoco.py)
 RAMP = 0.3  # s: space-attitude's speed profile rises smoothly from 0 to SPEED over this time
 # space-arm7/space-ets7: b(t) = SWING_SPEED sin(2 pi t / SWING_PERIOD), a back-and-forth swing along the
-# reactionless path. Why a swing: on space-arm7 the 1-D RNS is ~99% wrist roll j7 (the tool moves only
-# ~6 mm per rad of joint path), and j7 has +-170 deg of range: a one-way path reaches the j7 limit with the
-# tool 21 mm from its start (tests/test_sims_space.py). The swing's joint excursion is 2 SWING_SPEED T / (2 pi)
-# = 3.2 rad (j7 from 0.6 to -2.6 rad, inside its -2.97 limit): the tool goes 19 mm from its start and back,
-# ~3 times in 16 s (a 0.12 m path).
+# reactionless path (why a swing, and its excursions: docs/systems/S1-space.md, "The swings")
 SWING_SPEED = 2.0  # rad/s, peak joint-speed norm
 SWING_PERIOD = 2 * math.pi * 3.2 / (2 * SWING_SPEED)  # s (5.03 s): joint excursion 3.2 rad per half-period
 KV = 40.0  # 1/s: joint-velocity feedback gain (time constant 25 ms)
@@ -53,9 +49,7 @@ ATT_AXIS = np.array([1.0, 2.0, -1.0]) / math.sqrt(6.0)  # axis of the initial at
 
 speed_profile = SmoothRamp(SPEED, RAMP)  # space-attitude's b(t): 0 to SPEED over RAMP seconds
 swing_profile = SineSpeed(SWING_SPEED, SWING_PERIOD)
-# space-ets7: the orientation RNS moves the whole arm (~0.2 m of tool path per rad of joint path), so a
-# slower swing suffices; at 2 rad/s the open-loop drift of the momentum constraint (nothing feeds the
-# velocity-level coupling momentum back) reached 1.5e-4 deg in 2 s, at 0.6 rad/s it is far smaller.
+# space-ets7: a slower swing (docs/systems/S1-space.md, "The swings")
 ETS7_SWING = SineSpeed(0.6, 2 * math.pi * 1.5 / (2 * 0.6))  # joint excursion 1.5 rad per half-period (7.85 s)
 
 

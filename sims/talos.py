@@ -38,10 +38,7 @@ ROBOT = "talos"
 SOLES = ("left_sole_link", "right_sole_link")  # sole frames (bodies in MuJoCo: fixed links are kept)
 FEET = ("leg_left_6_link", "leg_right_6_link")  # the bodies whose collision meshes touch the floor
 HAND = "gripper_right_base_link"
-# joint-limit rows (rnsqp/formulation.py) look this far ahead instead of one control period: with the
-# one-period rows Talos fell standing (measured 2026-12-15: joints resting at their range end at half_sitting
-# — grippers, wrists — are pulled back at the braking rate tick by tick, and the chatter tips the robot over)
-LIMIT_HORIZON = 0.02  # s
+LIMIT_HORIZON = 0.02  # s: the joint-limit rows look this far ahead, not one period (docs/systems/S6-balance.md)
 
 PUSH_BODY = "torso_2_link"
 PUSH_DIR = (1.0, 0.0, 0.0)  # on the back, forwards
