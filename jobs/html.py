@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from .claims import CLAIMS, Claim, Plot, Verdict, evaluate, format_value, is_timing
+from rnsqp.sim.plots import Series, by_controller
 from rnsqp.sims.registry import SCENARIOS
 
-_COLORS = {"qp": "C0", "closed-form": "C2", "none": "C3", "osf": "C3", "qp-balance": "C1"}
 _CORE = ("duration_s", "ticks", "tick_us_median", "nan_ticks", "infeasible_ticks", "qp_vs_closed_form_max")
 
 _CSS = """
@@ -91,15 +91,14 @@ def comparison_plots(out: Path, name: str, controllers: list[str]) -> list[Path]
     for i, p in enumerate(claim.plots):
         fig = Figure(figsize=(6.4, 3.2), layout="constrained")
         ax = fig.add_subplot()
-        drawn = 0
-        for c, lg in logs.items():
-            y = _series(lg, p)
-            if y is None or y.ndim != 1:
-                continue
-            if p.logy:
-                y = np.where(y > 0, y, np.nan)  # zero (exact round-off) has no place on a log axis
-            ax.plot(lg["t"], y, "--" if c == "closed-form" else "-", color=_COLORS.get(c), lw=1.2, label=c)
-            drawn += 1
+
+        def y(lg, p=p):
+            v = _series(lg, p)
+            if v is None or v.ndim != 1:
+                return None
+            return np.where(v > 0, v, np.nan) if p.logy else v  # zero (exact round-off) has no place on a log axis
+
+        drawn = by_controller(ax, logs, Series(y, style={"lw": 1.2}))
         if p.reference:
             for lg in logs.values():
                 r = _series(lg, Plot(p.reference, "", scale=p.scale))

@@ -266,8 +266,10 @@ _PLOT_SIGNAL = {
     "flexible-base": ("deflection_norm", "base deflection |X_b| [1 cm or 1 deg = 1]", "base_deflection", 4, "bry tilt [deg]"),
     "macro-mini": ("macro_deflection_norm_mrad", "macro deflection |q_M| [mrad]", "macro_deflection_mrad", 0, "q1 [mrad]"),
 }
-_COLORS = {"qp": "tab:blue", "closed-form": "tab:orange", "none": "tab:gray"}
-_STYLES = {"qp": {"lw": 2.2}, "closed-form": {"lw": 1.0, "ls": "--"}, "none": {"lw": 1.0}}  # qp and closed-form coincide
+# qp and closed-form coincide: qp drawn wide, closed-form dashed over it
+_STYLES = {"qp": {"color": "tab:blue", "lw": 2.2}, "closed-form": {"color": "tab:orange", "lw": 1.0, "ls": "--"},
+           "none": {"color": "tab:gray", "lw": 1.0}}
+_FROM_EQUILIBRIUM = "base_deflection_from_equilibrium"
 
 
 def figures(run: Run, setup: Setup, out: Path) -> Path:
@@ -276,21 +278,18 @@ def figures(run: Run, setup: Setup, out: Path) -> Path:
     scenario = run.metrics["scenario"]
     runs = sibling_runs(out, scenario, [c for c in CONTROLLERS if c != run.controller_name])
     runs[run.controller_name] = run
+    logs = {c: runs[c].log for c in CONTROLLERS if c in runs}
     key, label, comp_key, col, comp_label = _PLOT_SIGNAL[scenario]
     fig, (ax1, ax2) = plots.figure((9, 6.5), 2, 1, sharex=True)
-    e0 = None
-    for name in sorted(runs, key=CONTROLLERS.index):
-        t, log = np.asarray(runs[name].t), runs[name].log
-        e = np.asarray(log[key])
-        e0 = e[0] if e0 is None else e0
-        style = _STYLES.get(name, {"lw": 1.0})
-        ax1.plot(t, e, label=name, color=_COLORS.get(name), **style)
-        ax2.plot(t, np.asarray(log[comp_key])[:, col], label=name, color=_COLORS.get(name), **style)
-        if scenario == "flexible-base" and name != "none" and "base_deflection_from_equilibrium" in log:
-            ax2.plot(t, np.asarray(log["base_deflection_from_equilibrium"])[:, col], color=_COLORS.get(name), lw=0.8,
-                     ls=":", label=f"{name}: from the static equilibrium of the arm posture")
-    if e0 is not None:
-        ax1.axhline(FB_SETTLE_BAND * e0, color="k", lw=0.7, ls="--", label="5% of initial")
+    plots.by_controller(ax1, logs, plots.Series(lambda lg: np.asarray(lg[key])), _STYLES)
+    coordinate = [plots.Series(lambda lg: np.asarray(lg[comp_key])[:, col])]
+    if scenario == "flexible-base":  # the same coordinate about the moving equilibrium the arm posture sets
+        coordinate.append(plots.Series(lambda lg: np.asarray(lg[_FROM_EQUILIBRIUM])[:, col] if _FROM_EQUILIBRIUM in lg
+                                       else None, "{c}: from the static equilibrium of the arm posture",
+                                       {"lw": 0.8, "ls": ":"}, controllers=("qp", "closed-form")))
+    plots.by_controller(ax2, logs, coordinate, _STYLES)
+    ax1.axhline(FB_SETTLE_BAND * np.asarray(next(iter(logs.values()))[key])[0], color="k", lw=0.7, ls="--",
+                label="5% of initial")
     plots.label(ax1, ylabel=label, title=f"{scenario}: deflection after release, by controller", legend=8)
     plots.label(ax2, "time [s]", comp_label, legend=8)
     return plots.save(fig, out / "comparison.png", 110)

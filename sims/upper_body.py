@@ -206,14 +206,11 @@ def reach_figures(run: Run, setup: Setup, out: Path) -> list[Path]:
     logs = {c: r.log for c, r in sibling_runs(out, scenario, CONTROLLERS, keys).items()}
     if not logs:
         return []
-    colors = {"qp": "C0", "closed-form": "C2", "none": "C3", "qp-balance": "C1"}
     fig, axes = plots.figure((9, 6), 2, 1, sharex=True)
     for k, (ax, label) in enumerate(zip(axes, ("pitch", "roll"))):
-        for c, lg in logs.items():
-            ls = "--" if c == "closed-form" else "-"
-            ax.plot(lg["t"], lg["base_deflection_deg"][:, k], ls, color=colors[c], lw=1.2, label=f"{c}")
-            ax.plot(lg["t"], lg["base_static_sag_deg"][:, k], ":", color=colors[c], lw=1.0,
-                    label=f"{c}: quasi-static sag")
+        plots.by_controller(ax, logs, [
+            plots.Series(lambda lg, k=k: lg["base_deflection_deg"][:, k], style={"lw": 1.2}),
+            plots.Series(lambda lg, k=k: lg["base_static_sag_deg"][:, k], "{c}: quasi-static sag", {"ls": ":", "lw": 1.0})])
         plots.label(ax, ylabel=f"base {label} [deg]", legend=7, ncol=3)
     axes[1].set_xlabel("time [s]")
     axes[0].set_title(f"{scenario}: base deflection (MuJoCo), right hand reaches {REACH_M * 100:.0f} cm in {REACH_TIME_S:g} s")
@@ -223,15 +220,17 @@ def reach_figures(run: Run, setup: Setup, out: Path) -> list[Path]:
     first = next(iter(logs.values()))
     p0, p1 = first["hand_ref"][0], first["hand_ref"][-1]
     d = (p1 - p0) / max(np.linalg.norm(p1 - p0), 1e-12)  # the line's direction
-    for c, lg in logs.items():
-        ls = "--" if c == "closed-form" else "-"
-        rel = lg["hand_pos"] - p0
-        along = rel @ d
-        off = np.linalg.norm(rel - np.outer(along, d), axis=1)  # distance from the straight line
-        err = np.linalg.norm(lg["hand_pos"] - lg["hand_ref"], axis=1)
-        axes[0].plot(along * 100, off * 1e3, ls, color=colors[c], lw=1.0, label=c)
-        axes[1].plot(lg["t"], along * 100, ls, color=colors[c], lw=1.0, label=c)
-        axes[2].plot(lg["t"], err * 1e3, ls, color=colors[c], lw=1.0, label=c)
+
+    def along(lg):  # hand position along the line [m]
+        return (lg["hand_pos"] - p0) @ d
+
+    def off(lg):  # distance from the straight line [m]
+        return np.linalg.norm(lg["hand_pos"] - p0 - np.outer(along(lg), d), axis=1)
+
+    plots.by_controller(axes[0], logs, plots.Series(lambda lg: off(lg) * 1e3, style={"lw": 1.0}, x=lambda lg: along(lg) * 100))
+    plots.by_controller(axes[1], logs, plots.Series(lambda lg: along(lg) * 100, style={"lw": 1.0}))
+    plots.by_controller(axes[2], logs, plots.Series(lambda lg: np.linalg.norm(lg["hand_pos"] - lg["hand_ref"], axis=1) * 1e3,
+                                                    style={"lw": 1.0}))
     axes[1].plot(first["t"], (first["hand_ref"] - p0) @ d * 100, "k:", lw=1.0, label="reference")
     plots.label(axes[0], "hand position along the line [cm]", "distance from the line [mm]",
                 f"{scenario}: right hand path", legend=7)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 # installed name -> source folder (pyproject.toml's package-dir): the folders install into the rnsqp namespace
@@ -106,12 +105,13 @@ def _sims_lines() -> dict[str, int]:
 
 
 def test_no_scenario_module_is_over_400_lines():
-    # issue 9: a scenario is a thin configuration; no file of sims/ over 400 lines (measured: balance.py 348)
+    # issue 9: a scenario is a thin configuration; no file of sims/ over 400 lines (measured: balance.py 350)
     big = {n: k for n, k in _sims_lines().items() if k > 400}
     assert not big, f"sims/ files over 400 lines: {big}"
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9 target missed: sims/ is 2,732 lines (+45: the MuJoCo-reference certificate hook and its wiring) against < 2,500; what remains "
-                                       "is configuration, metrics and the paper's figures, no duplicated block left")
 def test_sims_is_under_2500_lines():
-    assert sum(_sims_lines().values()) < 2500
+    # issue 9: a scenario is a thin configuration, the generic parts live in the library (rnsqp/sim, rnsqp/laws);
+    # measured 2,463 lines (the Scenario type, push trials, sole probes, comparison figures moved out)
+    lines = _sims_lines()
+    assert sum(lines.values()) < 2500, f"sims/ is {sum(lines.values())} lines: {lines}"
