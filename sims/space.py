@@ -172,6 +172,7 @@ def build_attitude(controller: str) -> Setup:
         ref = MujocoBaseAcceleration(system, p, R_home, ATT_KP, ATT_KD, KV, speed_profile,
                                      initial=lambda: vf.prev.copy())
         certificates.append(ReferenceCertificate(ref))
+
     def on_tick(t, st, command, data):
         R = system.bridge.base_rotation(st.q)
         return {"attitude_error_deg": math.degrees(np.linalg.norm(pin.log3(R_home.T @ R)))}

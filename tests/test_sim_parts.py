@@ -1,5 +1,6 @@
 """The parts of rnsqp.sim the scenarios share: MuJoCo contact readers (probes), runs read back from disk
-(record), model variants, and the time laws of rnsqp.trajectory they use."""
+(record), model variants, the time laws of rnsqp.trajectory they use, a free body's motion and a path's length
+(metrics), a turned base (the bridge) and the comparison figure (plots)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import pytest
 
 import rnsqp
 from rnsqp.sim.loop import simulate
+from rnsqp.sim.metrics import free_body_motion, path_length
 from rnsqp.sim.probes import centre_of_pressure, contact_force_world, contacts_world, normal_loads
 from rnsqp.sim.record import Run, read_run, sibling_runs
 from rnsqp.sim.variant import model_variant
@@ -192,3 +194,61 @@ def test_signal_plots_keep_each_bins_extremes_and_cost_the_same_for_a_long_run(t
     peak(10_000)  # matplotlib's first figure allocates its caches once
     short, long = peak(10_000), peak(100_000)
     assert long - short < 10e6, f"plot peak {short / 1e6:.0f} MB for 10^4 ticks, {long / 1e6:.0f} MB for 10^5"
+
+
+def test_a_free_bodys_tilt_yaw_and_slip_are_read_from_mujocos_quaternion():
+    # a base turned by yaw 30 deg about the vertical, then tilted 10 deg about its x axis, moved 3 cm x 4 cm:
+    # tilt is the angle of its z axis to the vertical, yaw its heading, slip the horizontal distance (5 cm)
+    system = rnsqp.load("space-arm7")
+    a = system.bridge.free[0].qadr
+    qpos0 = system.bridge.qpos_from_q(system.keyframe().q)
+    tilt, yaw = math.radians(10.0), math.radians(30.0)
+    R = np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]]) @ np.array(
+        [[1, 0, 0], [0, math.cos(tilt), -math.sin(tilt)], [0, math.sin(tilt), math.cos(tilt)]])
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, R.ravel())
+    moved = qpos0.copy()
+    moved[a : a + 2] += (0.03, 0.04)
+    moved[a + 3 : a + 7] = quat
+    start = qpos0.copy()
+    start[a + 3 : a + 7] = (1.0, 0.0, 0.0, 0.0)
+    t, y, s = free_body_motion(system, np.array([start, moved]))
+    assert t[0] == 0.0 and y[0] == 0.0 and s[0] == 0.0
+    assert t[1] == pytest.approx(10.0, abs=1e-9) and y[1] == pytest.approx(30.0, abs=1e-9)
+    assert s[1] == pytest.approx(0.05, abs=1e-12)
+
+
+def test_a_turned_base_is_the_turn_applied_to_its_world_orientation_in_mujoco_too():
+    # rotate_base turns the base in world axes: Pinocchio's orientation and MuJoCo's quaternion both become dR R0
+    system = rnsqp.load("space-arm7")
+    q0 = system.keyframe().q
+    dR = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # 90 deg about world z
+    q1 = system.bridge.rotate_base(q0, dR)
+    R0, R1 = system.bridge.base_rotation(q0), system.bridge.base_rotation(q1)
+    assert np.allclose(R1, dR @ R0, atol=1e-12)
+    a = system.bridge.free[0].qadr
+    R_mj = np.zeros(9)
+    mujoco.mju_quat2Mat(R_mj, system.bridge.qpos_from_q(q1)[a + 3 : a + 7])
+    assert np.allclose(R_mj.reshape(3, 3), dR @ R0, atol=1e-12)
+    assert np.array_equal(q1[:a], q0[:a]) and np.array_equal(q1[a + 7 :], q0[a + 7 :])  # the joints untouched
+
+
+def test_a_path_length_skips_the_rows_that_are_not_finite():
+    # the unit square's four sides; a NaN row (a tick that went NaN) is left out, not summed as NaN
+    square = np.array([[0, 0, 0], [1, 0, 0], [np.nan, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 0]], float)
+    assert path_length(square) == pytest.approx(4.0, abs=1e-15)
+    assert path_length(square[:1]) == 0.0
+
+
+def test_a_comparison_draws_each_controller_in_its_colour_and_only_where_its_series_applies():
+    from rnsqp.sim.plots import CONTROLLER_COLORS, Series, by_controller, figure
+
+    t = np.linspace(0.0, 1.0, 5)
+    logs = {"qp": {"t": t, "e": t}, "closed-form": {"t": t, "e": 2 * t}, "none": {"t": t}}
+    fig, ax = figure((3, 2))
+    n = by_controller(ax, logs, [Series(lambda lg: lg.get("e")),
+                                 Series(lambda lg: -lg["e"], "{c}: mirrored", {"ls": ":"}, controllers=("qp",))])
+    lines = ax.get_lines()
+    assert n == 3 and [ln.get_label() for ln in lines] == ["qp", "qp: mirrored", "closed-form"]
+    assert lines[0].get_color() == CONTROLLER_COLORS["qp"] and lines[2].get_linestyle() == "--"
+    assert lines[1].get_linestyle() == ":" and np.array_equal(lines[2].get_ydata(), 2 * t)
