@@ -105,13 +105,13 @@ def _sims_lines() -> dict[str, int]:
 
 
 def test_no_scenario_module_is_over_400_lines():
-    # issue 9: a scenario is a thin configuration; no file of sims/ over 400 lines (measured: balance.py 350)
+    # issue 9: a scenario is a thin configuration; no file of sims/ over 400 lines (measured: balance.py 354)
     big = {n: k for n, k in _sims_lines().items() if k > 400}
     assert not big, f"sims/ files over 400 lines: {big}"
 
 
 def test_sims_is_under_2500_lines():
     # issue 9: a scenario is a thin configuration, the generic parts live in the library (rnsqp/sim, rnsqp/laws);
-    # measured 2,463 lines (the Scenario type, push trials, sole probes, comparison figures moved out)
+    # measured 2,473 lines (the Scenario type, push trials, sole probes, comparison figures moved out)
     lines = _sims_lines()
     assert sum(lines.values()) < 2500, f"sims/ is {sum(lines.values())} lines: {lines}"
