@@ -22,18 +22,20 @@ from rnsqp.hooks import JointImpedance
 from rnsqp.laws.balance import GRAVITY as G
 from rnsqp.laws.balance import Eq41Balance, FallGuard, FootBalance, LiftLegSwitch, SingleSupportCascade, total_mass
 from rnsqp.laws.phase_qp import PhaseQP
+from rnsqp.sim.bisection import PushTrials
 from rnsqp.sim.disturbance import SitePush
-from rnsqp.sim.loop import simulate
+from rnsqp.sim.loop import settled_state as settled, simulate
+from rnsqp.sim.metrics import finite_or_none
 from rnsqp.sim.mujoco_reference import MujocoFootBalance, ReferenceCertificate
 from rnsqp.sim.record import Run
+from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System
 from rnsqp.trajectory import ForcePulse, SmoothstepMove
 from rnsqp.tasks import EndLinkMotion, PlanarContact, Posture
 from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .balance_figures import plot_snapshots, plot_timeseries
-from .balance_monitors import BoxSoleMonitor, PushTrials, finite, model_error_key
-from .scenario import Scenario, Setup
+from .balance_monitors import BoxSoleMonitor
 
 CONTROLLERS = ("qp", "closed-form", "none")
 
@@ -197,26 +199,15 @@ def make_controller(plant: Plant, controller: str, system: System | None = None,
 
 
 # ---- runs --------------------------------------------------------------------------------------------
-_SETTLED: dict[tuple, State] = {}
-
-
-def settle_key(plant: Plant) -> tuple:
-    """Everything the settled stance depends on: the robot, its soles (the contacts), the settling time and gains,
-    and the controller's model error (the stiff posture control plans with it, so the stance it settles in moves)."""
-    return plant.robot, plant.soles, SETTLE_S, STIFF_KP, STIFF_KD, model_error_key()
-
-
 def settled_state(plant: Plant) -> State:
-    """The home stance after SETTLE_S of stiff posture control (the soft contact sunk in), time reset to 0; one
-    settling per :func:`settle_key` in a process."""
-    key = settle_key(plant)
-    if key not in _SETTLED:
+    """The home stance after SETTLE_S of stiff posture control (the soft contact sunk in), time reset to 0:
+    settled once per robot, soles, settling time, gains and model error (:func:`rnsqp.sim.loop.settled_state`)."""
+    def settle():
         system = rnsqp.load(plant.robot)
         stiff = Controller(system, Posture(kp=STIFF_KP, kd=STIFF_KD, name="posture"), contacts=sole_contacts(plant.soles))
-        run = simulate(system, stiff, SETTLE_S, progress=False)
-        _SETTLED[key] = State(q=run.log["q"][-1].copy(), v=run.log["v"][-1].copy(), t=0.0)
-    s = _SETTLED[key]
-    return State(q=s.q.copy(), v=s.v.copy(), t=0.0)
+        return simulate(system, stiff, SETTLE_S, progress=False)
+
+    return settled(("balance", plant.robot, plant.soles, SETTLE_S, STIFF_KP, STIFF_KD), settle)
 
 
 @dataclass
@@ -239,7 +230,7 @@ class Outcome:
 
 def _outcome(push_N: float, run: Run | None, mon: BoxSoleMonitor) -> Outcome:
     system, parts = mon.system, mon.parts
-    guard, raw, margin = parts.guard, finite(mon.margin_min_raw), finite(mon.margin_min)
+    guard, raw, margin = parts.guard, finite_or_none(mon.margin_min_raw), finite_or_none(mon.margin_min)
     switches = list(parts.switch.switches) if parts.switch is not None else []
     if run is None:  # aborted at the tilt limit (the tick the controller saw, before the monitor's)
         return Outcome(push_N, False, max(mon.tilt_max, guard.abort_tilt_deg), margin, False, raw, switches=switches)

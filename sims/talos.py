@@ -10,7 +10,6 @@ measurements (why the joint impedance) and definitions: docs/systems/S6-balance.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import mujoco
@@ -20,26 +19,26 @@ import rnsqp
 from rnsqp.controller import Controller
 from rnsqp.hooks import JointImpedance
 from rnsqp.laws.balance import LeanTarget, SupportBalance
+from rnsqp.sim.bisection import PushTrials
 from rnsqp.sim.disturbance import Disturbance
-from rnsqp.sim.loop import simulate
+from rnsqp.sim.loop import settled_state as settled, simulate
+from rnsqp.sim.metrics import finite_or_none
+from rnsqp.sim.probes import contact_friction, flat_sole_rectangle
 from rnsqp.sim.record import Run
+from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System
 from rnsqp.tasks import CenterOfMass, EndLinkMotion, PlanarContact, Posture
 from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .balance import GIVE_UP_DEG, PUSH_DURATION, PUSH_RAMP, PUSH_T0, SETTLE_S, TILT_LIMIT_DEG, full_duration, push_profile
-from .balance_monitors import MeshFootMonitor, PushTrials, finite, model_error_key
-from .scenario import Scenario, Setup
+from .balance_monitors import MeshFootMonitor
 
 CONTROLLERS = ("qp", "none")
 ROBOT = "talos"
 SOLES = ("left_sole_link", "right_sole_link")  # sole frames (bodies in MuJoCo: fixed links are kept)
 FEET = ("leg_left_6_link", "leg_right_6_link")  # the bodies whose collision meshes touch the floor
 HAND = "gripper_right_base_link"
-# joint-limit rows (rnsqp/formulation.py) look this far ahead instead of one control period: with the
-# one-period rows Talos fell standing (measured 2026-12-15: joints resting at their range end at half_sitting
-# — grippers, wrists — are pulled back at the braking rate tick by tick, and the chatter tips the robot over)
-LIMIT_HORIZON = 0.02  # s
+LIMIT_HORIZON = 0.02  # s: the joint-limit rows look this far ahead, not one period (docs/systems/S6-balance.md)
 
 PUSH_BODY = "torso_2_link"
 PUSH_DIR = (1.0, 0.0, 0.0)  # on the back, forwards
@@ -74,47 +73,18 @@ def load_talos() -> System:
 
 
 def sole_rectangle(system: System) -> tuple[float, float]:
-    """(length, width) [m] of the largest rectangle centred on the sole frame inside the foot mesh's flat bottom.
-
-    The flat bottom: the mesh vertices within ``FLAT_TOL`` of the lowest one at the home key (Talos: x in
-    [-0.103, 0.092], y in [-0.055, 0.062] about the left sole frame). The rectangle is symmetric because
-    PlanarContact's CoP rows are; the smaller half-extent of the two feet is kept.
-    """
-    m = system.mj_model
+    """(length, width) [m] of the soles' planar contact: :func:`rnsqp.sim.probes.flat_sole_rectangle` at the
+    home key (Talos: a flat bottom x in [-0.103, 0.092], y in [-0.055, 0.062] about the left sole frame)."""
     d = system.make_mujoco_data(system.keyframe())
-    mujoco.mj_kinematics(m, d)
-    hx = hy = math.inf
-    for foot, sole in zip(FEET, SOLES):
-        bid = m.body(foot).id
-        geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == bid and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
-        if not geoms:
-            raise ValueError(f"robot {system.name!r}: foot body {foot!r} has no collision mesh")
-        g = geoms[0]
-        k = m.geom_dataid[g]
-        v = m.mesh_vert[m.mesh_vertadr[k]: m.mesh_vertadr[k] + m.mesh_vertnum[k]]
-        w = d.geom_xpos[g] + v @ d.geom_xmat[g].reshape(3, 3).T
-        sb = m.body(sole).id
-        r = (w - d.xpos[sb]) @ d.xmat[sb].reshape(3, 3)  # sole axes
-        bottom = r[r[:, 2] < r[:, 2].min() + FLAT_TOL]
-        hx = min(hx, -bottom[:, 0].min(), bottom[:, 0].max())
-        hy = min(hy, -bottom[:, 1].min(), bottom[:, 1].max())
-    return 2.0 * hx, 2.0 * hy
-
-
-def floor_friction(system: System) -> float:
-    """Sliding friction of the sole-floor contacts: MuJoCo takes the larger of the two geoms' coefficients."""
-    m = system.mj_model
-    floor = m.geom("floor").id
-    feet = [m.body(f).id for f in FEET]
-    mus = [max(m.geom_friction[floor][0], m.geom_friction[g][0]) for g in range(m.ngeom) if m.geom_bodyid[g] in feet]
-    return float(min(mus))
+    mujoco.mj_kinematics(system.mj_model, d)
+    return flat_sole_rectangle(system.mj_model, d, FEET, SOLES, FLAT_TOL)
 
 
 def contacts(system: System, kd: float = CONTACT_KD, sole: tuple[float, float] | None = None) -> list[PlanarContact]:
     """The soles as PlanarContacts: ``sole`` (length, width) [m] (None: :func:`sole_rectangle`), the floor's
     friction, ``kd`` [1/s] on their drift."""
     length, width = sole_rectangle(system) if sole is None else sole
-    mu = floor_friction(system)
+    mu = contact_friction(system.mj_model, "floor", FEET)
     return [PlanarContact(s, length=length, width=width, mu=mu, name=f"contact:{s}", kd=kd) for s in SOLES]
 
 
@@ -158,25 +128,14 @@ def make_controller(controller: str, system: System | None = None, sole: tuple[f
 
 
 # ---- runs ---------------------------------------------------------------------------------------------
-_SETTLED: dict[tuple, State] = {}
-
-
-def settle_key() -> tuple:
-    """Everything the settled stance depends on: the robot, the physics step, the settling time, and the
-    controller's model error (``none`` plans its gravity compensation with it, so the stance it settles in moves)."""
-    return ROBOT, DT, SETTLE_S, model_error_key()
-
-
 def settled_state() -> State:
-    """half_sitting after SETTLE_S of ``none`` from the home key (the soft contact sunk in), time reset to 0; one
-    settling per :func:`settle_key` in a process."""
-    key = settle_key()
-    if key not in _SETTLED:
+    """half_sitting after SETTLE_S of ``none`` from the home key (the soft contact sunk in), time reset to 0:
+    settled once per physics step, settling time and model error (:func:`rnsqp.sim.loop.settled_state`)."""
+    def settle():
         system = load_talos()
-        run = simulate(system, make_controller("none", system).ctrl, SETTLE_S, progress=False)
-        _SETTLED[key] = State(q=run.log["q"][-1].copy(), v=run.log["v"][-1].copy(), t=0.0)
-    s = _SETTLED[key]
-    return State(q=s.q.copy(), v=s.v.copy(), t=0.0)
+        return simulate(system, make_controller("none", system).ctrl, SETTLE_S, progress=False)
+
+    return settled(("talos", ROBOT, DT, SETTLE_S), settle)
 
 
 @dataclass
@@ -196,7 +155,7 @@ class Outcome:
 
 def _outcome(push_N: float, run: Run | None, mon: MeshFootMonitor) -> Outcome:
     if run is None:  # aborted at the tilt limit
-        return Outcome(push_N, False, mon.tilt_max, finite(mon.margin_min), False, mon.relaxed_ticks, mon.com_drift_max)
+        return Outcome(push_N, False, mon.tilt_max, finite_or_none(mon.margin_min), False, mon.relaxed_ticks, mon.com_drift_max)
     system = run.system
     survived = (mon.tilt_max <= TILT_LIMIT_DEG and not mon.lost_contact and run.metrics["nan_ticks"] == 0
                 and not mon.parts.ctrl.halted)
@@ -205,7 +164,7 @@ def _outcome(push_N: float, run: Run | None, mon: MeshFootMonitor) -> Outcome:
     err = float(np.degrees(np.max(np.abs(q_end - home))))
     off = float(np.linalg.norm(run.log["com_mujoco_m"][-1][:2] - mon.com0[:2]))
     recovered = bool(survived and off <= RECOVERED_COM_M and err <= RECOVERED_DEG)
-    return Outcome(push_N, bool(survived), mon.tilt_max, finite(mon.margin_min), recovered, mon.relaxed_ticks,
+    return Outcome(push_N, bool(survived), mon.tilt_max, finite_or_none(mon.margin_min), recovered, mon.relaxed_ticks,
                    mon.com_drift_max, off, err)
 
 

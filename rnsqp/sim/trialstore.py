@@ -10,18 +10,20 @@ duration...) is never used. A line that cannot be read (a write cut short) is sk
 the file and line: that trial runs again.
 
 The store compares keys and nothing else: whoever makes the key puts in it all that can change a trial (S6's
-:class:`~rnsqp.sims.balance_monitors.PushTrials` adds a fingerprint of the code and the robot file).
+:class:`~rnsqp.sim.bisection.PushTrials` adds :func:`code_fingerprint` and :func:`model_error_key`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import warnings
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable, Generic, Mapping, TypeVar
 
-__all__ = ["TrialStore", "TRIALS_FILE"]
+__all__ = ["TrialStore", "TRIALS_FILE", "code_fingerprint", "model_error_key"]
 
 T = TypeVar("T")
 TRIALS_FILE = "trials.jsonl"  # the file's name in a run's output folder
@@ -84,3 +86,34 @@ class TrialStore(Generic[T]):
             f.write(line)
             f.flush()
         self._done[_canonical(key)] = enc
+
+
+def model_error_key() -> tuple[float, int] | None:
+    """The active controller-model error as (percent, seed) (:func:`rnsqp.model_error`), None without one: part
+    of the key of anything cached or saved that the controller's model changes (a settled stance, a trial)."""
+    from ..model_error import active
+
+    spec = active()
+    return None if spec is None else (spec.percent, spec.seed)
+
+
+@lru_cache(maxsize=None)
+def code_fingerprint(robot: str) -> str:
+    """What a trial's outcome may change with beyond its key, as 12 hex digits of a SHA-1: every ``.py`` of
+    rnsqp's engine, tasks and sims, the robot's model file, and the MuJoCo and Pinocchio versions (a saved
+    trial is not reused after any of them changed)."""
+    import importlib.util
+
+    import mujoco
+    import pinocchio
+
+    from ..system import robot_path
+
+    h = hashlib.sha1(f"mujoco {mujoco.__version__} pinocchio {pinocchio.__version__}\n".encode())
+    for pkg in ("rnsqp", "rnsqp.tasks", "rnsqp.sims"):  # by name: the engine does not import the scenarios
+        for root in importlib.util.find_spec(pkg).submodule_search_locations:
+            for f in sorted(Path(root).rglob("*.py")):
+                h.update(f"{pkg}/{f.relative_to(root).as_posix()}\n".encode())
+                h.update(f.read_bytes())
+    h.update(robot_path(robot).read_bytes())
+    return h.hexdigest()[:12]
