@@ -6,7 +6,9 @@ this process) or, when ``scheduler`` names one, on a Dask distributed cluster; t
 :class:`TrialPool` is an :class:`~rnsqp.sim.bisection.TrialRunner` on an executor: a bisection round's pushes
 run at once, ``width`` = the workers (a Dask cluster's threads), each outcome handed back as it finishes (the
 bisection saves it then: :mod:`rnsqp.sim.trialstore`); a trial that fails is run once more, and a trial that
-fails twice stops the search with an error naming the push (a bisection cannot skip a push).
+fails twice stops the search with an error naming the push (a bisection cannot skip a push). A local worker
+process that dies fails the calls it broke (``map(..., lost=)``: :func:`lost_result`), which are retried the same
+way, instead of crashing the sweep.
 """
 
 from __future__ import annotations
@@ -59,9 +61,12 @@ class Executor:
             self._client = Client(self.scheduler)
         return self._client
 
-    def map(self, fn: Callable, items: Sequence, *args, done: Callable[[int, Any], None] | None = None) -> list:
+    def map(self, fn: Callable, items: Sequence, *args, done: Callable[[int, Any], None] | None = None,
+            lost: Callable[[Any, str], Any] | None = None) -> list:
         """The results in order; ``done(i, result)``, when given, is called here as each call ``i`` finishes
-        (in the order they finish)."""
+        (in the order they finish). ``lost(item, why)``, when given, is the result of a call whose local worker
+        process died (a crash in compiled code, killed): every call not finished when the pool broke gets it,
+        and the next ``map`` starts a fresh pool; without it the pool's BrokenProcessPool propagates."""
         if not items:
             return []
         results: list[Any] = [None] * len(items)
@@ -88,15 +93,26 @@ class Executor:
             from concurrent.futures import ProcessPoolExecutor
 
             self._pool = ProcessPoolExecutor(max_workers=self.workers)
-        if done is None:
+        if done is None and lost is None:
             return list(self._pool.map(fn, items, *[[a] * len(items) for a in args]))
         from concurrent.futures import as_completed as finished
+        from concurrent.futures.process import BrokenProcessPool
 
         futures = {self._pool.submit(fn, x, *args): i for i, x in enumerate(items)}
+        broken = False
         for f in finished(futures):
             i = futures[f]
-            results[i] = f.result()
-            done(i, results[i])
+            try:
+                results[i] = f.result()
+            except BrokenProcessPool as exc:
+                if lost is None:
+                    raise
+                results[i], broken = lost(items[i], f"a worker process died ({exc})"), True
+            if done is not None:
+                done(i, results[i])
+        if broken:  # the pool cannot run anything more: the next map makes a new one
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
         return results
 
 
@@ -111,6 +127,12 @@ def _run_trial(push: float, trial: Callable[[float], Any], error: tuple[float, i
             return {"ok": True, "outcome": trial(push)}
     except Exception as exc:
         return {"ok": False, "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}
+
+
+def lost_result(item: Any, why: str) -> dict:
+    """The failed result of a call whose worker process died (as :func:`_run_trial` and the sweep's points
+    report a failure: retried once, then reported)."""
+    return {"ok": False, "error": why, "traceback": ""}
 
 
 class TrialPool(Executor):
@@ -138,7 +160,7 @@ class TrialPool(Executor):
                 if r["ok"] and done is not None:
                     done(batch[k], r["outcome"])
 
-            res = super().map(_run_trial, [pushes[i] for i in batch], trial, error, done=finished)
+            res = super().map(_run_trial, [pushes[i] for i in batch], trial, error, done=finished, lost=lost_result)
             retry = []
             for i, r in zip(batch, res):
                 if r["ok"]:

@@ -18,7 +18,7 @@ Points run in local worker processes (``--workers``, default 2) or, with ``--sch
 on a Dask distributed cluster (the workers must have rnsqp installed). Each point writes
 ``DIR/points/<id>/metrics.json``; a point whose file exists is not run again (the sweep resumes), its id
 a hash of the point, so editing the grid keeps the points already done. A point that fails is run once
-more; a point that fails twice is reported (stderr, ``DIR/failures.json`` and a ``failed`` row in the CSV
+more (a point whose worker process died counts as failed); a point that fails twice is reported (stderr, ``DIR/failures.json`` and a ``failed`` row in the CSV
 with the error) and the command exits 1 — nothing is dropped silently. Results: ``DIR/sweep.csv`` (or with
 ``--format parquet`` ``DIR/sweep.parquet``, typed columns, nulls where the CSV has empty cells), one row per
 point in grid order, and ``DIR/<metric>.png``. The execution (:class:`.executor.Executor`) is the one the
@@ -38,7 +38,7 @@ import tomllib
 import traceback
 from pathlib import Path
 
-from .executor import Executor
+from .executor import Executor, lost_result
 
 AXES = ("scenario", "controller", "duration", "model_error", "seed")  # model_error [%], seed: rnsqp.model_error
 
@@ -146,7 +146,7 @@ def _done(out: Path, p: dict) -> dict | None:
 def _execute(todo: list[dict], out: Path, workers: int, scheduler: str | None) -> list[dict]:
     """Run ``todo`` (points) and return their results in order, locally or on the Dask scheduler."""
     with Executor(workers, scheduler) as ex:
-        return ex.map(run_point, todo, str(out))
+        return ex.map(run_point, todo, str(out), lost=lambda p, why: {"id": point_id(p), **lost_result(p, why)})
 
 
 def run_sweep(spec_path: str | Path, out: str | Path | None = None, workers: int = 2, scheduler: str | None = None,

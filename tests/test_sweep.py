@@ -127,3 +127,27 @@ def test_an_unknown_table_format_is_refused_by_name(tmp_path):
     spec.write_text(SPEC)
     with pytest.raises(ValueError, match="xlsx"):
         sweep.run_sweep(spec, tmp_path / "out", workers=1, progress=False, fmt="xlsx")
+
+
+def _dies_at_one(x: int) -> int:
+    """x squared in a worker, except that the worker process given 1 dies (as a crash in compiled code would)."""
+    import os
+    import time
+
+    if x == 1:
+        os._exit(3)
+    time.sleep(0.2)
+    return x * x
+
+
+def test_a_worker_that_dies_is_a_failed_call_not_a_crashed_sweep():
+    """A local worker process dying (a segfault in MuJoCo or Pinocchio, a kill) breaks the pool: the calls not
+    finished then come back as ``lost`` results (the sweep and the bisections retry those once, then report
+    them), the others keep their results, and the next map runs on a fresh pool."""
+    from rnsqp.jobs.executor import Executor
+
+    with Executor(2) as ex:
+        res = ex.map(_dies_at_one, [0, 1, 2, 3], lost=lambda x, why: ("lost", x, why))
+        assert res[1][:2] == ("lost", 1) and "worker process died" in res[1][2]
+        assert all(r == x * x or r[:2] == ("lost", x) for x, r in zip([0, 2, 3], [res[0], res[2], res[3]]))
+        assert ex.map(_dies_at_one, [2, 3], lost=lambda x, why: ("lost", x)) == [4, 9]  # a fresh pool
