@@ -284,10 +284,12 @@ CLAIMS: dict[str, Claim] = {c.scenario: c for c in (
           "Sect. 5, Eqs. 31-39; Fig. 10",
           (Target("path_error_rms_mm", "qp", "<=", 1.0, unit="mm", note="as endlink-osf"),
            Target("path_error_rms_mm", "osf", "<=", 1.0, unit="mm", note="equal tracking: as endlink-osf"),
+           Target("force_error_rms_N", "qp", "<=", 0.5, unit="N", note="as endlink-osf"),
+           Target("force_error_rms_N", "osf", "<=", 0.5, unit="N", note="equal force tracking"),
            Target("joint_speed_peak_rad_s", "osf", ">=", of="qp", factor=2.0, full_only=True,
                   note="this report's reading of Fig. 10 (tests/test_endlink_fig10.py: measured 3.4x)"),
            Target("joint_speed_after_path_rad_s", "osf", ">=", of="qp", factor=10.0, full_only=True,
-                  note="self-motion once the hand has stopped (measured 880x)")),
+                  note="self-motion once the hand has stopped, an order of magnitude (measured 880x)")),
           _EL_PLOTS, _EL_BETTER, {"a1_excursion_rad": 1e-4}, camera=(90.0, 0.0)),
     Claim("balance-sagittal",
           "Hip strategy by reactionless motion w.r.t. the foot moment (Eq. 41): a continuous push on the back "

@@ -251,8 +251,9 @@ def build_push(plant: Plant, controller: str, push_N: float, abort: bool = False
     parts = make_controller(plant, controller, system, abort_deg=TILT_LIMIT_DEG if abort else None)
     push = SitePush(system, plant.push_body, plant.push_site, push_profile(push_N, plant.push_dir))
     mon = BoxSoleMonitor(system, plant, push, parts, CONTACT_MIN_N, COP_FILTER_S)
-    # the independent certificate (Eq. 41 + M_fm^+ F_ref from MuJoCo's matrices) where the law is Eq41Balance
-    certificates = [] if parts.balance is None or plant.liftleg else [ReferenceCertificate(MujocoFootBalance(
+    # the independent certificate (Eq. 41 + M_fm^+ F_ref from MuJoCo's matrices) where the law is Eq41Balance;
+    # not in a bisection's trials, whose outcome does not read it
+    certificates = [] if parts.balance is None or plant.liftleg or abort else [ReferenceCertificate(MujocoFootBalance(
         system, system.partition("foot-moment"), parts.balance.imposed_at, POSTURE_KP, POSTURE_KD))]
     return Setup(system, parts.ctrl, settled_state(plant), [push], mon, context=mon,
                  signals=("tau", "residual", "timing"), certificates=certificates)

@@ -12,7 +12,11 @@ Physical facts checked:
   j3 limit binds the plan departs from the unconstrained law by O(1) (the certificate sees the limit).
 * The same on the elastic bases (S2 flexible-base, S3 macro-mini): Eq. 23 / 27 with the centered task's
   additions from MuJoCo's M, bias and a central difference of ``mj_fullM`` for dM/dt.
-* A law with a 1 % wrong gain is told apart (the certificate can fail).
+* S5 (end-link, fixed B): both RNS controllers' plans are the joint acceleration Eq. 37 characterises, from
+  MuJoCo's M, bias, site Jacobian and its rate; MuJoCo's summed M_Am equals Pinocchio's end-link M_Am.
+* S6 (planar balance): the plans' joint rows are Eq. 41 + M_fm^+ F_ref from MuJoCo's M and its central
+  difference, F_ref being the tick's input.
+* A law with a 1 % wrong gain or input is told apart (the certificate can fail).
 
 Tolerances. Round-off of the reference: one solve with MuJoCo's M (condition number <= 4e4 measured at the
 home states) and an SVD of M_bm (condition <= 5e2) cost ~cond * eps = 4e4 * 2.2e-16 ~ 1e-11 relative each;
@@ -21,7 +25,10 @@ M itself differs between MuJoCo and Pinocchio by <= 6e-15 relative (measured, 20
 inertia convention, a wrong frame of the free-joint velocity) would show at 1e-3 or more. On the elastic bases
 M is worse conditioned (3.5e5 flexible-base, 4.5e6 macro-mini: cond * eps <= 1e-9) and dM/dt is a central
 difference (step 1e-5 of joint motion: truncation and round-off each ~1e-11; measured 2.6e-11 and 6e-11 over 2 s,
-2.3e-9 with a 1e-4 step, the h^2 of truncation): 1e-8 stays 10x above the worse bound.
+2.3e-9 with a 1e-4 step, the h^2 of truncation): 1e-8 stays 10x above the worse bound. S5: the reference's
+4x4 system has cond 1.7e4-2.2e4 on both paths (round-off ~5e-12), and the law's own least-squares solve for
+(α, F_B) is worse conditioned (measured 1e-11 for qp, 7e-11 for closed-form): 1e-8 is 100x above. S6: M_fm is
+one row (its pseudoinverse exact to eps), dM_fm/dt a central difference as above (measured 4e-13 .. 1.4e-12).
 """
 
 from __future__ import annotations
@@ -188,12 +195,13 @@ def test_endlink_reference_tells_a_wrong_gain_apart():
     assert bad_kdn.metrics()[f"{METRIC}_max"] > 1e2 * AGREE
 
 
-def test_endlink_coupling_inertia_kernel_matches_pinocchio():
-    """Two independent builds of M_Am (MuJoCo's bodies summed here; Pinocchio's change of coordinates to A,
-    rnsqp.endlink) have the same rank and kernel at random states of the planar arm: rank 3 (A's in-plane
-    wrench) and one kernel direction, equal up to sign to round-off (1e-9: cond(M_Am) ~ 1e2 times eps). The
-    direction is e_a1 (B is the massless world: with A held, a1 moves nothing that has mass); a sign error in
-    the rigid transport from A to the bodies makes the sum's kernel another one (checked)."""
+def test_endlink_coupling_inertia_matches_pinocchio():
+    """Two independent builds of M_Am — MuJoCo's bodies summed here (world axes) and Pinocchio's change of
+    coordinates to A (rnsqp.endlink, A's axes) — are one matrix at random states of the planar arm:
+    ``M_Am^pin = blockdiag(R_A^T, R_A^T) M_Am^mj`` to 1e-12 relative (round-off of a sum over 4 bodies; a wrong
+    inertia, e.g. the rotational part left out, shows at 1e-2), rank 3 (A's in-plane wrench). Its kernel is e_a1
+    (B is the massless world: with A held, a1 moves nothing that has mass), whatever the masses: in the closed
+    loop the kernel row of the reference just says ddθ_a1 = 0, so this value check is what tests the sum."""
     from rnsqp.endlink import EndLinkModel
     from rnsqp.sim.mujoco_reference import MujocoEndLinkPoint
     from rnsqp.sims import endlink as S
@@ -204,16 +212,20 @@ def test_endlink_coupling_inertia_kernel_matches_pinocchio():
                              S.AXIS, spec.hand_radius, S.KP, S.KD, S.KD_NORMAL)
     model = EndLinkModel(system, S.LINK_A)
     rng = np.random.default_rng(2)
+    link = system.mj_model.body(S.LINK_A).id
     for _ in range(5):
         d = mujoco.MjData(system.mj_model)
         d.qpos[:] = rng.uniform(-2.0, 2.0, system.mj_model.nq)
         d.qvel[:] = rng.uniform(-1.0, 1.0, system.nv)
         mujoco.mj_forward(system.mj_model, d)
-        s_mj, k_mj = _kernel(ref.coupling_inertia(d))
+        M_mj = ref.coupling_inertia(d)
         st = system.state_from_mujoco(d)
-        s_pin, k_pin = _kernel(model.dynamics(st.q, st.v).M_Am)
-        assert np.sum(s_mj > 1e-9 * s_mj[0]) == np.sum(s_pin > 1e-9 * s_pin[0]) == 3
-        assert abs(abs(float(k_mj @ k_pin)) - 1.0) <= 1e-9
+        M_pin = model.dynamics(st.q, st.v).M_Am
+        R = d.xmat[link].reshape(3, 3)
+        rotated = np.vstack([R.T @ M_mj[:3], R.T @ M_mj[3:]])
+        assert np.max(np.abs(rotated - M_pin)) <= 1e-12 * np.max(np.abs(M_pin))
+        s, k = _kernel(M_mj)
+        assert np.sum(s > 1e-9 * s[0]) == 3 and abs(abs(k[0]) - 1.0) <= 1e-12  # rank 3, kernel e_a1
 
 
 def _kernel(A):
@@ -230,7 +242,7 @@ def _kernel(A):
 def test_balance_plan_equals_the_mujoco_eq41(name, controller):
     """Both balance controllers' joint accelerations are ``M_fm^+ (F_ref - dM_fm/dt dθ) + P_fm a`` with M_fm
     and its rate from MuJoCo's ``mj_fullM`` and the posture's PD from MuJoCo's joint state, on every tick of the
-    first second (the push ramps in from 0.3 s; |ddθ| reaches ~10 rad/s²). Tolerance: 1e-8 as above; the
+    first second (the push ramps in from 0.3 s; |ddθ| reaches 24 rad/s² on balance-sagittal). Tolerance: 1e-8 as above; the
     difference quotient's truncation and round-off (~1e-10) stay below it."""
     m = _run(name, controller, 1.0).metrics
     assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] == m["ticks"] == 1000

@@ -246,12 +246,15 @@ def test_endlink_singular_end_osf_reconfigures_the_arm(full):
     """Fig. 10 (scenario endlink-osf-singular-end: the hand comes to rest with p4 at 99.91 % of the reach):
     both controllers track within 1 mm rms, but OSF's peak joint speed is >= 2x the end-link RNS one and its
     self-motion once the hand has stopped >= 10x (tests/test_endlink_fig10.py measured 3.4x and 880x on the
-    same path: the factors are the claim's, about half of those)."""
+    same path: 2x is about half the measured speed ratio; 10x is "an order of magnitude", far below 880x, as
+    the RNS self-motion is near zero and a ratio to it moves a lot with round-off). Both press the 5 N within
+    0.5 N rms, as endlink-osf."""
     qp, osf = full("endlink-osf-singular-end", "qp"), full("endlink-osf-singular-end", "osf")
     _healthy(qp)
     print(f"singular end: joint speed peak qp {qp['joint_speed_peak_rad_s']:.3f}, osf {osf['joint_speed_peak_rad_s']:.3f} "
           f"rad/s; after the path qp {qp['joint_speed_after_path_rad_s']:.4f}, osf {osf['joint_speed_after_path_rad_s']:.4f}")
     assert qp["path_error_rms_mm"] <= 1.0 and osf["path_error_rms_mm"] <= 1.0
+    assert qp["force_error_rms_N"] <= 0.5 and osf["force_error_rms_N"] <= 0.5
     assert osf["joint_speed_peak_rad_s"] >= 2.0 * qp["joint_speed_peak_rad_s"]
     assert osf["joint_speed_after_path_rad_s"] >= 10.0 * qp["joint_speed_after_path_rad_s"]
 

@@ -78,7 +78,8 @@ FD_STEP = 1e-5  # joint motion of each side of mass_rate's difference: truncatio
 
 def mass_rate(model: mujoco.MjModel, data: mujoco.MjData, scratch: mujoco.MjData) -> np.ndarray:
     """dM/dt along ``data.qvel`` from MuJoCo: ``(M(q + h v) - M(q - h v)) / 2h``, ``h |v|_inf = FD_STEP``
-    (``mj_fullM`` at both sides, in ``scratch``)."""
+    (``mj_fullM`` at both sides; ``scratch`` is overwritten). MuJoCo's dof coordinates; units of M per second
+    (kg·m²/s, kg/s, kg·m/s)."""
     nv = model.nv
     vmax = float(np.max(np.abs(data.qvel)))
     if vmax == 0.0:
@@ -277,12 +278,14 @@ class ReferenceCertificate:
     ``qp_vs_mujoco_closed_form``):
 
     * ``METRIC + "_max"``: ``max |q̈_plan − q̈_ref|`` over the ticks where nothing binds, over the run's
-      largest ``|q̈_ref|`` (2-norms over nv, Pinocchio coordinates), as ``qp_vs_closed_form_max``;
+      largest ``|q̈_ref|`` (2-norms over nv, or over the law's ``dofs`` when it names them — then
+      ``mujoco_closed_form_ddq_norm_max`` too; Pinocchio coordinates), as ``qp_vs_closed_form_max``;
     * ``METRIC + "_binding_max"``: the same over the binding ticks (how far the limits moved the plan);
     * ``METRIC + "_abs_max"`` [rad/s² | m/s²] (non-binding numerator), ``mujoco_closed_form_ddq_norm_max``
       (the denominator), ``METRIC + "_ticks"`` / ``_binding_ticks`` (ticks compared).
 
-    NaN in a compared tick propagates (a diverged run never reads as agreement).
+    NaN in a compared tick propagates (a diverged run never reads as agreement). Under ``--model-error`` the
+    controller plans with another model than MuJoCo's, so the metrics then measure that error, not the law.
     """
 
     def __init__(self, law: Any):
@@ -438,6 +441,11 @@ class MujocoEndLinkPoint:
         self.passive = np.array([self.model.jnt_dofadr[self.model.joint(j).id] for j in passive], dtype=int)
         if not 0 < rank < self.nv:
             raise ValueError(f"MuJoCo end-link reference: rank {rank} of M_Am must be in (0, {self.nv})")
+        conditions = 2 + len(self.passive) + (self.nv - rank)  # point (tangent, normal), passive rows, ker M_Am
+        if conditions != self.nv:
+            raise ValueError(f"MuJoCo end-link reference: robot {system.name!r} gives {conditions} conditions (2 point "
+                             f"rows, {len(self.passive)} passive, {self.nv - rank} kernel) for {self.nv} joint "
+                             "accelerations: this reference is for a planar arm whose law they determine")
         self.rank = rank
         self.path, self.force = path, force
         self.center, self.radius = np.asarray(center, float), float(radius)
@@ -490,6 +498,10 @@ class MujocoEndLinkPoint:
         f_n = float(np.asarray(self.force.sample(t)[0], float).ravel()[0])
         U, s, Vt = np.linalg.svd(self.coupling_inertia(data))
         if _singular(self.name, s, self.rank):
+            return np.full(nv, np.nan)
+        if s.size > self.rank and s[self.rank] > RANK_RTOL * s[0]:  # rows taken as kernel that are not
+            warnings.warn(f"MuJoCo end-link reference ({self.name}): M_Am has rank > {self.rank} (singular values "
+                          f"{s}): the declared rank is wrong; this tick's reference is NaN", stacklevel=2)
             return np.full(nv, np.nan)
         K = Vt[self.rank:]  # rows span ker M_Am
         A = np.vstack([tan @ J, n @ J, M[self.passive], K])
