@@ -26,7 +26,8 @@ from rnsqp.sim.bisection import PushTrials
 from rnsqp.sim.disturbance import SitePush
 from rnsqp.sim.loop import settled_state as settled, simulate
 from rnsqp.sim.metrics import finite_or_none
-from rnsqp.sim.mujoco_reference import MujocoFootBalance, ReferenceCertificate
+from rnsqp.sim.mujoco_reference import ReferenceCertificate
+from rnsqp.sim.mujoco_reference_contact import MujocoFootBalance
 from rnsqp.sim.record import Run
 from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System

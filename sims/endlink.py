@@ -21,7 +21,8 @@ from rnsqp.controller import Controller
 from rnsqp.endlink import cross
 from rnsqp.laws.endlink import Eq37Law
 from rnsqp.laws.osc import OperationalSpaceController
-from rnsqp.sim.mujoco_reference import MujocoEndLinkPoint, ReferenceCertificate
+from rnsqp.sim.mujoco_reference import ReferenceCertificate
+from rnsqp.sim.mujoco_reference_contact import MujocoEndLinkPoint
 from rnsqp.sim.probes import contact_force_world
 from rnsqp.sim.record import Run
 from rnsqp.sim.scenario import Scenario, Setup

@@ -177,7 +177,7 @@ def test_endlink_reference_tells_a_wrong_gain_apart():
     """Not vacuous: the Eq. 37 reference with the hand's kp or the normal kd 1 % off disagrees with the plan
     far beyond the tolerance (measured 5e-4 and 1e-5 relative over 1 s)."""
     from rnsqp.sims import endlink as S
-    from rnsqp.sim.mujoco_reference import MujocoEndLinkPoint
+    from rnsqp.sim.mujoco_reference_contact import MujocoEndLinkPoint
 
     spec = S.PATHS["inner"]
     setup = S._builder("inner")("qp")
@@ -203,7 +203,7 @@ def test_endlink_coupling_inertia_matches_pinocchio():
     (B is the massless world: with A held, a1 moves nothing that has mass), whatever the masses: in the closed
     loop the kernel row of the reference just says ddθ_a1 = 0, so this value check is what tests the sum."""
     from rnsqp.endlink import EndLinkModel
-    from rnsqp.sim.mujoco_reference import MujocoEndLinkPoint
+    from rnsqp.sim.mujoco_reference_contact import MujocoEndLinkPoint
     from rnsqp.sims import endlink as S
 
     spec = S.PATHS["inner"]
@@ -253,7 +253,7 @@ def test_balance_plan_equals_the_mujoco_eq41(name, controller):
 def test_balance_reference_tells_a_wrong_input_apart():
     """Not vacuous: the Eq. 41 reference with the posture's kp or the imposed moment 1 % off disagrees with
     the plan far beyond the tolerance."""
-    from rnsqp.sim.mujoco_reference import MujocoFootBalance
+    from rnsqp.sim.mujoco_reference_contact import MujocoFootBalance
     from rnsqp.sims import balance as B
 
     setup = B.build_push(B.SAGITTAL, "qp", 11.0)

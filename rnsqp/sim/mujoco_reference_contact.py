@@ -1,0 +1,194 @@
+"""The independent certificate for the laws with contacts (:mod:`rnsqp.sim.mujoco_reference` for the rest).
+
+From MuJoCo's own matrices, as there (``mj_fullM``, ``qfrc_bias - qfrc_passive``, MuJoCo's Jacobians; no
+Pinocchio, no :mod:`rnsqp.rns` or :mod:`rnsqp.endlink`, no task rows), compared with the plan by
+:class:`~rnsqp.sim.mujoco_reference.ReferenceCertificate`:
+
+* :class:`MujocoEndLinkPoint` — Eq. 37 for a fixed base B (S5), as the joint acceleration it characterises:
+  the point task and the surface met, the passive joints torque-free, nothing in ker M_Am, with M_Am built
+  from MuJoCo's bodies;
+* :class:`MujocoFootBalance` — Eq. 41 with the imposed foot moment on a planar stance foot (S6),
+  ``ddtheta = M_fm^+ (F_ref - dM_fm/dt dtheta) + P_fm a`` with the posture's PD ``a`` (joint rows only: the
+  foot's motion is the floor contact's).
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from .mujoco_reference import RANK_RTOL, is_singular, mass_rate
+
+__all__ = ["MujocoEndLinkPoint", "MujocoFootBalance"]
+
+
+class MujocoEndLinkPoint:
+    """Eq. 37 for a fixed base B (S5), characterised in joint space from MuJoCo's matrices alone.
+
+    Eq. 37 reads ``ddθ = M_Am^+ (F_A - M_A dV_A + A_T_B^T F_B - C_A) + P_Am ddθ_a``. Its right-hand side in
+    brackets is ``M_Am ddθ`` by the upper rows of Eq. 33, with F_B the Lagrange multiplier that keeps B
+    fixed (six free unknowns: those rows constrain nothing else). So the law's ddθ is the one joint
+    acceleration of the fixed-base arm that
+
+    * gives the point ``frame`` the wanted acceleration along the surface's in-plane tangent ``t = axis x n``
+      (``a_ref + kd (v_ref - v) + kp (p_ref - p)``) and normal ``n`` (``-v^T H v - kd_n n^T v``, staying on
+      the cylinder: H the Hessian of its gap function),
+    * leaves the passive joints torque-free with the modelled contact force ``f_n(t) n`` on the point
+      (the lower rows of Eq. 33 with ``tau_p = 0``; frictionless surface),
+    * and has no component in ker M_Am (``P_Am ddθ = P_Am ddθ_a`` with the paper's ``ddθ_a = 0``).
+
+    These conditions are solved here (least squares, square for a planar arm: 2 point rows, the passive rows and
+    dim ker M_Am) with MuJoCo's ``mj_fullM``, bias, ``mj_jacSite``/``mj_jacDot`` and, for ker M_Am, the coupling
+    inertia of end-link A built from MuJoCo's bodies: with B floating, body i moves as ``G_i V_A + (J_i - G_i
+    J_A) dθ`` (``G_i`` the rigid transport from A's origin to i's centre of mass, ``J`` MuJoCo's world
+    Jacobians), so ``M_Am = sum_i G_i^T I_i (J_i - G_i J_A)`` (``I_i`` mass and rotational inertia, world
+    axes); its kernel does not depend on the frame of A's rows. Nothing of Pinocchio, :mod:`rnsqp.endlink`
+    or the tasks.
+
+    ``system``: a fixed-base robot (no free joint, zero gravity not needed); ``frame``: the point's MuJoCo site;
+    ``link``: end-link A's body; ``passive``: the passive joints' names; ``rank``: the rank of M_Am (3 for a planar
+    arm: A's in-plane wrench); ``path.sample(t) -> (p, v, a)`` [m, m/s, m/s²] and ``force.sample(t)[0][0]`` [N]
+    the scenario's references; ``center``, ``axis``, ``radius`` [m] the cylinder the point slides on; gains
+    ``kp`` [1/s²], ``kd`` [1/s] (tangential PD) and ``kd_normal`` [1/s] (normal gap rate).
+    """
+
+    def __init__(self, system, frame: str, link: str, passive: list[str], rank: int, path, force,
+                 center: np.ndarray, axis: np.ndarray, radius: float, kp: float, kd: float, kd_normal: float):
+        self.model, self.nv = system.mj_model, system.mj_model.nv
+        if system.bridge.free:
+            raise ValueError(f"MuJoCo end-link reference: robot {system.name!r} has a free joint; this reference "
+                             "is Eq. 37 for a fixed base B")
+        if self.model.nq != self.nv:
+            raise ValueError(f"MuJoCo end-link reference: robot {system.name!r} has ball joints (nq {self.model.nq} != "
+                             f"nv {self.nv}); hinge and slide joints only")
+        self.site = self.model.site(frame).id  # KeyError names a missing site
+        self.site_body = int(self.model.site_bodyid[self.site])
+        self.link = self.model.body(link).id
+        self.passive = np.array([self.model.jnt_dofadr[self.model.joint(j).id] for j in passive], dtype=int)
+        if not 0 < rank < self.nv:
+            raise ValueError(f"MuJoCo end-link reference: rank {rank} of M_Am must be in (0, {self.nv})")
+        conditions = 2 + len(self.passive) + (self.nv - rank)  # point (tangent, normal), passive rows, ker M_Am
+        if conditions != self.nv:
+            raise ValueError(f"MuJoCo end-link reference: robot {system.name!r} gives {conditions} conditions (2 point "
+                             f"rows, {len(self.passive)} passive, {self.nv - rank} kernel) for {self.nv} joint "
+                             "accelerations: this reference is for a planar arm whose law they determine")
+        self.rank = rank
+        self.path, self.force = path, force
+        self.center, self.radius = np.asarray(center, float), float(radius)
+        self.axis = np.asarray(axis, float) / np.linalg.norm(axis)
+        self.kp, self.kd, self.kd_normal = kp, kd, kd_normal
+        self.bodies = [b for b in range(1, self.model.nbody) if self.model.body_mass[b] > 0.0]
+        self.name = f"robot {system.name!r}, end-link {link!r}"
+
+    def reset(self) -> None:  # stateless
+        pass
+
+    def coupling_inertia(self, data: mujoco.MjData) -> np.ndarray:
+        """M_Am (6 x nv, rows [force; moment] at A's origin, world axes) from MuJoCo's bodies (class doc)."""
+        m, nv = self.model, self.nv
+        jp, jr = np.zeros((3, nv)), np.zeros((3, nv))
+        mujoco.mj_jacBody(m, data, jp, jr, self.link)
+        J_A, o_A = np.vstack([jp, jr]), data.xpos[self.link]
+        M_Am = np.zeros((6, nv))
+        for b in self.bodies:
+            mujoco.mj_jacBodyCom(m, data, jp, jr, b)
+            G = np.eye(6)
+            r = data.xipos[b] - o_A
+            G[:3, 3:] = -np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])  # v_c = v_A - r x w_A
+            R = data.ximat[b].reshape(3, 3)
+            inertia = np.zeros((6, 6))
+            inertia[:3, :3] = m.body_mass[b] * np.eye(3)
+            inertia[3:, 3:] = (R * m.body_inertia[b]) @ R.T
+            M_Am += G.T @ inertia @ (np.vstack([jp, jr]) - G @ J_A)
+        return M_Am
+
+    def ddq(self, data: mujoco.MjData) -> np.ndarray:
+        """The law's joint acceleration at ``data``'s state [rad/s²] (MuJoCo's coordinates = Pinocchio's here)."""
+        m, nv, t = self.model, self.nv, float(data.time)
+        M = np.zeros((nv, nv))
+        mujoco.mj_fullM(m, data, M)
+        h = data.qfrc_bias - data.qfrc_passive
+        J, Jd = np.zeros((3, nv)), np.zeros((3, nv))
+        mujoco.mj_jacSite(m, data, J, None, self.site)
+        p = data.site_xpos[self.site].copy()
+        mujoco.mj_jacDot(m, data, Jd, None, p, self.site_body)
+        v, drift = J @ data.qvel, Jd @ data.qvel
+        # the cylinder: outward normal n, the gap's Hessian H (radial curvature)
+        rad = (p - self.center) - ((p - self.center) @ self.axis) * self.axis
+        rn = float(np.linalg.norm(rad))
+        n = rad / rn
+        H = (np.eye(3) - np.outer(n, n) - np.outer(self.axis, self.axis)) / rn
+        tan = np.cross(self.axis, n)
+        p_ref, v_ref, a_ref = (np.asarray(x, float) for x in self.path.sample(t))
+        a_wanted = a_ref + self.kd * (v_ref - v) + self.kp * (p_ref - p)
+        f_n = float(np.asarray(self.force.sample(t)[0], float).ravel()[0])
+        U, s, Vt = np.linalg.svd(self.coupling_inertia(data))
+        if is_singular(self.name, s, self.rank):
+            return np.full(nv, np.nan)
+        if s.size > self.rank and s[self.rank] > RANK_RTOL * s[0]:  # rows taken as kernel that are not
+            warnings.warn(f"MuJoCo end-link reference ({self.name}): M_Am has rank > {self.rank} (singular values "
+                          f"{s}): the declared rank is wrong; this tick's reference is NaN", stacklevel=2)
+            return np.full(nv, np.nan)
+        K = Vt[self.rank:]  # rows span ker M_Am
+        A = np.vstack([tan @ J, n @ J, M[self.passive], K])
+        b = np.concatenate([[tan @ (a_wanted - drift), -v @ H @ v - self.kd_normal * (n @ v) - n @ drift],
+                            (J.T @ (f_n * n) - h)[self.passive], np.zeros(K.shape[0])])
+        return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+class MujocoFootBalance:
+    """Eq. 41 with Eq. 18's particular term on a stance foot (S6): ``ddθ = M_fm^+ (F_ref - dM_fm/dt dθ) + P_fm a``.
+
+    ``M_fm``: the rows of MuJoCo's ``mj_fullM`` of the partition's base (the foot's rotation) over its active
+    joints; ``dM_fm/dt``: :func:`mass_rate`; ``P_fm = I - M_fm^+ M_fm``; ``a = kp (θ_home - θ) - kd dθ`` the
+    posture's PD [rad/s²] (gains [1/s², 1/s] the scenario's; ``home`` [rad], default MuJoCo's "home" keyframe;
+    θ = qpos - qpos0, Pinocchio's convention); ``imposed(t)`` [N m] the imposed foot moment F_ref of the tick — the paper's dual-task input,
+    computed by the scenario's feedback (:class:`rnsqp.laws.balance.FootBalance`) as b(t) is S1's profile: what
+    is certified is the law given F_ref. Only the active joints are compared (``dofs``): the foot's own motion is
+    decided by the floor contact, for which the law has no closed form. A robot without a free joint (MuJoCo's
+    and Pinocchio's velocities coincide) and a partition without eliminated rows.
+    """
+
+    def __init__(self, system, partition, imposed: Callable[[float], float], kp: float, kd: float,
+                 home: np.ndarray | None = None):
+        self.model, self.nv = system.mj_model, system.mj_model.nv
+        if system.bridge.free or partition.eliminate:
+            raise ValueError(f"MuJoCo reference: robot {system.name!r}, partition {partition.name!r}: the foot-balance "
+                             "reference needs a base of hinge/slide joints and no eliminated rows")
+        self.b = np.array(partition.base, dtype=int)
+        self.dofs = np.array(partition.active, dtype=int)  # what ReferenceCertificate compares
+        self._qadr = self.model.jnt_qposadr[self.model.dof_jntid[self.dofs]]
+        if home is None:  # MuJoCo's own "home" keyframe (the posture's target)
+            home = self.model.key("home").qpos[self._qadr] - self.model.qpos0[self._qadr]
+        self.home = np.asarray(home, dtype=float)
+        if self.home.shape != (len(self.dofs),):
+            raise ValueError(f"MuJoCo reference: home has shape {self.home.shape}, expected ({len(self.dofs)},) "
+                             f"(the active joints of partition {partition.name!r})")
+        self.imposed, self.kp, self.kd = imposed, kp, kd
+        self.name = f"robot {system.name!r}, partition {partition.name!r}"
+        self._scratch = mujoco.MjData(self.model)
+
+    def reset(self) -> None:  # stateless (F_ref's feedback keeps its own state)
+        pass
+
+    def ddq(self, data: mujoco.MjData) -> np.ndarray:
+        """The law's acceleration (nv): the active joints' [rad/s²], NaN elsewhere (not compared)."""
+        M = np.zeros((self.nv, self.nv))
+        mujoco.mj_fullM(self.model, data, M)
+        Md = mass_rate(self.model, data, self._scratch)
+        b, m = self.b, self.dofs
+        A, dth = M[np.ix_(b, m)], data.qvel[m]
+        U, S, Vt = np.linalg.svd(A, full_matrices=False)
+        r = len(b)
+        out = np.full(self.nv, np.nan)
+        if is_singular(self.name, S, r):
+            return out
+        Ainv = (Vt[:r].T / S[:r]) @ U[:, :r].T
+        th = data.qpos[self._qadr] - self.model.qpos0[self._qadr]
+        a = self.kp * (self.home - th) - self.kd * dth
+        F = np.atleast_1d(np.asarray(self.imposed(float(data.time)), dtype=float))
+        out[m] = Ainv @ (F - Md[np.ix_(b, m)] @ dth) + a - Vt[:r].T @ (Vt[:r] @ a)
+        return out
