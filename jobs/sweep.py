@@ -5,7 +5,8 @@ The spec names the grid; every combination is one run (a *point*)::
     [grid]
     scenario = ["space-attitude"]          # one or more scenario names
     controller = ["qp", "none"]            # default: each scenario's own controllers
-    duration = [1.0, 2.0]                  # simulated seconds (default: the scenario's quick duration)
+    duration = [1.0, 2.0]                  # simulated seconds (default: the scenario's quick duration); "full":
+                                           # the scenario's full length, with its push bisection where it has one
     model_error = [0, 5]                   # % error of the controller's inertial parameters (rnsqp.model_error)
     seed = [0, 1]                          # its random draw (with model_error only)
     [grid.params]                          # keyword arguments of the scenario's run function, each a list
@@ -41,6 +42,7 @@ from pathlib import Path
 from .executor import Executor, lost_result
 
 AXES = ("scenario", "controller", "duration", "model_error", "seed")  # model_error [%], seed: rnsqp.model_error
+FULL = "full"  # a duration: the scenario's full length
 
 
 def read_spec(path: str | Path) -> dict:
@@ -69,6 +71,9 @@ def check_spec(doc: dict, path: str = "sweep spec") -> dict:
     for k in AXES:
         if k in grid and not isinstance(grid[k], list):
             grid[k] = [grid[k]]
+    for v in grid.get("duration", []):
+        if not (v == FULL or isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0):
+            raise ValueError(f"{path}: [grid] duration values are seconds > 0 or {FULL!r}, got {v!r}")
     for v in grid.get("model_error", []):
         if not (isinstance(v, (int, float)) and 0 <= v < 100):
             raise ValueError(f"{path}: [grid] model_error values are percentages in [0, 100), got {v!r}")
@@ -104,7 +109,8 @@ def points(spec: dict) -> list[dict]:
         seeds = grid.get("seed") or [0]
         for c, d, e, seed, combo in itertools.product(controllers, durations, errors, seeds,
                                                       itertools.product(*(params[n] for n in names))):
-            p = {"scenario": scen, "controller": c, "duration": float(d), "params": dict(zip(names, combo))}
+            p = {"scenario": scen, "controller": c, "duration": d if d == FULL else float(d),
+                 "params": dict(zip(names, combo))}
             if e is not None:
                 p["model_error"], p["seed"] = float(e), int(seed)
             out.append(p)
@@ -126,8 +132,9 @@ def run_point(p: dict, out_dir: str) -> dict:
     folder = Path(out_dir) / "points" / pid
     try:
         error = (p["model_error"], p["seed"]) if "model_error" in p else None
-        m = run_one(p["scenario"], p["controller"], folder, duration=p["duration"], params=p["params"],
-                    progress=False, render=False, model_error=error)
+        full = p["duration"] == FULL  # run_one's full length: duration None, not quick (a bisection if any)
+        m = run_one(p["scenario"], p["controller"], folder, quick=not full, duration=None if full else p["duration"],
+                    params=p["params"], progress=False, render=False, model_error=error)
         return {"id": pid, "ok": True, "metrics": m}
     except Exception as exc:
         return {"id": pid, "ok": False, "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}

@@ -151,3 +151,29 @@ def test_a_worker_that_dies_is_a_failed_call_not_a_crashed_sweep():
         assert res[1][:2] == ("lost", 1) and "worker process died" in res[1][2]
         assert all(r == x * x or r[:2] == ("lost", x) for x, r in zip([0, 2, 3], [res[0], res[2], res[3]]))
         assert ex.map(_dies_at_one, [2, 3], lost=lambda x, why: ("lost", x)) == [4, 9]  # a fresh pool
+
+
+def test_a_full_length_point_runs_the_scenario_as_run_all_does(tmp_path, monkeypatch):
+    """duration = "full": the point is the scenario's full-length run (run_one with no duration and not quick,
+    which runs the push bisection of a balance scenario), so a sweep can grid bisections over model error and
+    seed; a number stays a number of seconds; anything else is refused naming the value."""
+    from rnsqp.jobs import runall
+
+    seen = []
+
+    def fake_one(name, controller, out, quick=True, duration=None, **kw):
+        seen.append((name, controller, quick, duration, kw.get("model_error")))
+        return {"max_push_survived_N": 1.0 if not quick else None}
+
+    monkeypatch.setattr(runall, "run_one", fake_one)
+    spec = tmp_path / "full.toml"
+    spec.write_text('[grid]\nscenario = ["balance-sagittal"]\ncontroller = ["qp"]\nduration = ["full", 0.5]\n'
+                    'model_error = [5]\nseed = [0, 1]\n')
+    code, csv_path = sweep.run_sweep(spec, tmp_path / "out", workers=1, progress=False)
+    assert code == 0
+    assert seen == [("balance-sagittal", "qp", False, None, (5.0, 0)), ("balance-sagittal", "qp", False, None, (5.0, 1)),
+                    ("balance-sagittal", "qp", True, 0.5, (5.0, 0)), ("balance-sagittal", "qp", True, 0.5, (5.0, 1))]
+    assert [r["duration"] for r in _rows(csv_path)] == ["full", "full", "0.5", "0.5"]
+    spec.write_text('[grid]\nscenario = ["balance-sagittal"]\nduration = ["long"]\n')
+    with pytest.raises(ValueError, match="long"):
+        sweep.read_spec(spec)
