@@ -195,7 +195,7 @@ _EL_PLOTS = (Plot("normal_force", "normal force [N]", reference="normal_force_re
              Plot("jacobian_sigma_min", "smallest singular value [m]", title="distance to the singularity"))
 
 _CLEAN_TARGETS = (Target("path_error_rms_mm", "qp", "<=", 1.0, unit="mm"),
-                  Target("force_error_rms_N", "qp", "<=", 0.5, unit="N"),
+                  Target("force_error_rms_N", "qp", "<=", 0.5, unit="N", note="after the 0.5 s transient"),
                   Target("path_error_rms_mm", "closed-form", "<=", 1.0, unit="mm"))
 _CLEAN_BETTER = {"path_error_rms_mm": "lower", "force_error_rms_N": "lower", "foot_tilt_max_deg": "lower"}
 _CLEAN_PLOTS = (Plot("path_error_mm", "path error [mm]", logy=True, title="hand path error (30 mm line down the wall)"),
@@ -336,6 +336,48 @@ CLAIMS: dict[str, Claim] = {c.scenario: c for c in (
           {"com_drift_max_m": "lower", "relaxed_ticks": "lower", "foot_tilt_max_deg": "lower"},
           {"com_drift_max_m": 1e-4, "foot_tilt_max_deg": 1e-3}, camera=(90.0, -10.0)),
 )}
+
+
+# what each scenario's report shows beside its targets' metrics (metric -> note); the targets themselves are
+# stated once, in CLAIMS
+_BAL = {"cop_margin_min_m": "reported (> 0: CoP inside the support polygon)", "recovered": "reported"}
+_EL = {"joint_speed_peak_rad_s": "reported (qp vs osf)", "joint_excursion_max_rad": "reported (qp vs osf)",
+       "a1_excursion_rad": "reported: the shoulder's motion (the RNS controllers hold it: ker M_Am = e_a1)",
+       "joint_speed_after_path_rad_s": "reported: self-motion left when the hand has stopped"}
+_UB = {"base_static_sag_final_deg": "reported (equilibrium of the end posture)", "task_error_final_m": "reported",
+       "torso_excursion_max_rad": "reported", "left_arm_excursion_max_rad": "reported"}
+_TALOS = {"cop_margin_min_m": "reported (> 0)", "tick_us_median": "reported"}
+REPORTED: dict[str, dict[str, str]] = {
+    "balance-sagittal": _BAL, "balance-frontal": _BAL, "balance-frontal-liftleg": _BAL,
+    "cleaning": {"foot_tilt_max_deg": "reported (foot flat)", "joint_speed_peak_rad_s": "reported",
+                 "tau_peak_Nm": "reported (limit 9)"},
+    "cleaning-balance": {"foot_tilt_max_deg": "reported", "cop_x_mm": "reported: vs cleaning (CoP centred)",
+                         "joint_speed_peak_rad_s": "reported", "tau_peak_Nm": "reported (limit 9)"},
+    "endlink-osf": _EL, "endlink-osf-near-singular": {"jacobian_sigma_min_m": "distance to the singularity", **_EL},
+    "endlink-osf-singular-end": {"a1_excursion_rad": _EL["a1_excursion_rad"]},
+    "flexible-base": {"damping_ratio_predicted": "Eq. 24 with the chosen G_b (dominant mode)",
+                      "damping_ratio_measured": "the fit to MuJoCo's base motion"},
+    "macro-mini": {"settling_time_s": "5% band (reported)", "mini_joint_speed_peak_rad_s": "reported",
+                   "mini_torque_peak_Nm": "reported"},
+    "space-arm7": {"ee_reach_max_m": "reported (19 mm; the path allows 21 mm)", "ee_travel_m": "reported"},
+    "space-ets7": {"ee_travel_m": "reported"},
+    "space-attitude": {"attitude_error_initial_deg": "1 deg", "attitude_settling_time_s": "reported (1% of initial)"},
+    "talos-balance": _TALOS, "talos-standing": _TALOS, "upper-body": {**_UB, "degree_of_redundancy": "5"},
+    "upper-body-torso": {**_UB, "degree_of_redundancy": "8"},
+}
+
+
+def shown(scenario: str, extra: dict | None = None) -> dict[str, str]:
+    """The metrics a scenario's report shows, each with its note: its targets' (the target's text), the
+    reported ones (:data:`REPORTED`), then ``extra`` (e.g. a Scenario's own ``targets``, for a scenario
+    without a claim)."""
+    c = CLAIMS.get(scenario)
+    out: dict[str, str] = {}
+    for t in (c.targets if c else ()):
+        out[t.metric] = "; ".join(x for x in (out.get(t.metric), t.text()) if x)
+    for k, v in (*REPORTED.get(scenario, {}).items(), *(extra or {}).items()):
+        out.setdefault(k, v)  # a target's text is not overwritten by a note
+    return out
 
 
 def directions(scenario: str) -> dict[str, str]:

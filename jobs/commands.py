@@ -12,6 +12,7 @@ from pathlib import Path
 
 import rnsqp
 
+from .claims import shown
 from .executor import TrialPool
 
 
@@ -76,7 +77,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     m = run.metrics
     keys = ["scenario", "robot", "controller", "duration_s", "ticks", "tick_us_median", "tick_us_p99",
             "qp_vs_closed_form_max", "nan_ticks", "infeasible_ticks", "model_error_pct", "model_error_seed",
-            *scen.targets]
+            *shown(args.name, scen.targets)]
     for k in dict.fromkeys(keys):
         print(f"{k:<28} {json.dumps(m.get(k))}")
     print(f"written to {out}/ (metrics.json, log.npz, *.png)")

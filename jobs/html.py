@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .claims import CLAIMS, Claim, Plot, Verdict, evaluate, format_value, is_timing
+from .claims import CLAIMS, Claim, Plot, Verdict, evaluate, format_value, is_timing, shown
 from rnsqp.sim.plots import Series, by_controller
 from rnsqp.sims.registry import SCENARIOS
 
@@ -209,11 +209,9 @@ def _section(out: Path, name: str, controllers: list[str], ms: dict[str, dict], 
     else:
         s.append("<p class='claim'>No entry in jobs/claims.py: metrics only, no verdict.</p>")
     # metrics side by side
-    keys = list(_CORE)
+    keys = list(_CORE) + list(shown(name, scen.targets if scen else None))
     if claim is not None:
-        keys += [t.metric for t in claim.targets] + [k for k in claim.better]
-    if scen is not None:
-        keys += list(scen.targets)
+        keys += [k for k in claim.better]
     keys = [k for k in dict.fromkeys(keys) if any(k in ms[c] for c in controllers)]
     s.append("<table class='metrics'><tr><th>metric</th>" + "".join(f"<th>{esc(c)}</th>" for c in controllers) + "</tr>")
     for k in keys:

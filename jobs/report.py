@@ -8,7 +8,7 @@ from pathlib import Path
 
 from rnsqp.sims.registry import SCENARIOS
 
-from .claims import format_value
+from .claims import format_value, shown
 
 _CORE = ("duration_s", "ticks", "tick_us_median", "qp_vs_closed_form_max", "nan_ticks", "infeasible_ticks")
 
@@ -30,7 +30,8 @@ def run_all(out: Path, quick: bool) -> int:
     for name, scen in SCENARIOS.items():
         duration = scen.quick_duration_s if quick else scen.duration_s
         lines += [f"## {name}", "", scen.description, ""]
-        keys = list(scen.targets)
+        notes = shown(name, scen.targets)
+        keys = list(notes)
         header = ["controller", *_CORE, *keys]
         lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         for c in scen.controllers:
@@ -46,7 +47,7 @@ def run_all(out: Path, quick: bool) -> int:
             if m.get("nan_ticks"):
                 code = 1
             lines.append("| " + " | ".join([c] + [_fmt(m.get(k)) for k in (*_CORE, *keys)]) + " |")
-        lines += ["", "Targets (issue 4): " + "; ".join(f"`{k}` {v}" for k, v in scen.targets.items()), ""]
+        lines += ["", "Targets and reported metrics: " + "; ".join(f"`{k}` {v}" for k, v in notes.items()), ""]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     print(f"scenario report written to {out / 'report.md'}")
     return code

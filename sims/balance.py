@@ -333,24 +333,11 @@ def figures(run: Run, setup: Setup, out: Path) -> None:
     plot_timeseries(run, plant, out / "balance.png", TILT_LIMIT_DEG)
 
 
-_COMMON_TARGETS = {
-    "max_push_survived_N": ">= 1.2 x none's (bisection, 2 s push)",
-    "foot_tilt_max_deg": "<= 0.5 deg at the pushes survived",
-    "cop_margin_min_m": "reported (> 0: CoP inside the support polygon)",
-    "recovered": "reported",
-    "survived": "at the nominal push",
-}
-TARGETS = {
-    "balance-sagittal": {**_COMMON_TARGETS, "recovered": "true (qp)"},
-    "balance-frontal": dict(_COMMON_TARGETS),
-    "balance-frontal-liftleg": dict(_COMMON_TARGETS),
-}
-
-
 def _scenario(plant: Plant, description: str) -> Scenario:
-    return Scenario(plant.scenario, plant.robot, CONTROLLERS, full_duration(), 2.0,  # quick: 2 s, no bisection
+    # quick: 2 s, no bisection; the targets and reported metrics: jobs/claims.py
+    return Scenario(plant.scenario, plant.robot, CONTROLLERS, full_duration(), 2.0,
                     build=lambda controller: build_push(plant, controller, plant.nominal_push_N), metrics=metrics,
-                    figures=figures, description=description, targets=TARGETS[plant.scenario], trials=True)
+                    figures=figures, description=description, trials=True)
 
 
 SCENARIOS = [

@@ -254,21 +254,11 @@ def run_sphere_check(duration: float = 0.4, progress: bool = False) -> Run:
     return run
 
 
-DURATION, QUICK_DURATION = 3.0, 1.0  # s: ramp 0-0.3, line 0.5-2.5, hold 0.5
-_TARGETS = {
-    "path_error_rms_mm": "<= 1 mm (qp)",
-    "force_error_rms_N": "<= 0.5 N after 0.5 s (qp)",
-    "foot_tilt_max_deg": "reported (foot flat)",
-    "joint_speed_peak_rad_s": "reported",
-    "tau_peak_Nm": "reported (limit 9)",
-}
+DURATION, QUICK_DURATION = 3.0, 1.0  # s: ramp 0-0.3, line 0.5-2.5, hold 0.5; the targets: jobs/claims.py
 
 SCENARIOS = [
     Scenario("cleaning", ROBOT, CONTROLLERS, DURATION, QUICK_DURATION, _cleaning, metrics, figures,
-             "S7: hand 30 mm down a wall at 5 N, end-link RNS (Eq. 37, pseudoinverse, RNS term damped)", _TARGETS),
+             "S7: hand 30 mm down a wall at 5 N, end-link RNS (Eq. 37, pseudoinverse, RNS term damped)"),
     Scenario("cleaning-balance", ROBOT, CONTROLLERS, DURATION, QUICK_DURATION, _cleaning_balance, metrics, figures,
-             "S7 with the RNS w.r.t. the hand used for foot pitch balance (CoP centred)",
-             {"path_error_rms_mm": _TARGETS["path_error_rms_mm"], "force_error_rms_N": _TARGETS["force_error_rms_N"],
-              "foot_tilt_max_deg": "reported", "cop_x_mm": "reported: vs cleaning (CoP centred)",
-              "joint_speed_peak_rad_s": "reported", "tau_peak_Nm": "reported (limit 9)"}),
+             "S7 with the RNS w.r.t. the hand used for foot pitch balance (CoP centred)"),
 ]

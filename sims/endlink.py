@@ -286,26 +286,14 @@ def figures(run: Run, setup: Setup, out: Path) -> None:
 
 
 DURATION = T_RAMP + T_PATH + T_HOLD  # s
-QUICK_DURATION = 1.5  # s
-_KEYS_REPORTED = {
-    "joint_speed_peak_rad_s": "reported (qp vs osf)",
-    "joint_excursion_max_rad": "reported (qp vs osf)",
-    "a1_excursion_rad": "reported: the shoulder's motion (qp holds it, see module doc)",
-    "joint_speed_after_path_rad_s": "reported: self-motion left when the hand has stopped",
-}
-
+QUICK_DURATION = 1.5  # s; the targets and reported metrics: jobs/claims.py
 SCENARIOS = [
     Scenario("endlink-osf", ROBOT, CONTROLLERS, DURATION, QUICK_DURATION, _builder("inner"), metrics, figures,
              "S5: planar arm, hand slides a semicircle round a cylinder pressing 5 N; RNS end-link (Eqs. 33-39) vs "
-             "operational space (Eqs. 31-36)",
-             {"path_error_rms_mm": "<= 1 mm (qp)", "force_error_rms_N": "<= 0.5 N (qp)", **_KEYS_REPORTED}),
+             "operational space (Eqs. 31-36)"),
     Scenario("endlink-osf-near-singular", ROBOT, CONTROLLERS, DURATION, QUICK_DURATION, _builder("near-singular"),
-             metrics, figures, "S5: the same task starting with the arm stretched to 99.5 % of its reach",
-             {"path_error_rms_mm": "reported", "force_error_rms_N": "reported",
-              "jacobian_sigma_min_m": "reported: distance to the singularity", **_KEYS_REPORTED}),
+             metrics, figures, "S5: the same task starting with the arm stretched to 99.5 % of its reach"),
     Scenario("endlink-osf-singular-end", ROBOT, CONTROLLERS, DURATION, QUICK_DURATION, _builder("singular-end"),
              metrics, figures, "S5: the near-singular semicircle run backward, the hand coming to rest with the arm "
-             "stretched (p4 at 99.91 % of its reach): Fig. 10's setting",
-             {"path_error_rms_mm": "<= 1 mm (qp, osf)", "joint_speed_peak_rad_s": "osf >= 2 x qp (full run)",
-              "joint_speed_after_path_rad_s": "osf >= 10 x qp (full run)", "a1_excursion_rad": _KEYS_REPORTED["a1_excursion_rad"]}),
+             "stretched (p4 at 99.91 % of its reach): Fig. 10's setting"),
 ]

@@ -296,16 +296,12 @@ def figures(run: Run, setup: Setup, out: Path) -> Path:
 
 
 SCENARIOS = [
-    # flexible-base 15 s: none settles in ~12.4 s; macro-mini 12 s: the amplitude at 10 s (+ half a period)
+    # flexible-base 15 s: none settles in ~12.4 s; macro-mini 12 s: the amplitude at 10 s (+ half a period).
+    # The targets and reported metrics: jobs/claims.py
     Scenario("flexible-base", "flexible-base", CONTROLLERS, 15.0, 2.0, build=build_flexible_base,
              metrics=flexible_base_metrics, figures=figures,
-             description="S2: flexible base released from a 1-deg rocking deflection, damping injection (Eqs. 22-24)",
-             targets={"damping_ratio_predicted": "Eq. 24 with the chosen G_b (dominant mode)",
-                      "damping_ratio_measured": "within 10% of predicted",
-                      "settling_time_s": "5% band; >= 5x shorter than none"}),
+             description="S2: flexible base released from a 1-deg rocking deflection, damping injection (Eqs. 22-24)"),
     Scenario("macro-mini", "macro-mini", CONTROLLERS, 12.0, 2.0, build=build_macro_mini, metrics=macro_mini_metrics,
              figures=figures,
-             description="S3: macro vibration damped by the mini arm (Eq. 27) during a reactionless swing",
-             targets={"macro_amplitude_ratio_10s": "<= 10% of the none value", "settling_time_s": "5% band (reported)",
-                      "mini_joint_speed_peak_rad_s": "reported", "mini_torque_peak_Nm": "reported"}),
+             description="S3: macro vibration damped by the mini arm (Eq. 27) during a reactionless swing"),
 ]

@@ -191,20 +191,14 @@ def attitude_metrics(run: Run, setup: Setup) -> dict:
             "attitude_settled": bool(settled[-1])}
 
 
-_REACTIONLESS_TARGET = "<= 1e-3 deg (qp); none for comparison"
-# durations [s]: full-length run, then `run all --quick`
+# durations [s]: full-length run, then `run all --quick`; the targets: jobs/claims.py
 SCENARIOS = [
     Scenario("space-arm7", "space-arm7", CONTROLLERS, 16.0, 1.0,
              build=partial(build_reactionless, "space-arm7", "base"), metrics=reactionless_metrics,
-             description="S1: 7-DOF arm, full spatial RNS (dim 1), reactionless end-effector motion (Eq. 13)",
-             targets={"base_attitude_max_deg": _REACTIONLESS_TARGET, "tool_path_error_max_m": "<= 1 mm (qp, none)",
-                      "ee_reach_max_m": "reported (19 mm; the path allows 21 mm)", "ee_travel_m": "reported"}),
+             description="S1: 7-DOF arm, full spatial RNS (dim 1), reactionless end-effector motion (Eq. 13)"),
     Scenario("space-ets7", "space-ets7", CONTROLLERS, 8.0, 1.0,
              build=partial(build_reactionless, "space-ets7", "attitude"), metrics=reactionless_metrics,
-             description="S1: ETS-VII-class 6-DOF arm, orientation-only RNS (dim 3)",
-             targets={"ee_travel_m": "reported", "base_attitude_max_deg": _REACTIONLESS_TARGET}),
+             description="S1: ETS-VII-class 6-DOF arm, orientation-only RNS (dim 3)"),
     Scenario("space-attitude", "space-arm7", CONTROLLERS, 4.0, 2.0, build=build_attitude, metrics=attitude_metrics,
-             description="S1: 1 deg base attitude error removed by Eq. 18 during a null-space motion",
-             targets={"attitude_error_initial_deg": "1 deg", "attitude_settling_time_s": "reported (1% of initial)",
-                      "base_attitude_final_deg": "<= 0.01 deg (1% of 1 deg)"}),
+             description="S1: 1 deg base attitude error removed by Eq. 18 during a null-space motion"),
 ]

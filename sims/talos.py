@@ -216,17 +216,12 @@ def metrics_pushed(run: Run, setup: Setup) -> dict:
     return m
 
 
-_TARGETS = {"relaxed_ticks": "0 (qp)", "foot_tilt_max_deg": "<= 0.5 deg", "cop_margin_min_m": "reported (> 0)",
-            "tick_us_median": "reported"}
-SCENARIOS = [
+SCENARIOS = [  # the targets and reported metrics: jobs/claims.py
     Scenario("talos-balance", ROBOT, CONTROLLERS, full_duration(), 2.0, metrics=metrics_pushed,
              build=lambda controller: build_push(controller, NOMINAL_PUSH_N),
              description="Talos on MuJoCo's floor, 2 s push on the torso: reactionless w.r.t. the feet, CoM lean, "
-                         "hand, posture",
-             targets={**_TARGETS, "max_push_survived_N": "qp > none (bisection, 2 s push)",
-                      "survived": "at the nominal push"}, trials=True),
+                         "hand, posture", trials=True),
     Scenario("talos-standing", ROBOT, CONTROLLERS, STANDING_S, 1.0, metrics=metrics,
              build=lambda controller: build_push(controller, 0.0),
-             description="Talos standing on MuJoCo's floor, no push: no relaxed tick, CoM still, soles flat",
-             targets={**_TARGETS, "com_drift_max_m": "small (< 5 mm)"}),
+             description="Talos standing on MuJoCo's floor, no push: no relaxed tick, CoM still, soles flat"),
 ]

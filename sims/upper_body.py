@@ -240,24 +240,10 @@ def reach_figures(run: Run, setup: Setup, out: Path) -> list[Path]:
     return paths
 
 
-_TARGETS = {
-    "base_deflection_peak_deg": "<= 20% of none (raw, from the start; static sag included)",
-    "base_deflection_dynamic_peak_deg": "<= 20% of none (about the quasi-static sag of the posture)",
-    "base_static_sag_final_deg": "reported (equilibrium of the end posture)",
-    "task_error_final_m": "reported",
-    "torso_excursion_max_rad": "reported",
-    "left_arm_excursion_max_rad": "reported",
-}
-TARGETS = {
-    "upper-body": {**_TARGETS, "degree_of_redundancy": "5"},
-    "upper-body-torso": {**_TARGETS, "degree_of_redundancy": "8"},
-}
-
-
 def _scenario(name: str, description: str) -> Scenario:
-    # 3 s: reach 0.1–1.1 s, then ~2 s of base settling; quick 1.2 s: the whole reach
+    # 3 s: reach 0.1–1.1 s, then ~2 s of base settling; quick 1.2 s: the whole reach. Targets: jobs/claims.py
     return Scenario(name, ROBOT, CONTROLLERS, 3.0, 1.2, build=partial(build, name), metrics=reach_metrics,
-                    figures=reach_figures, description=description, targets=TARGETS[name])
+                    figures=reach_figures, description=description)
 
 
 SCENARIOS = [

@@ -7,8 +7,13 @@ decides relative targets from the other controller's number.
 
 import json
 
+from pathlib import Path
+
 from rnsqp.jobs import compare
-from rnsqp.jobs.claims import CLAIMS, Target, evaluate
+from rnsqp.jobs.claims import CLAIMS, Target, evaluate, is_timing
+from rnsqp.sims.registry import SCENARIOS
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _folder(root, runs):
@@ -98,3 +103,17 @@ def test_every_claim_names_a_registered_scenario_and_its_controllers():
         for t in claim.targets:
             assert t.controller in SCENARIOS[name].controllers, (name, t.controller)
             assert t.of is None or t.of in SCENARIOS[name].controllers, (name, t.of)
+
+
+def test_every_metric_a_report_shows_is_recorded():
+    """The metrics each scenario's report shows (its targets' and jobs/claims.py REPORTED) are ones its quick
+    runs record (the repository baseline; timing metrics are never kept there): a misspelt key would
+    otherwise show as an empty row."""
+    from rnsqp.jobs.claims import REPORTED, shown
+
+    base = compare.load(ROOT / "baseline")
+    assert set(REPORTED) <= set(SCENARIOS)
+    for name in SCENARIOS:
+        recorded = set().union(*(m for (s, _), m in base.items() if s == name))
+        missing = [k for k in shown(name) if k not in recorded and not is_timing(k)]
+        assert not missing, f"{name}: shown but never recorded: {missing}"

@@ -112,10 +112,8 @@ def test_no_scenario_module_is_over_400_lines():
     assert not big, f"sims/ files over 400 lines: {big}"
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9 target missed: sims/ is 2,509 lines against < 2,500 (2,473 after the "
-                                       "library moves, then +27 for the endlink-osf-singular-end scenario and +6 for the "
-                                       "push trials' saved key, +3 the certificates' imports)")
 def test_sims_is_under_2500_lines():
     # issue 9: a scenario is a thin configuration, the generic parts live in the library (rnsqp/sim, rnsqp/laws)
+    # and its targets once in jobs/claims.py; measured 2,445 lines
     lines = _sims_lines()
     assert sum(lines.values()) < 2500, f"sims/ is {sum(lines.values())} lines: {lines}"

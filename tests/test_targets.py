@@ -1,4 +1,4 @@
-"""Every scenario's target (sims/*.py ``TARGETS``, the paper's claim and issues 4, 5 and 10), asserted on
+"""Every scenario's target (jobs/claims.py ``CLAIMS``, the paper's claim and issues 4, 5 and 10), asserted on
 the full-length run that defines it (``scenario.run(controller, duration=None)``, as `rnsqp run` and the
 report make it).
 
@@ -7,7 +7,7 @@ target known to be missed today is ``xfail(strict=True)`` with the measured numb
 up as an XPASS failure and the mark is removed with it. Every run is made once per module (``full``);
 all tests are ``slow`` (full-length MuJoCo runs at 1 kHz; they run in CI, see README).
 
-Targets marked "reported" in ``TARGETS`` have no threshold and are not asserted here; nor is balance's
+Metrics the report only shows (jobs/claims.py ``REPORTED``) have no threshold and are not asserted here; nor is balance's
 ``foot_tilt_max_deg <= 0.5 deg at the pushes survived``, which is the definition of "survived".
 """
 

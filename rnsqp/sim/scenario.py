@@ -89,10 +89,12 @@ class Setup:
 
 @dataclass(frozen=True)
 class Scenario:
-    """One closed-loop scenario: name, robot, controllers, durations [s], targets, and its three functions.
+    """One closed-loop scenario: name, robot, controllers, durations [s], its three functions and the metrics to show.
 
     ``duration`` None in :meth:`run` is the full-length run (``duration_s``); ``quick_duration_s`` is what
-    ``rnsqp run all --quick`` uses. ``targets``: metric key -> the target as text (for the report table).
+    ``rnsqp run all --quick`` uses. ``targets``: metric key -> a note, the metrics a report shows for a
+    scenario of one's own (the paper's scenarios state theirs once, in jobs/claims.py: targets and reported
+    metrics).
     ``trials``: its full-length ``metrics`` run further closed loops (S6's push bisection) on the run's
     ``trial_runner``, which can spread them over worker processes.
     """
