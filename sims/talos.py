@@ -10,7 +10,9 @@ measurements (why the joint impedance) and definitions: docs/systems/S6-balance.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import partial
 
 import mujoco
 import numpy as np
@@ -168,28 +170,41 @@ def _outcome(push_N: float, run: Run | None, mon: MeshFootMonitor) -> Outcome:
                    mon.com_drift_max, off, err)
 
 
-def build_push(controller: str, push_N: float, abort: bool = False) -> Setup:
-    """A run with a push of ``push_N`` [N] on the torso from the settled stance; ``abort``: raise Fell beyond the
-    tilt limit. ``context``: the :class:`MeshFootMonitor`; ``metrics``: the push's description."""
+def push_direction(heading_deg: float) -> tuple[float, float, float]:
+    """PUSH_DIR turned by ``heading_deg`` [deg] about the vertical (0: on the back, forwards; 90: towards +y)."""
+    h = math.radians(heading_deg)
+    return (PUSH_DIR[0] * math.cos(h) - PUSH_DIR[1] * math.sin(h), PUSH_DIR[0] * math.sin(h) + PUSH_DIR[1] * math.cos(h), 0.0)
+
+
+def build_push(controller: str, push_N: float, abort: bool = False, heading_deg: float = 0.0) -> Setup:
+    """A run with a push of ``push_N`` [N] on the torso from the settled stance, along :func:`push_direction`;
+    ``abort``: raise Fell beyond the tilt limit. ``context``: the :class:`MeshFootMonitor`; ``metrics``: the push's
+    description."""
     system = load_talos()
     length, width = sole_rectangle(system)
     parts = make_controller(controller, system, (length, width))
     mon = MeshFootMonitor(system, parts, FEET, SOLES, length, width, contact_min_n=CONTACT_MIN_N,
                           cop_filter_s=COP_FILTER_S, give_up_deg=GIVE_UP_DEG, tilt_limit_deg=TILT_LIMIT_DEG, abort=abort)
-    push = push_profile(push_N, PUSH_DIR)
+    push = push_profile(push_N, push_direction(heading_deg))
     dist = Disturbance(PUSH_BODY, lambda t: (push.force(t), np.zeros(3)), t0=push.t0, t1=push.t1)
-    described = {"push_N": push_N, "push_body": PUSH_BODY, "push_direction": list(PUSH_DIR), "push_t0_s": PUSH_T0,
-                 "push_duration_s": PUSH_DURATION, "push_ramp_s": PUSH_RAMP, "sole_rectangle_m": [length, width]}
+    described = {"push_N": push_N, "push_body": PUSH_BODY, "push_direction": list(push.direction),
+                 "push_heading_deg": heading_deg, "push_t0_s": PUSH_T0, "push_duration_s": PUSH_DURATION,
+                 "push_ramp_s": PUSH_RAMP, "sole_rectangle_m": [length, width]}
     return Setup(system, parts.ctrl, settled_state(), [dist], mon, metrics=described, context=mon,
                  signals=("tau", "residual", "timing", "sole_tilt_deg", "cop_margin_m"))
 
 
-# ``TRIALS.run(controller, push_N, ...)`` -> (run, Outcome); the bisection over the push in [0, BISECT_HI_N] N
-TRIALS = PushTrials("talos-balance", build_push, _outcome, full_duration(), BISECT_HI_N, BISECT_ITERS,
-                    outcome_type=Outcome, robot=ROBOT,
-                    key={"push_body": PUSH_BODY, "push_direction": list(PUSH_DIR), "push_t0_s": PUSH_T0,
-                         "push_duration_s": PUSH_DURATION, "push_ramp_s": PUSH_RAMP, "tilt_limit_deg": TILT_LIMIT_DEG,
-                         "dt_s": DT})
+def trials(heading_deg: float = 0.0) -> PushTrials:
+    """``.run(controller, push_N, ...)`` -> (run, Outcome); the bisection over the push in [0, BISECT_HI_N] N,
+    along :func:`push_direction`."""
+    return PushTrials("talos-balance", partial(build_push, heading_deg=heading_deg), _outcome, full_duration(),
+                      BISECT_HI_N, BISECT_ITERS, outcome_type=Outcome, robot=ROBOT,
+                      key={"push_body": PUSH_BODY, "push_direction": list(push_direction(heading_deg)), "push_t0_s": PUSH_T0,
+                           "push_duration_s": PUSH_DURATION, "push_ramp_s": PUSH_RAMP, "tilt_limit_deg": TILT_LIMIT_DEG,
+                           "dt_s": DT})
+
+
+TRIALS = trials()
 
 
 # ---- scenarios ------------------------------------------------------------------------------------------
@@ -211,14 +226,21 @@ def metrics_pushed(run: Run, setup: Setup) -> dict:
     """:func:`metrics`; full length: + the bisection over the push."""
     m = metrics(run, setup)
     if setup.full_length:
-        m.update(TRIALS.bisection(run.controller_name, setup.progress, runner=setup.trial_runner,
-                                  trials_file=setup.trials_file)[0])
+        m.update(trials(setup.metrics["push_heading_deg"]).bisection(run.controller_name, setup.progress,
+                                                                     runner=setup.trial_runner,
+                                                                     trials_file=setup.trials_file)[0])
     return m
+
+
+def pushed(controller: str, push_N: float = NOMINAL_PUSH_N, push_heading_deg: float = 0.0) -> Setup:
+    """talos-balance's run: ``push_N`` [N] along :func:`push_direction` (sweep parameters; a full-length run
+    bisects along the same direction)."""
+    return build_push(controller, float(push_N), heading_deg=float(push_heading_deg))
 
 
 SCENARIOS = [  # the targets and reported metrics: jobs/claims.py
     Scenario("talos-balance", ROBOT, CONTROLLERS, full_duration(), 2.0, metrics=metrics_pushed,
-             build=lambda controller: build_push(controller, NOMINAL_PUSH_N),
+             build=pushed,
              description="Talos on MuJoCo's floor, 2 s push on the torso: reactionless w.r.t. the feet, CoM lean, "
                          "hand, posture", trials=True),
     Scenario("talos-standing", ROBOT, CONTROLLERS, STANDING_S, 1.0, metrics=metrics,

@@ -70,3 +70,20 @@ def test_max_push_ratio_qp_over_none():
     lo_qp, _, _ = talos.TRIALS.max_survived("qp")
     lo_none, hi_none, _ = talos.TRIALS.max_survived("none")
     assert lo_qp >= hi_none  # beyond the bisection's resolution
+
+
+def test_the_push_is_a_sweep_parameter_in_magnitude_and_heading():
+    """talos-balance takes ``push_N`` [N] and ``push_heading_deg`` [deg] (a sweep's [grid.params]): heading 90
+    pushes the torso towards +y with the magnitude asked at the plateau of the pulse, and a full-length run's
+    bisection pushes along the same heading (its trials' key says so, so saved trials of another heading are
+    never reused)."""
+    from rnsqp.sims.registry import SCENARIOS
+
+    assert SCENARIOS["talos-balance"].parameters == ("push_N", "push_heading_deg")
+    setup = talos.pushed("qp", 30.0, 90.0)
+    (push,) = setup.disturbances
+    force, torque = push.wrench(talos.PUSH_T0 + talos.PUSH_DURATION / 2)
+    assert np.allclose(force, [0.0, 30.0, 0.0], atol=1e-12) and not np.any(torque)
+    assert np.allclose(setup.metrics["push_direction"], [0.0, 1.0, 0.0], atol=1e-15)
+    assert talos.trials(90.0).key["push_direction"] == setup.metrics["push_direction"]
+    assert talos.trials(90.0).key != talos.TRIALS.key
