@@ -78,7 +78,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("run", help="run one scenario in closed loop against MuJoCo, or `all` of them with a report")
     p.add_argument("name", help="scenario name (see `rnsqp list`), or `all`: every scenario with each of its "
                    "controllers into --out (default results/), with report.html")
-    p.add_argument("--controller", default="qp", help="qp (default) or another of the scenario's controllers (`rnsqp list`: closed-form, none, osf, qp-balance)")
+    p.add_argument("--controller", default="qp", help="qp (default) or another of the scenario's controllers (`rnsqp list`: closed-form, none, osf, qp-balance, qp-no-balance)")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
     p.add_argument("--out", default=None, help="output folder (default out/NAME-CONTROLLER; `all`: results/)")
     p.add_argument("--quick", action="store_true", help="`all` only: short runs (under 5 minutes in all)")

@@ -17,7 +17,7 @@ import numpy as np
 from .claims import CLAIMS, Claim, Plot, Verdict, evaluate, format_value, is_timing
 from rnsqp.sims.registry import SCENARIOS
 
-_COLORS = {"qp": "C0", "closed-form": "C2", "none": "C3", "osf": "C3", "qp-balance": "C1"}
+_COLORS = {"qp": "C0", "closed-form": "C2", "none": "C3", "osf": "C3", "qp-balance": "C1", "qp-no-balance": "C4"}
 _CORE = ("duration_s", "ticks", "tick_us_median", "nan_ticks", "infeasible_ticks", "qp_vs_closed_form_max")
 
 _CSS = """

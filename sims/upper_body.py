@@ -3,9 +3,10 @@
 Robot ``upper-body`` (a platform on two elastic hinges, torso, two 7-DOF arms): the right hand reaches REACH_M
 forward along a minimum-jerk line. Scenario ``upper-body``: the left arm compensates the reaction on the base
 and injects damping (Eq. 30, :class:`rnsqp.laws.compensation.CompensationLaw`), torso held; ``upper-body-torso``:
-torso and left arm compensate. Controllers ``qp``, ``closed-form``, ``none`` (no compensation), ``qp-balance``
-(the RNS input also holds the static load). Stacks, the closed form, gravity and measurements:
-docs/systems/S4-upper-body.md.
+torso and left arm compensate, and Eq. 30's RNS input also holds the static load (:func:`static_balance`,
+issue 10). Controllers ``qp``, ``closed-form``, ``none`` (no compensation); ``upper-body`` adds ``qp-balance``
+(its qp with the static balance), ``upper-body-torso`` adds ``qp-no-balance`` (its qp without it). Stacks, the
+closed form, gravity and measurements: docs/systems/S4-upper-body.md.
 """
 
 from __future__ import annotations
@@ -32,7 +33,11 @@ from rnsqp.tasks.static_balance import StaticBalance
 
 from .scenario import Scenario, Setup
 
-CONTROLLERS = ("qp", "closed-form", "none", "qp-balance")
+CONTROLLERS = ("qp", "closed-form", "none", "qp-balance", "qp-no-balance")  # every name either scenario runs
+SCENARIO_CONTROLLERS = {  # upper-body-torso's qp holds the static load itself (static_balance): no qp-balance
+    "upper-body": ("qp", "closed-form", "none", "qp-balance"),
+    "upper-body-torso": ("qp", "closed-form", "none", "qp-no-balance"),
+}
 ROBOT = "upper-body"
 TORSO = ("t1", "t2", "t3")
 RIGHT = tuple(f"r{i}" for i in range(1, 8))
@@ -127,7 +132,9 @@ def build(scenario: str, controller: str) -> Setup:
     c_joints = [n for n, sl in system.dof_slices.items() if sl.start in p.active]
     comp_posture = NullSpacePosture.of_coupling(p, joints=c_joints, target=at_start(c_joints), kp=NS_KP, kd=NS_KD,
                                                 name="compensating_posture")
-    balance = StaticBalance(BASE, reference_q=state.q, kp=BAL_KP, kd=BAL_KD) if controller == "qp-balance" else None
+    balance = None
+    if static_balance(scenario, controller):
+        balance = StaticBalance(BASE, reference_q=state.q, kp=BAL_KP, kd=BAL_KD)
     # level 3: the right arm's redundancy (rank 4) [+ the static load: 2 rows, met inside ker M_bc]; level 4:
     # what is left of ker M_bc goes to the compensating posture (met exactly in qp, in least squares with
     # the static balance, which took 2 of its dimensions)
@@ -140,6 +147,19 @@ def build(scenario: str, controller: str) -> Setup:
     metrics["static_balance"] = balance is not None
     ctrl = Controller(system, stack, mode="closed-form" if controller == "closed-form" else "qp", closed_form=law)
     return _setup(system, ctrl, ref, state, metrics)
+
+
+def static_balance(scenario: str, controller: str) -> bool:
+    """Whether Eq. 30's RNS input ddq_ca also holds the static load (:class:`StaticBalance`, level 3).
+
+    ``upper-body``: only ``qp-balance``; its ``qp`` meets the targets with the springs taking the static load.
+    ``upper-body-torso``: its ``qp`` and ``closed-form`` (issue 10): without it the raw deflection peak is 29 %
+    of ``none`` (target 20 %), all static sag; ``qp-no-balance`` keeps that plain Eq. 30 for comparison.
+    Why and what it costs: docs/systems/S4-upper-body.md, "The static sag of upper-body-torso".
+    """
+    if scenario == "upper-body-torso":
+        return controller in ("qp", "closed-form")
+    return controller == "qp-balance"
 
 
 def _pd(posture: Posture):
@@ -207,7 +227,7 @@ def reach_figures(run: Run, setup: Setup, out: Path) -> list[Path]:
     logs = {c: r.log for c, r in sibling_runs(out, scenario, CONTROLLERS, keys).items()}
     if not logs:
         return []
-    colors = {"qp": "C0", "closed-form": "C2", "none": "C3", "qp-balance": "C1"}
+    colors = {"qp": "C0", "closed-form": "C2", "none": "C3", "qp-balance": "C1", "qp-no-balance": "C4"}
     fig, axes = plots.figure((9, 6), 2, 1, sharex=True)
     for k, (ax, label) in enumerate(zip(axes, ("pitch", "roll"))):
         for c, lg in logs.items():
@@ -258,7 +278,7 @@ TARGETS = {
 
 def _scenario(name: str, description: str) -> Scenario:
     # 3 s: reach 0.1–1.1 s, then ~2 s of base settling; quick 1.2 s: the whole reach
-    return Scenario(name, ROBOT, CONTROLLERS, 3.0, 1.2, build=partial(build, name), metrics=reach_metrics,
+    return Scenario(name, ROBOT, SCENARIO_CONTROLLERS[name], 3.0, 1.2, build=partial(build, name), metrics=reach_metrics,
                     figures=reach_figures, description=description, targets=TARGETS[name])
 
 
