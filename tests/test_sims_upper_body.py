@@ -108,7 +108,11 @@ def test_torso_and_left_arm_compensation(none_run):
     _show("upper-body-torso qp", m)
     assert m["degree_of_redundancy"] == 8 and m["nan_ticks"] == 0 and m["infeasible_ticks"] == 0
     assert m["qp_vs_closed_form_max"] < 1e-8  # Eq. 30 with the torso-carried shoulder: round-off only
-    assert m["base_deflection_dynamic_peak_deg"] <= 0.2 * none["base_deflection_dynamic_peak_deg"]  # measured ~2%
+    # issue target: <= 20 % of none, raw (static sag included) and dynamic; with the RNS input holding the
+    # static load (the scenario's qp, issue 10) measured 0.015 % and 0.007 % at 1 s (full run: test_targets.py)
+    assert m["static_balance"]
+    assert m["base_deflection_dynamic_peak_deg"] <= 0.2 * none["base_deflection_dynamic_peak_deg"]
+    assert m["base_deflection_peak_deg"] <= 0.2 * none["base_deflection_peak_deg"]
     # the torso takes part (its coupling inertia is the largest, so the pseudoinverse uses it most)
     assert m["torso_excursion_max_rad"] > 1e-2
     assert m["task_error_max_m"] < 1e-3
@@ -137,7 +141,7 @@ def test_plain_postures_would_be_a_different_problem_in_the_torso_variant(rng):
     # Why tasks/nullspace_posture.py: with plain postures below Eq. 30, strict priority lets the torso (which
     # carries the right shoulder) serve the right-arm posture, so the QP no longer computes Eq. 30's point.
     s = rnsqp.load("upper-body")
-    setup = ub.build("upper-body-torso", "qp")
+    setup = ub.build("upper-body-torso", "qp-no-balance")  # Eq. 30 alone: the postures are the point
     ctrl = setup.controller
     st = _tick_state(s, rng)
     cmd = ctrl.step(st)

@@ -200,11 +200,40 @@ def test_upper_body_base_deflection_peak_within_20_percent_of_none(full):
     assert _deflection_ratio(full, "upper-body", "base_deflection_peak_deg") <= 0.20
 
 
-@pytest.mark.xfail(strict=True, reason="measured 29 % against target 20 %: all of it static sag from the torso's "
-                                       "compensating pitch (see issue 10)")
 def test_upper_body_torso_base_deflection_peak_within_20_percent_of_none(full):
-    """The same <= 20 % of none with torso and left arm compensating (Eq. 30, degree of redundancy 8)."""
+    """The same <= 20 % of none with torso and left arm compensating (Eq. 30, degree of redundancy 8), the RNS
+    input also holding the static load (issue 10): measured 0.015 %. The plain Eq. 30 (``qp-no-balance``,
+    the springs take the static load) stays at 29 %, all of it static sag: the static balance is what meets it."""
     assert _deflection_ratio(full, "upper-body-torso", "base_deflection_peak_deg") <= 0.20
+
+
+def test_upper_body_torso_static_balance_keeps_the_reach_and_the_certificate(full):
+    """What the static balance must not cost: the hand still tracks its min-jerk line (PD at 20 rad/s with
+    feedforward, 1 kHz: 5.4e-5 m without the balance, measured 5.6e-5 m with it; 1 mm is the hand tests' bound),
+    travels the 0.2 m (the QP's agreement with the closed form, Eq. 30 with its RNS input corrected inside
+    ker M_bc, is test_qp_equals_the_closed_form_over_the_full_run's)."""
+    m = full("upper-body-torso", "qp")
+    _healthy(m)
+    print(f"upper-body-torso: hand error max {m['task_error_max_m']:.2e} m, travel {m['hand_travel_m']:.5f} m, "
+          f"torso {m['torso_excursion_max_rad']:.3f} rad, left arm {m['left_arm_excursion_max_rad']:.3f} rad")
+    assert m["static_balance"]
+    assert m["task_error_max_m"] < 1e-3
+    assert abs(m["hand_travel_m"] - 0.2) < 1e-3  # the full run ends 1.9 s after the reach: the whole line
+
+
+def test_upper_body_torso_without_the_static_balance_misses_the_target(full):
+    """Why the torso scenario's qp holds the static load: the plain Eq. 30 (``qp-no-balance``) cancels the
+    reaction (dynamic peak ~2 % of none) but leaves the static sag of the moved masses on the springs, which
+    also creeps after the reach (Eq. 30's G_c V_b term integrates to a coupling momentum G_c dX_b): measured
+    raw peak 29 % of none, at the end of the run. If this passed, the balance level would not be needed."""
+    m, none = full("upper-body-torso", "qp-no-balance"), full("upper-body-torso", "none")
+    _healthy(m)
+    r = m["base_deflection_peak_deg"] / none["base_deflection_peak_deg"]
+    print(f"upper-body-torso qp-no-balance: raw peak {r:.1%} of none, "
+          f"dynamic {m['base_deflection_dynamic_peak_deg'] / none['base_deflection_dynamic_peak_deg']:.1%}")
+    assert not m["static_balance"]
+    assert r > 0.20
+    assert m["base_deflection_dynamic_peak_deg"] <= 0.2 * none["base_deflection_dynamic_peak_deg"]
 
 
 @pytest.mark.parametrize("name", ["upper-body", "upper-body-torso"])
