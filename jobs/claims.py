@@ -256,12 +256,16 @@ CLAIMS: dict[str, Claim] = {c.scenario: c for c in (
           {"macro_amplitude_ratio_10s": "lower", "settling_time_s": "lower"}, {"macro_amplitude_ratio_10s": 1e-3}),
     Claim("upper-body",
           "On a humanoid upper body on a flexible base, the compensating left arm (Eq. 30) keeps the base "
-          "deflection a fraction of the uncompensated reach's.", "Sect. 3.4, Eq. 30; Figs. 3, 7",
+          "deflection a fraction of the uncompensated reach's.", "Sect. 4.3, Eq. 30; Figs. 3, 7",
           _UB_TARGETS, _UB_PLOTS, _UB_BETTER, {"base_deflection_dynamic_peak_deg": 1e-5, "base_deflection_peak_deg": 1e-5}),
     Claim("upper-body-torso",
-          "The same reach with the torso added to the compensating set (degree of redundancy 8, Eq. 30).",
-          "Sect. 3.4, Eq. 30; Fig. 7",
-          _UB_TARGETS, _UB_PLOTS, _UB_BETTER, {"base_deflection_dynamic_peak_deg": 1e-5, "base_deflection_peak_deg": 1e-5}),
+          "The same reach with the torso added to the compensating set (degree of redundancy 8, Eq. 30), its RNS "
+          "input P_bc ddq_ca also holding the static load (the frozen-base CoM, StaticBalance): the base keeps its "
+          "start equilibrium. Without that level (qp-no-balance) the raw peak is 29 % of none's, all static sag "
+          "(docs/systems/S4-upper-body.md); the price is 0.73 rad of torso and 0.65 rad of left-arm motion.",
+          "Sect. 4.3, Eq. 30; Fig. 7",
+          _UB_TARGETS + (Target("base_deflection_peak_deg", "closed-form", "<=", of="none", factor=0.2),),
+          _UB_PLOTS, _UB_BETTER, {"base_deflection_dynamic_peak_deg": 1e-5, "base_deflection_peak_deg": 1e-5}),
     Claim("endlink-osf",
           "RNS w.r.t. the end link (Eqs. 33-39) tracks a motion/force task on a surface with no spurious "
           "reconfiguration, where the operational-space formulation (Eqs. 31-36) reconfigures the arm.",
