@@ -3,7 +3,7 @@
 Robot ``upper-body`` (a platform on two elastic hinges, torso, two 7-DOF arms): the right hand reaches REACH_M
 forward along a minimum-jerk line. Scenario ``upper-body``: the left arm compensates the reaction on the base
 and injects damping (Eq. 30, :class:`rnsqp.laws.compensation.CompensationLaw`), torso held; ``upper-body-torso``:
-torso and left arm compensate, and Eq. 30's RNS input also holds the static load (:func:`static_balance`,
+torso and left arm compensate, and Eq. 30's RNS input also holds the static load (``STATIC_BALANCE``,
 issue 10). Controllers ``qp``, ``closed-form``, ``none`` (no compensation); ``upper-body`` adds ``qp-balance``
 (its qp with the static balance), ``upper-body-torso`` adds ``qp-no-balance`` (its qp without it). Stacks, the
 closed form, gravity and measurements: docs/systems/S4-upper-body.md.
@@ -33,11 +33,12 @@ from rnsqp.tasks.static_balance import StaticBalance
 
 from .scenario import Scenario, Setup
 
+SCENARIO_CONTROLLERS = {"upper-body": ("qp", "closed-form", "none", "qp-balance"),
+                        "upper-body-torso": ("qp", "closed-form", "none", "qp-no-balance")}
 CONTROLLERS = ("qp", "closed-form", "none", "qp-balance", "qp-no-balance")  # every name either scenario runs
-SCENARIO_CONTROLLERS = {  # upper-body-torso's qp holds the static load itself (static_balance): no qp-balance
-    "upper-body": ("qp", "closed-form", "none", "qp-balance"),
-    "upper-body-torso": ("qp", "closed-form", "none", "qp-no-balance"),
-}
+# the runs whose Eq. 30 RNS input also holds the static load (StaticBalance, level 3); upper-body-torso's qp
+# misses its raw-peak target without it (29 % of none, all static sag; issue 10, docs/systems/S4-upper-body.md)
+STATIC_BALANCE = {("upper-body", "qp-balance"), ("upper-body-torso", "qp"), ("upper-body-torso", "closed-form")}
 ROBOT = "upper-body"
 TORSO = ("t1", "t2", "t3")
 RIGHT = tuple(f"r{i}" for i in range(1, 8))
@@ -132,9 +133,8 @@ def build(scenario: str, controller: str) -> Setup:
     c_joints = [n for n, sl in system.dof_slices.items() if sl.start in p.active]
     comp_posture = NullSpacePosture.of_coupling(p, joints=c_joints, target=at_start(c_joints), kp=NS_KP, kd=NS_KD,
                                                 name="compensating_posture")
-    balance = None
-    if static_balance(scenario, controller):
-        balance = StaticBalance(BASE, reference_q=state.q, kp=BAL_KP, kd=BAL_KD)
+    balance = StaticBalance(BASE, reference_q=state.q, kp=BAL_KP, kd=BAL_KD) \
+        if (scenario, controller) in STATIC_BALANCE else None
     # level 3: the right arm's redundancy (rank 4) [+ the static load: 2 rows, met inside ker M_bc]; level 4:
     # what is left of ker M_bc goes to the compensating posture (met exactly in qp, in least squares with
     # the static balance, which took 2 of its dimensions)
@@ -147,19 +147,6 @@ def build(scenario: str, controller: str) -> Setup:
     metrics["static_balance"] = balance is not None
     ctrl = Controller(system, stack, mode="closed-form" if controller == "closed-form" else "qp", closed_form=law)
     return _setup(system, ctrl, ref, state, metrics)
-
-
-def static_balance(scenario: str, controller: str) -> bool:
-    """Whether Eq. 30's RNS input ddq_ca also holds the static load (:class:`StaticBalance`, level 3).
-
-    ``upper-body``: only ``qp-balance``; its ``qp`` meets the targets with the springs taking the static load.
-    ``upper-body-torso``: its ``qp`` and ``closed-form`` (issue 10): without it the raw deflection peak is 29 %
-    of ``none`` (target 20 %), all static sag; ``qp-no-balance`` keeps that plain Eq. 30 for comparison.
-    Why and what it costs: docs/systems/S4-upper-body.md, "The static sag of upper-body-torso".
-    """
-    if scenario == "upper-body-torso":
-        return controller in ("qp", "closed-form")
-    return controller == "qp-balance"
 
 
 def _pd(posture: Posture):
@@ -278,11 +265,11 @@ TARGETS = {
 
 def _scenario(name: str, description: str) -> Scenario:
     # 3 s: reach 0.1–1.1 s, then ~2 s of base settling; quick 1.2 s: the whole reach
-    return Scenario(name, ROBOT, SCENARIO_CONTROLLERS[name], 3.0, 1.2, build=partial(build, name), metrics=reach_metrics,
-                    figures=reach_figures, description=description, targets=TARGETS[name])
+    return Scenario(name, ROBOT, SCENARIO_CONTROLLERS[name], 3.0, 1.2, build=partial(build, name),
+                    metrics=reach_metrics, figures=reach_figures, description=description, targets=TARGETS[name])
 
 
 SCENARIOS = [
     _scenario("upper-body", "S4: right hand reaches 20 cm in 1 s; the left arm compensates (Eq. 30), torso held"),
-    _scenario("upper-body-torso", "S4: right hand reaches 20 cm in 1 s; torso and left arm compensate (Eq. 30)"),
+    _scenario("upper-body-torso", "S4: right hand reaches 20 cm in 1 s; torso and left arm compensate (Eq. 30), the RNS input holding the static load"),
 ]
