@@ -271,5 +271,6 @@ def _scenario(name: str, description: str) -> Scenario:
 
 SCENARIOS = [
     _scenario("upper-body", "S4: right hand reaches 20 cm in 1 s; the left arm compensates (Eq. 30), torso held"),
-    _scenario("upper-body-torso", "S4: right hand reaches 20 cm in 1 s; torso and left arm compensate (Eq. 30), the RNS input holding the static load"),
+    _scenario("upper-body-torso", "S4: right hand reaches 20 cm in 1 s; torso and left arm compensate (Eq. 30), "
+                                  "the RNS input holding the static load"),
 ]
