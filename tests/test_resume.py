@@ -155,13 +155,14 @@ def test_the_settled_stance_is_settled_under_the_active_model_error(monkeypatch)
     # error its gravity compensation differs, so the stance it settles in moves (measured 4e-4 rad, ~4x the sag
     # itself; round-off is ~1e-12). The cached stance served under an error must be the one settled under it,
     # never the nominal one a key without the error would serve.
+    from rnsqp.sim import loop
     from rnsqp.sims import balance
 
-    monkeypatch.setattr(balance, "_SETTLED", {})
+    monkeypatch.setattr(loop, "_SETTLED", {})
     nominal = balance.settled_state(balance.SAGITTAL)
     with rnsqp.model_error(10.0, seed=1):
         served = balance.settled_state(balance.SAGITTAL)
-    monkeypatch.setattr(balance, "_SETTLED", {})
+    monkeypatch.setattr(loop, "_SETTLED", {})
     with rnsqp.model_error(10.0, seed=1):
         fresh = balance.settled_state(balance.SAGITTAL)
     assert np.array_equal(served.q, fresh.q) and np.array_equal(served.v, fresh.v)
@@ -172,10 +173,12 @@ def test_the_settled_stance_is_settled_under_the_active_model_error(monkeypatch)
 def test_talos_settled_stance_is_keyed_by_the_model_error(monkeypatch):
     # Talos's settling (0.3 s of a 38-dof model) is too slow for the default suite: stand-ins whose "settled" q
     # is the model error the system was made under (as a System reads the active error when it is made)
-    from rnsqp.sims import balance_monitors, talos
+    from rnsqp.sim import loop
+    from rnsqp.sim.trialstore import model_error_key
+    from rnsqp.sims import talos
 
-    monkeypatch.setattr(talos, "_SETTLED", {})
-    monkeypatch.setattr(talos, "load_talos", lambda: SimpleNamespace(error=balance_monitors.model_error_key()))
+    monkeypatch.setattr(loop, "_SETTLED", {})
+    monkeypatch.setattr(talos, "load_talos", lambda: SimpleNamespace(error=model_error_key()))
     monkeypatch.setattr(talos, "make_controller", lambda c, system: SimpleNamespace(ctrl=None))
 
     def settle(system, ctrl, duration, progress=False):

@@ -15,16 +15,23 @@ already holds (same key, same push) is read back instead of run: an interrupted 
 store, walks the same rounds and runs only the trials it had not finished (the progress line marks the others
 ``(resumed)``). A trial that raises is reported on stderr and run once more; failing twice, it stops the search
 with an error naming its push (a bisection cannot skip a push) — the trials finished before stay saved.
+
+:class:`PushTrials` is a scenario's side of it: one closed-loop run at a push (its outcome, or an aborted run:
+the fall rule raised :class:`rnsqp.laws.balance.Fell`) and the search over the push with those runs as trials.
 """
 
 from __future__ import annotations
 
 import sys
-from typing import Callable, Protocol, Sequence, TypeVar
+from dataclasses import asdict, dataclass, field, is_dataclass
+from functools import partial
+from pathlib import Path
+from typing import Any, Callable, Mapping, Protocol, Sequence, TypeVar
 
-from .trialstore import TrialStore
+from ..laws.balance import Fell
+from .trialstore import TrialStore, code_fingerprint, model_error_key
 
-__all__ = ["TrialRunner", "InProcess", "bisect_push", "grid_candidates"]
+__all__ = ["TrialRunner", "InProcess", "PushTrials", "bisect_push", "grid_candidates"]
 
 T = TypeVar("T")
 
@@ -128,3 +135,81 @@ def bisect_push(trial: Callable[[float], T], hi: float, iters: int, label: str =
     if progress and store is not None:
         sys.stderr.write(f"  {label}: {len(trials) - n_run} of {len(trials)} trials resumed from {store.path}\n")
     return hi * a / n, hi * b / n, trials
+
+
+@dataclass(frozen=True)
+class PushTrials:
+    """The push trials of a scenario: one closed-loop run at a push, and the bisection over the push.
+
+    ``build(controller, push_N, abort)``: the run's set-up (``simulate(controller, duration, progress,
+    log_every) -> Run``, ``context``: what ``outcome`` reads, e.g. a monitor), with ``abort`` one whose fall
+    rule raises :class:`~rnsqp.laws.balance.Fell` at the first tick beyond its limit; ``outcome(push_N, run,
+    context)``: what the run did (``run`` None: it aborted), with ``.survived``. ``duration`` [s]: the
+    full-length run; the bisection tries the grid of ``iters`` halvings of [0, ``hi``] [N]. ``label`` names
+    the search in the progress lines. For saved trials (``trials_file``): ``outcome_type``, the outcome's
+    dataclass (a saved trial is read back as one); ``robot``, the robot's name (its model file is part of
+    :func:`~rnsqp.sim.trialstore.code_fingerprint`); ``key``, what else determines a trial's outcome besides
+    the scenario, controller, duration, push, model error and code (the push's direction, where it acts, its
+    profile, the fall rule).
+    """
+
+    label: str
+    build: Callable[[str, float, bool], Any]
+    outcome: Callable[[float, Any, Any], Any]
+    duration: float
+    hi: float
+    iters: int
+    outcome_type: type | None = None
+    robot: str | None = None
+    key: Mapping[str, Any] = field(default_factory=dict)
+
+    def run(self, controller: str, push_N: float, duration: float | None = None, progress: bool = False,
+            log_every: int = 1, abort: bool = False) -> tuple[Any, Any]:
+        """One closed-loop run with a push of ``push_N`` [N] (None duration: full length): (run, outcome); run
+        None if it aborted."""
+        setup = self.build(controller, push_N, abort)
+        try:
+            run = setup.simulate(controller, self.duration if duration is None else duration, progress, log_every)
+        except Fell:
+            run = None
+        return run, self.outcome(push_N, run, setup.context)
+
+    def trial(self, controller: str, push_N: float) -> Any:
+        """One bisection trial: the outcome of an aborted full-length run at ``push_N`` [N] (picklable as a bound
+        method: a runner may send it to worker processes)."""
+        return self.run(controller, push_N, log_every=1000, abort=True)[1]
+
+    def trial_key(self, controller: str) -> dict:
+        """Everything that determines a trial of ``controller`` but its push (the saved trials' key): scenario,
+        controller, duration [s], the model error active now (percent, seed; None: none), the code
+        (:func:`~rnsqp.sim.trialstore.code_fingerprint`) and :attr:`key`."""
+        if self.robot is None:
+            raise TypeError(f"{self.label}: saving trials needs PushTrials.robot (its model file is in the key)")
+        error = model_error_key()
+        return {"scenario": self.label, "controller": controller, "duration_s": float(self.duration),
+                "model_error_pct": None if error is None else error[0],
+                "model_error_seed": None if error is None else error[1], "abort": True,
+                "code": code_fingerprint(self.robot), **self.key}
+
+    def store(self, controller: str, path: str | Path) -> TrialStore:
+        """The saved trials of ``controller``'s bisection in the JSON-lines file ``path`` (see :meth:`trial_key`)."""
+        if self.outcome_type is None or not is_dataclass(self.outcome_type):
+            raise TypeError(f"{self.label}: saving trials needs PushTrials.outcome_type, the outcome's dataclass")
+        return TrialStore(path, self.trial_key(controller), asdict, lambda d: self.outcome_type(**d))
+
+    def max_survived(self, controller: str, progress: bool = False, runner: TrialRunner | None = None,
+                     trials_file: str | Path | None = None) -> tuple[float, float, list]:
+        """The bisection over the push (aborted trials, ``runner.width`` at once; None: one after the other here):
+        (largest survived, smallest fallen [N], the outcomes). ``trials_file``: each trial saved there as it
+        finishes, and the trials saved there with the same key read back instead of run (the search resumes)."""
+        store = None if trials_file is None else self.store(controller, trials_file)
+        return bisect_push(partial(self.trial, controller), self.hi, self.iters, f"{self.label}/{controller}",
+                           progress, runner, store)
+
+    def bisection(self, controller: str, progress: bool = False, fields: Sequence[str] | None = None,
+                  runner: TrialRunner | None = None, trials_file: str | Path | None = None) -> tuple[dict, list]:
+        """The bisection's metrics (``max_push_survived_N``, ``max_push_fell_N`` [N], ``bisection``: each trial's
+        outcome, its ``fields`` or all) and the outcomes."""
+        lo, hi, trials = self.max_survived(controller, progress, runner, trials_file)
+        rows = [dict(vars(o)) if fields is None else {k: getattr(o, k) for k in fields} for o in trials]
+        return {"max_push_survived_N": lo, "max_push_fell_N": hi, "bisection": rows}, trials

@@ -44,8 +44,9 @@ from .probes import ConstraintProbe
 from .record import Run
 from .tally import Tally, TickFacts, closed_form_metric
 from .ticklog import DiskLog, MemoryLog
+from .trialstore import model_error_key
 
-__all__ = ["simulate"]
+__all__ = ["simulate", "settled_state"]
 
 _MAX_DT = 1e-3  # s: "torque actuators, 1 kHz or faster"
 _BAD_STATE_WARNINGS = (
@@ -353,3 +354,19 @@ def plan_vs_mujoco(run: Run) -> tuple[float | None, float | None]:
     scale = float(np.max(np.linalg.norm(plan[ok], axis=1)))
     abs_max = float(np.max(gap))
     return abs_max / max(scale, 1e-12), abs_max
+
+
+_SETTLED: dict[tuple, State] = {}  # settled_state's cache: one settling per key and process
+
+
+def settled_state(key: tuple, settle: Callable[[], Run]) -> State:
+    """The last state of a settling run (``settle()``, e.g. stiff posture control from the home key while a soft
+    contact sinks in), time reset to 0; settled once per ``key`` in a process. ``key`` names everything the
+    settling depends on (robot, contacts, duration, gains); the active model error (:func:`rnsqp.model_error`) is
+    added to it, as the controller that settles plans with it and the stance it settles in moves."""
+    key = (*key, model_error_key())
+    if key not in _SETTLED:
+        run = settle()
+        _SETTLED[key] = State(q=run.log["q"][-1].copy(), v=run.log["v"][-1].copy(), t=0.0)
+    s = _SETTLED[key]
+    return State(q=s.q.copy(), v=s.v.copy(), t=0.0)
