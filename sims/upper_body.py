@@ -3,9 +3,10 @@
 Robot ``upper-body`` (a platform on two elastic hinges, torso, two 7-DOF arms): the right hand reaches REACH_M
 forward along a minimum-jerk line. Scenario ``upper-body``: the left arm compensates the reaction on the base
 and injects damping (Eq. 30, :class:`rnsqp.laws.compensation.CompensationLaw`), torso held; ``upper-body-torso``:
-torso and left arm compensate. Controllers ``qp``, ``closed-form``, ``none`` (no compensation), ``qp-balance``
-(the RNS input also holds the static load). Stacks, the closed form, gravity and measurements:
-docs/systems/S4-upper-body.md.
+torso and left arm compensate, and Eq. 30's RNS input also holds the static load (``STATIC_BALANCE``,
+issue 10). Controllers ``qp``, ``closed-form``, ``none`` (no compensation); ``upper-body`` adds ``qp-balance``
+(its qp with the static balance), ``upper-body-torso`` adds ``qp-no-balance`` (its qp without it). Stacks, the
+closed form, gravity and measurements: docs/systems/S4-upper-body.md.
 """
 
 from __future__ import annotations
@@ -31,7 +32,12 @@ from rnsqp.tasks import CompensatingSubsystem, EndLinkMotion, Posture
 from rnsqp.tasks.nullspace_posture import NullSpacePosture
 from rnsqp.tasks.static_balance import StaticBalance
 
-CONTROLLERS = ("qp", "closed-form", "none", "qp-balance")
+SCENARIO_CONTROLLERS = {"upper-body": ("qp", "closed-form", "none", "qp-balance"),
+                        "upper-body-torso": ("qp", "closed-form", "none", "qp-no-balance")}
+CONTROLLERS = ("qp", "closed-form", "none", "qp-balance", "qp-no-balance")  # every name either scenario runs
+# the runs whose Eq. 30 RNS input also holds the static load (StaticBalance, level 3); upper-body-torso's qp
+# misses its raw-peak target without it (29 % of none, all static sag; issue 10, docs/systems/S4-upper-body.md)
+STATIC_BALANCE = {("upper-body", "qp-balance"), ("upper-body-torso", "qp"), ("upper-body-torso", "closed-form")}
 ROBOT = "upper-body"
 TORSO = ("t1", "t2", "t3")
 RIGHT = tuple(f"r{i}" for i in range(1, 8))
@@ -126,7 +132,8 @@ def build(scenario: str, controller: str) -> Setup:
     c_joints = [n for n, sl in system.dof_slices.items() if sl.start in p.active]
     comp_posture = NullSpacePosture.of_coupling(p, joints=c_joints, target=at_start(c_joints), kp=NS_KP, kd=NS_KD,
                                                 name="compensating_posture")
-    balance = StaticBalance(BASE, reference_q=state.q, kp=BAL_KP, kd=BAL_KD) if controller == "qp-balance" else None
+    balance = StaticBalance(BASE, reference_q=state.q, kp=BAL_KP, kd=BAL_KD) \
+        if (scenario, controller) in STATIC_BALANCE else None
     # level 3: the right arm's redundancy (rank 4) [+ the static load: 2 rows, met inside ker M_bc]; level 4:
     # what is left of ker M_bc goes to the compensating posture (met exactly in qp, in least squares with
     # the static balance, which took 2 of its dimensions)
@@ -242,11 +249,12 @@ def reach_figures(run: Run, setup: Setup, out: Path) -> list[Path]:
 
 def _scenario(name: str, description: str) -> Scenario:
     # 3 s: reach 0.1–1.1 s, then ~2 s of base settling; quick 1.2 s: the whole reach. Targets: jobs/claims.py
-    return Scenario(name, ROBOT, CONTROLLERS, 3.0, 1.2, build=partial(build, name), metrics=reach_metrics,
-                    figures=reach_figures, description=description)
+    return Scenario(name, ROBOT, SCENARIO_CONTROLLERS[name], 3.0, 1.2, build=partial(build, name),
+                    metrics=reach_metrics, figures=reach_figures, description=description)
 
 
 SCENARIOS = [
     _scenario("upper-body", "S4: right hand reaches 20 cm in 1 s; the left arm compensates (Eq. 30), torso held"),
-    _scenario("upper-body-torso", "S4: right hand reaches 20 cm in 1 s; torso and left arm compensate (Eq. 30)"),
+    _scenario("upper-body-torso", "S4: right hand reaches 20 cm in 1 s; torso and left arm compensate (Eq. 30), "
+                                  "the RNS input holding the static load"),
 ]

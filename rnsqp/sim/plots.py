@@ -15,7 +15,8 @@ from typing import Any, Callable, Collection, Mapping
 __all__ = ["CONTROLLER_COLORS", "Series", "by_controller", "controller_style", "figure", "label", "save"]
 
 # every comparison draws a controller in the same colour (the report's plots and the scenarios' figures)
-CONTROLLER_COLORS = {"qp": "C0", "closed-form": "C2", "none": "C3", "osf": "C3", "qp-balance": "C1"}
+CONTROLLER_COLORS = {"qp": "C0", "closed-form": "C2", "none": "C3", "osf": "C3", "qp-balance": "C1",
+                    "qp-no-balance": "C4"}
 
 
 def controller_style(name: str) -> dict:
