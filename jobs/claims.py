@@ -290,9 +290,13 @@ CLAIMS: dict[str, Claim] = {c.scenario: c for c in (
           _BALANCE_FLOOR, camera=(0.0, -5.0)),
     Claim("balance-frontal-liftleg",
           "Ankle strategy on both feet, then the lift-leg strategy on one foot when the push persists "
-          "(four links, three joints).", "Sect. 4, Eq. 41; Fig. 12 d-h",
+          "(HOAP-2's frontal joints: two ankle and two hip rolls; on both soles the legs sway in parallel, the "
+          "paper's three-link two-joint model; the left foot lifted, its four-link three-joint model).",
+          "Sect. 4, Eq. 41; Fig. 12 d-h",
           (Target("survived", "qp", "==", True), Target("foot_tilt_max_deg", "qp", "<=", 0.5, unit="deg"),
-           Target("max_push_survived_N", "qp", ">=", of="none", factor=1.2, full_only=True)),
+           Target("max_push_survived_N", "qp", ">=", of="none", factor=1.2, full_only=True,
+                  note="missed: one sole holds at most 11.8 N at the shoulder (8.65 N inside the law's margins), "
+                       "a stiff posture on both soles 10.125 N (docs/systems/S6-balance.md)")),
           _BALANCE_PLOTS, _BALANCE_BETTER, _BALANCE_FLOOR, camera=(0.0, -5.0)),
     Claim("cleaning",
           "A small humanoid wipes a wall: the hand follows a 30 mm line down at 5 N with end-link RNS "

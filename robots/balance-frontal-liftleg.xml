@@ -1,7 +1,12 @@
-<!-- S6 (frontal, lift-leg strategy): HOAP-2 class humanoid, four links (right foot, right leg, upper body
-     with pelvis, left leg with its foot), three joints (r_ankle_roll, r_hip_roll, l_hip_roll), for a persisting
+<!-- S6 (frontal, lift-leg strategy): HOAP-2 class humanoid, five links (right foot, right leg, upper body
+     with pelvis, left leg, left foot), four joints (r_ankle_roll, r_hip_roll, l_hip_roll, l_ankle_roll), for a persisting
      push at the left shoulder towards -y: the CoM shifts over the right foot and the left leg lifts
      (Nenchev 2013, Sect. 6.1, Fig. 12 d-g; Yoshida et al. 2011).
+     The paper's two frontal models are both this robot: on two soles the four roll joints close a parallelogram
+     through the floor (hips 0.078 m apart as the ankles), whose one free coordinate is the legs' parallel sway,
+     the paper's ankle-strategy model ("three-link two-joint", the legs "considered as a single-link motion",
+     Fig. 12 a-c); with the left sole lifted and l_ankle_roll held by the posture it is the paper's lift-leg model
+     ("four-link three-joint", Fig. 12 d-g). No knees: a knee is a pitch joint, out of this frontal plane.
      The right foot is the unfixed base: planar unactuated joints foot_y, foot_z (slides) and foot_roll (hinge
      about x at the right sole centre), on the rigid body "foot".
      Bodies named *_carrierN carry one joint each with negligible inertia (1e-6 kg, 1e-9 kg m2),
@@ -56,14 +61,27 @@
               <geom type="capsule" fromto="0 -0.0605 0.145 0 -0.0605 -0.056" size="0.018" />
               <!-- push point: outer side of the left shoulder (Hoap2.proto shoulder y = 0.0995 m + 0.021 m) -->
               <site name="shoulder" pos="0 0.1595 0.145" size="0.006" />
-              <!-- left leg with its foot: 1.26433 kg; left hip roll axis 0.078 m from the right one (Hoap2.proto) -->
+              <!-- left leg: 1.107576 kg; left hip roll axis 0.078 m from the right one (Hoap2.proto). Mass, COM and
+                   inertia: the earlier left leg with its foot (1.264329 kg, the same lumping as the right side) minus
+                   the left foot below (parallel-axis theorem, script-computed); it matches the right leg mirrored
+                   (1.107614 kg, COM 0.1322 m above the ankle) to 4e-5 kg and 0.2 mm -->
               <body name="l_leg" pos="0 0.078 0">
                 <joint name="l_hip_roll" type="hinge" axis="1 0 0" actuatorfrcrange="-9 9" />
-                <inertial pos="0.00434873 0.000851195 -0.0874064" mass="1.264329" fullinertia="0.0119628 0.0120528 0.000432473 -4.22298e-06 0.000456827 4.1617e-05" />
+                <inertial pos="0.00428968 0.00098136 -0.06780425" mass="1.107576" fullinertia="0.00844288 0.00846405 0.000254342 -4.28154e-06 0.000453441 6.43989e-05" />
                 <geom type="box" size="0.03 0.03 0.1" pos="0.008 0 -0.1" />
-                <!-- left sole 0.095 x 0.065 m, fixed to the left leg (no left ankle joint in this model) -->
-                <geom name="l_sole" type="box" size="0.0475 0.0325 0.01" pos="0.01 0 -0.2305" contype="1" conaffinity="1" condim="3" friction="1 0.005 0.0001" solref="0.005 1" rgba="0.2 0.2 0.2 1" />
-                <site name="l_sole_center" pos="0.01 0 -0.2405" size="0.005" />
+                <!-- left foot: 0.156753 kg (Hoap2.proto foot 0.136753 kg + its 0.02 kg TouchSensor sole plate), the
+                     right foot mirrored in y; left ankle roll axis 0.2 m below the hip (thigh + shank, Hoap2.proto),
+                     0.0405 m above the sole and 0.01 m behind its centre as on the right (Hoap2.proto). HOAP-2 has this
+                     joint (six joints a leg, the ankle roll last before the foot: parameters.md's six leg bodies); the
+                     paper's ankle phase on both feet (Fig. 12 a-c: "parallel motion of the legs") needs it: without it
+                     the chain is locked through the floor on two soles -->
+                <body name="l_foot" pos="0 0 -0.2">
+                  <joint name="l_ankle_roll" type="hinge" axis="1 0 0" actuatorfrcrange="-9 9" />
+                  <inertial pos="0.00476595 -6.84895e-05 -0.0259101" mass="0.156753" fullinertia="8.71525e-05 0.000156101 0.000177949 -1.01022e-08 -6.95424e-06 1.1132e-08" />
+                  <!-- left sole 0.095 x 0.065 m (Hoap2.proto FOOT_BO), thickness 0.02 m (chosen, as the right) -->
+                  <geom name="l_sole" type="box" size="0.0475 0.0325 0.01" pos="0.01 0 -0.0305" contype="1" conaffinity="1" condim="3" friction="1 0.005 0.0001" solref="0.005 1" rgba="0.2 0.2 0.2 1" />
+                  <site name="l_sole_center" pos="0.01 0 -0.0405" size="0.005" />
+                </body>
               </body>
             </body>
           </body>
@@ -77,13 +95,14 @@
     <motor name="r_ankle_roll" joint="r_ankle_roll" gear="1" forcerange="-9 9" />
     <motor name="r_hip_roll" joint="r_hip_roll" gear="1" forcerange="-9 9" />
     <motor name="l_hip_roll" joint="l_hip_roll" gear="1" forcerange="-9 9" />
+    <motor name="l_ankle_roll" joint="l_ankle_roll" gear="1" forcerange="-9 9" />
   </actuator>
   <custom>
     <text name="rnsqp:partition:foot-moment" data="base=foot_roll; active=*" />
     <text name="rnsqp:partition:foot" data="base=foot_y foot_z foot_roll; active=*" />
   </custom>
   <keyframe>
-    <!-- standing upright on both feet (foot_y foot_z foot_roll r_ankle_roll r_hip_roll l_hip_roll) -->
-    <key name="home" qpos="0 0 0 0 0 0" />
+    <!-- standing upright on both feet (foot_y foot_z foot_roll r_ankle_roll r_hip_roll l_hip_roll l_ankle_roll) -->
+    <key name="home" qpos="0 0 0 0 0 0 0" />
   </keyframe>
 </mujoco>

@@ -46,7 +46,7 @@ GIVE_UP_DEG = 2.0  # the controller stops beyond this tilt (a fall)
 SETTLE_S = 0.3  # s of stiff posture control from the home key before a run starts
 
 STIFF_KP, STIFF_KD = 400.0, 40.0  # none: 20 rad/s, critically damped
-JOINT_K, JOINT_D = 200.0, 20.0  # none on two soles (locked chain): joint impedance, ~STIFF_KP x the joints' inertia
+JOINT_K = 200.0  # N m/rad, none on two soles: joint stiffness added to the torques, ~STIFF_KP x the joints' inertia
 POSTURE_KP, POSTURE_KD = 50.0, 14.0  # qp level 2 (the kernel): ~7 rad/s, critically damped
 KP_COM, KD_L = 64.0, 16.0  # 1/s^2 on the CoM offset, 1/s on the coupling momentum (8 rad/s, critical)
 K_O = 100.0  # 1/s, disturbance observer bandwidth (10 ms)
@@ -150,6 +150,20 @@ class _LiftedSole(EndLinkMotion):
         return e, v, a
 
 
+def double_support_edges(plant: Plant, system: System) -> dict[str, tuple[float, float]]:
+    """The support's edges along the balance coordinate u [m] (FootBalance's, from the stance sole centre, signed)
+    per phase: ``single`` the stance sole, ``double`` the span of both soles at home (the left ankle lets the legs
+    sway in parallel on two soles, so the CoM and the CoP move over both: Fig. 12 a-c)."""
+    st = system.keyframe()
+    dyn = system.dynamics(st.q, st.v)
+    centre = [plant.sign * (dyn.frame_placement(s.site).translation - dyn.frame_placement(plant.soles[0].site).translation)[plant.axis]
+              for s in plant.soles]
+    halves = [0.5 * (s.length if plant.axis == 0 else s.width) for s in plant.soles]
+    lo = min(c - h for c, h in zip(centre, halves))
+    hi = max(c + h for c, h in zip(centre, halves))
+    return {"single": (-plant.half, plant.half), "double": (lo, hi)}
+
+
 def make_controller(plant: Plant, controller: str, system: System | None = None,
                     abort_deg: float | None = None) -> Parts:
     """The controller of a scenario (``qp``, ``closed-form`` or ``none``), see docs/systems/S6-balance.md."""
@@ -158,17 +172,23 @@ def make_controller(plant: Plant, controller: str, system: System | None = None,
     system = system or rnsqp.load(plant.robot)
     guard = FallGuard(system, plant.tilt_joint, GIVE_UP_DEG, abort_deg)
     if controller == "none":
-        # every sole in the model. On two soles the lift-leg chain is locked: the posture's accelerations are fixed
-        # by the contacts, so the stiffness is added as joint torque. With the stance sole alone the model puts the
+        # every sole in the model. On two soles the chain closes through the floor (one free coordinate left, the
+        # legs' parallel sway), so the stiffness is also added as joint torque: without it the sway yields and the
+        # robot falls at 6 N (measured). No damping torque in that hook: computed once a tick it chatters (D = 20
+        # N m s/rad: the foot and ankle rocking on a sole's corner contacts grew tick by tick and threw the robot
+        # at 6.375 N with both soles loaded, measured; the earlier model without a left ankle did the same at
+        # 7.5 N); the posture level's kd damps through the QP. With the stance sole alone the model puts the
         # whole weight on it and the robot tilts 1.5 deg unpushed (measured)
         two = len(plant.soles) > 1
-        hooks = [JointImpedance(system, JOINT_K, JOINT_D)] if two else []
+        hooks = [JointImpedance(system, JOINT_K, 0.0)] if two else []
         ctrl = Controller(system, Posture(kp=STIFF_KP, kd=STIFF_KD, name="posture"),
                           contacts=sole_contacts(plant.soles, kd=KD_DS if two else 0.0), hooks=hooks + [guard])
         return Parts(ctrl, guard.bind(ctrl))
     p = system.partition("foot-moment")
+    supports = double_support_edges(plant, system) if plant.liftleg else None
     balance = FootBalance(system, p, plant.soles[0].site, plant.axis, plant.sign, plant.half, kp_com=KP_COM,
-                          kd_l=KD_L, k_o=K_O, cop_margin=COP_MARGIN, lean_margin=LEAN_MARGIN, shift_s=SHIFT_S)
+                          kd_l=KD_L, k_o=K_O, cop_margin=COP_MARGIN, lean_margin=LEAN_MARGIN, shift_s=SHIFT_S,
+                          support=None if supports is None else supports["double"])
     if not plant.liftleg:
         posture = Posture(kp=POSTURE_KP, kd=POSTURE_KD, name="posture")
         ctrl = Controller(system, ImposedForceFeedback(p, balance, name="foot_moment") / posture,
@@ -190,7 +210,7 @@ def make_controller(plant: Plant, controller: str, system: System | None = None,
     }
     switch = LiftLegSwitch(balance, lift, plant.push_dir, total_mass(system) * G, switch_shift=SWITCH_SHIFT,
                            touchdown_fraction=TOUCHDOWN_FRACTION, lift_height=LIFT_HEIGHT, lower_to=LOWER_TO,
-                           mu_gone=MU_GONE, quiet_s=QUIET_S, min_single_s=SS_MIN_S)
+                           mu_gone=MU_GONE, quiet_s=QUIET_S, min_single_s=SS_MIN_S, supports=supports)
     ctrl = Controller(system, phases=phases, mode=controller, hooks=[guard, balance, switch])
     return Parts(ctrl, guard.bind(ctrl), balance, switch)
 

@@ -150,3 +150,30 @@ def test_liftleg_lifts_the_left_foot_when_the_push_persists():
     # lifted sole's row then the posture, each by pseudoinverse) while nothing binds; measured ~4e-13
     assert not run.metrics["binding_ticks"]
     assert run.metrics["qp_vs_closed_form_max"] < 1e-8
+
+
+def test_liftleg_double_support_spans_both_soles():
+    # the lift-leg model's support along u (the CoM from the right sole centre, + towards the right, sign -1 about
+    # x): one sole is [-32.5, 32.5] mm (0.065 m wide, Hoap2.proto); on two soles 0.078 m apart (the hips' spacing)
+    # it spans from the right sole's outer edge (+32.5 mm) to the left sole's (-110.5 mm). Geometry: 1e-9 m
+    system = rnsqp.load(b.LIFTLEG.robot)
+    edges = b.double_support_edges(b.LIFTLEG, system)
+    assert edges["single"] == pytest.approx((-0.0325, 0.0325), abs=1e-9)
+    assert edges["double"] == pytest.approx((-0.1105, 0.0325), abs=1e-9)
+
+
+def test_liftleg_double_support_does_not_clip_the_home_stance():
+    # standing on both soles the CoM is 39 mm inside the right sole's centre, beyond one sole's CoP range
+    # (27.5 mm): clipped to the right sole, F_ref would impose >= 0.8 N m unpushed and the legs' parallel sway
+    # (free on two soles with the left ankle) would run away; with both soles as the support the settled stance
+    # asks no foot moment beyond the PD's (nothing clipped, |F_ref| below 1 % of that 0.8 N m)
+    system = rnsqp.load(b.LIFTLEG.robot)
+    parts = b.make_controller(b.LIFTLEG, "qp", system)
+    ctx = parts.ctrl.context(b.settled_state(b.LIFTLEG))
+    F = float(parts.balance(ctx)[0])
+    mg = total_mass(system) * GRAVITY
+    u = parts.balance.u
+    assert u == pytest.approx(-0.039, abs=1e-3)
+    single_hi = mg * (u + (b.LIFTLEG.half - b.COP_MARGIN))  # the largest F_ref a one-sole clip allows (< 0)
+    assert single_hi < -0.8
+    assert not parts.balance.clipped and abs(F) < 0.01 * 0.8

@@ -259,8 +259,11 @@ def _push_ratio(full, name: str) -> tuple[float, float]:
     "balance-sagittal",
     "balance-frontal",
     pytest.param("balance-frontal-liftleg", marks=pytest.mark.xfail(
-        strict=True, reason="measured 1.16x (8.25 vs 7.125 N) against target 1.2x: the model has no left ankle or "
-                            "knee (see issue 10)")),
+        strict=True, reason="measured 0.81x (qp survived 8.25 N, none 10.125 N, fell at 10.5 N) against target "
+                            "1.2x (qp >= 12.6 N): with the left ankle the lift-leg model is the paper's, but one sole "
+                            "holds at most m g (2 x 32.5 mm) / 0.3855 m = 11.8 N at the shoulder (8.65 N inside the "
+                            "law's 12.5 + 5 mm margins), less than a stiff posture on both soles (tips at ~13 N): "
+                            "docs/systems/S6-balance.md, issue 10")),
 ])
 def test_balance_survives_1_2x_the_push_none_survives(full, name):
     """The RNS balance controller (Eq. 41 with the imposed foot moment) survives a 2 s push >= 1.2x as

@@ -86,10 +86,15 @@ class FootBalance:
       ``lean_margin`` inside the sole): gravity balances the push and the CoP returns towards the sole centre;
     * the clip: the model's CoP ``u - F_ref/(m g)`` is kept ``cop_margin`` inside the sole edge.
 
+    The support is the stance sole, ``[-half, half]`` in u, unless ``support`` (at construction, restored by
+    :meth:`reset`) or :meth:`set_support` names other edges (both soles in double support): the clip is then
+    ``cop_margin`` and the lean ``lean_margin`` inside those edges.
+
     Args:
         system, partition: the robot and its foot-moment partition (``partition.base[0]``: the foot's rotation).
         sole_site: the stance sole centre's frame; axis: world axis of u (0: x, 1: y); sign: +1 pitch, -1 roll.
         half: half-extent of the stance sole along the axis [m].
+        support: (lo, hi) edges of the support along u [m] (default (-half, half)).
         kp_com [1/s^2], kd_l [1/s], k_o [1/s]: gains; cop_margin, lean_margin [m]; shift_s [s]: duration of a
         :meth:`shift_rest`.
 
@@ -99,7 +104,8 @@ class FootBalance:
 
     def __init__(self, system: System, partition, sole_site: str, axis: int, sign: float, half: float, *,
                  kp_com: float, kd_l: float, k_o: float, cop_margin: float, lean_margin: float, shift_s: float,
-                 lean_lo: float | None = None, lean_hi: float | None = None, gravity: float = GRAVITY):
+                 lean_lo: float | None = None, lean_hi: float | None = None,
+                 support: tuple[float, float] | None = None, gravity: float = GRAVITY):
         if axis not in (0, 1):
             raise ValueError(f"FootBalance: axis must be 0 (x) or 1 (y), got {axis}")
         if len(partition.base) != 1:
@@ -111,9 +117,24 @@ class FootBalance:
         self.observer = MomentumObserver(k_o)
         st = system.keyframe()
         self.u_home, _ = self.coordinate(system.dynamics(st.q, st.v))
+        self.lean_margin = lean_margin
         self.lean_lo = -(half - lean_margin) if lean_lo is None else lean_lo
         self.lean_hi = (half - lean_margin) if lean_hi is None else lean_hi
+        self.cop_lo, self.cop_hi = -(half - cop_margin), half - cop_margin  # the model CoP's range in u [m]
+        self._initial = (self.cop_lo, self.cop_hi, self.lean_lo, self.lean_hi)
+        if support is not None:
+            self.set_support(*support)
+            self._initial = (self.cop_lo, self.cop_hi, self.lean_lo, self.lean_hi)
         self.reset()
+
+    def set_support(self, lo: float, hi: float) -> None:
+        """The support's edges along u [m] from the next evaluation: the model CoP is kept ``cop_margin`` and the
+        lean ``lean_margin`` inside them."""
+        if not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo <= 2 * max(self.cop_margin, self.lean_margin):
+            raise ValueError(f"FootBalance: support edges ({lo}, {hi}) m leave no room inside the margins "
+                             f"(cop {self.cop_margin} m, lean {self.lean_margin} m)")
+        self.cop_lo, self.cop_hi = lo + self.cop_margin, hi - self.cop_margin
+        self.lean_lo, self.lean_hi = lo + self.lean_margin, hi - self.lean_margin
 
     def coordinate(self, dyn) -> tuple[float, float]:
         """(u, z) [m]: the CoM along the balance axis from the stance sole centre (signed), and its height."""
@@ -127,6 +148,7 @@ class FootBalance:
 
     def reset(self) -> None:
         self._t: float | None = None
+        self.cop_lo, self.cop_hi, self.lean_lo, self.lean_hi = self._initial
         self.observer.reset()
         self.applied = 0.0
         self.F = np.zeros(1)
@@ -159,8 +181,7 @@ class FootBalance:
             self.u_rest = a + smoothstep((ctx.t - t0) / self.shift_s, b - a)
         u_ref = min(max(self.u_rest - self.lean * mu / mg, self.lean_lo), self.lean_hi)
         F = -mu - self.mass * z * self.kp_com * (u - u_ref) - self.kd_l * L
-        half = self.half - self.cop_margin
-        lo, hi = mg * (u - half), mg * (u + half)  # model CoP u - F/(m g) inside [-half, half]
+        lo, hi = mg * (u - self.cop_hi), mg * (u - self.cop_lo)  # model CoP u - F/(m g) inside [cop_lo, cop_hi]
         self.F_raw, self.clipped = F, not lo <= F <= hi
         F = min(max(F, lo), hi)
         self._t, self._c = ctx.t, c
@@ -403,12 +424,16 @@ class LiftLegSwitch:
       support again, rest place back home.
 
     A switch asked on one tick acts from the next (``ctrl.switch``). ``switches``: (t [s], "single" | "double" |
-    "lift") as they happen.
+    "lift") as they happen. ``supports`` (optional): the balance's support edges along u [m] per phase,
+    ``{"single": (lo, hi), "double": (lo, hi)}``, set on each switch (:meth:`FootBalance.set_support`).
     """
 
     def __init__(self, balance: FootBalance, lift: SmoothstepMove, push_dir, weight: float, *, switch_shift: float,
                  touchdown_fraction: float, lift_height: float, lower_to: float, mu_gone: float, quiet_s: float,
-                 min_single_s: float):
+                 min_single_s: float, supports: dict[str, tuple[float, float]] | None = None):
+        if supports is not None and set(supports) != {"single", "double"}:
+            raise ValueError(f"LiftLegSwitch: supports must name the phases 'single' and 'double', got {sorted(supports)}")
+        self.supports = supports
         self.balance, self.lift, self.push_dir, self.weight = balance, lift, push_dir, weight
         self.switch_shift, self.touchdown, self.lift_height, self.lower_to = switch_shift, touchdown_fraction, lift_height, lower_to
         self.mu_gone, self.quiet_s, self.min_single_s = mu_gone, quiet_s, min_single_s
@@ -428,6 +453,8 @@ class LiftLegSwitch:
         ctrl.switch(phase)
         self.pending = phase
         b = self.balance
+        if self.supports is not None:
+            b.set_support(*self.supports[phase])
         if phase == "single":
             self.lift.reset()  # the sole stays down until it is unloaded
             self.lifted = self.lowering = False
