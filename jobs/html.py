@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from .claims import CLAIMS, Claim, Plot, Verdict, evaluate, format_value, is_timing
+from rnsqp.sim.plots import Series, by_controller
 from rnsqp.sims.registry import SCENARIOS
 
-_COLORS = {"qp": "C0", "closed-form": "C2", "none": "C3", "osf": "C3", "qp-balance": "C1"}
 _CORE = ("duration_s", "ticks", "tick_us_median", "nan_ticks", "infeasible_ticks", "qp_vs_closed_form_max")
 
 _CSS = """
@@ -91,15 +91,14 @@ def comparison_plots(out: Path, name: str, controllers: list[str]) -> list[Path]
     for i, p in enumerate(claim.plots):
         fig = Figure(figsize=(6.4, 3.2), layout="constrained")
         ax = fig.add_subplot()
-        drawn = 0
-        for c, lg in logs.items():
-            y = _series(lg, p)
-            if y is None or y.ndim != 1:
-                continue
-            if p.logy:
-                y = np.where(y > 0, y, np.nan)  # zero (exact round-off) has no place on a log axis
-            ax.plot(lg["t"], y, "--" if c == "closed-form" else "-", color=_COLORS.get(c), lw=1.2, label=c)
-            drawn += 1
+
+        def y(lg, p=p):
+            v = _series(lg, p)
+            if v is None or v.ndim != 1:
+                return None
+            return np.where(v > 0, v, np.nan) if p.logy else v  # zero (exact round-off) has no place on a log axis
+
+        drawn = by_controller(ax, logs, Series(y, style={"lw": 1.2}))
         if p.reference:
             for lg in logs.values():
                 r = _series(lg, Plot(p.reference, "", scale=p.scale))
@@ -158,10 +157,38 @@ def write_report(out: str | Path, quick: bool, failures: dict[str, str] | None =
     for key, why in failures.items():
         summary.append(f"<tr><td>{esc(key)}</td><td colspan='4' class='missed'>run failed: {esc(why)}</td></tr>")
     summary.append("</table>")
-    text = "\n".join(head + summary + body + [_LOAD_CHECK, "</body></html>"])
+    text = "\n".join(head + summary + [_model_error_section(out)] + body + [_LOAD_CHECK, "</body></html>"])
     path = out / "report.html"
     path.write_text(text, encoding="utf-8")
     return path
+
+
+def _model_error_section(out: Path) -> str:
+    """The model-error study's table (``out/model-error/headlines.json``, :mod:`.model_error_study`), or why
+    there is none."""
+    esc = html.escape
+    s = ["<h2 id='model-error'>Model error</h2>"]
+    f = out / "model-error" / "headlines.json"
+    if not f.is_file():
+        s.append("<p class='nd'>Not run: the study runs with the full-length job (<code>./run.sh</code> without "
+                 "<code>--quick</code>; <code>rnsqp run all --no-model-error-study</code> skips it). "
+                 "docs/model-error.md has a measured table.</p>")
+        return "\n".join(s)
+    doc = json.loads(f.read_text())
+    errors = doc["errors_pct"]
+    s.append("<p>The controller plans with masses, centres of mass and rotational inertias off by up to P % (one "
+             f"seeded draw per body, seed {doc['seed']}); MuJoCo simulates the file as written. Each scenario's "
+             "headline metric (its first target) from a run at the scenario's quick duration; – where that run "
+             "cannot decide it or the point failed.</p>")
+    s.append("<table id='model-error-table'><tr><th>scenario</th><th>headline (controller)</th>"
+             + "".join(f"<th>{p:g} %</th>" for p in errors) + "<th>nan / infeasible ticks</th></tr>")
+    for r in doc["rows"]:
+        bad = ", ".join(f"{'?' if n is None else n}/{'?' if i is None else i}" for n, i in r["bad_ticks"])
+        s.append(f"<tr><td><a href='#{esc(r['scenario'])}'>{esc(r['scenario'])}</a></td>"
+                 f"<td>{esc(r['metric'])} ({esc(r['controller'])})</td>"
+                 + "".join(f"<td>{esc(format_value(v))}</td>" for v in r["values"]) + f"<td>{esc(bad)}</td></tr>")
+    s.append("</table>")
+    return "\n".join(s)
 
 
 def _section(out: Path, name: str, controllers: list[str], ms: dict[str, dict], vs: list[Verdict], quick: bool,

@@ -15,12 +15,14 @@ import sys
 import time
 import traceback
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 import rnsqp
 from rnsqp.sim.bisection import TrialRunner
 from rnsqp.sim.record import json_safe
+from rnsqp.sim.trialstore import TRIALS_FILE
 
 from .claims import CLAIMS
 from .executor import TrialPool
@@ -81,7 +83,7 @@ def run_one(name: str, controller: str, out: Path, quick: bool = True, duration:
     t0 = time.perf_counter()
     with rnsqp.model_error(*model_error) if model_error else contextlib.nullcontext():
         run = scen.run(controller=controller, duration=duration, out=None, progress=progress,
-                       trial_runner=trial_runner, **params)
+                       trial_runner=trial_runner, trials_file=Path(out) / TRIALS_FILE, **params)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     metrics = dict(run.metrics)
@@ -176,8 +178,12 @@ def _run_parallel(jobs, out: Path, quick: bool, workers: int, bar: Progress, fai
 
 
 def run_all(out: str | Path = "results", quick: bool = False, scenarios: list[str] | None = None,
-            progress: bool = True, workers: int = 1, model_error: tuple[float, int] | None = None) -> int:
+            progress: bool = True, workers: int = 1, model_error: tuple[float, int] | None = None,
+            after_runs: Callable[[Path, list[str]], int] | None = None) -> int:
     """Run every scenario (or ``scenarios``) with each controller into ``out``, then write report.html.
+
+    ``after_runs(out, names)``: more work before the report is written, its exit code kept (``rnsqp run all``:
+    the model-error study, :mod:`.model_error_study`, whose table the report then shows).
 
     ``workers`` > 1 runs that many scenario runs at once in worker processes (one overall progress line); on
     full length the runs with a push bisection run in this process after them, each bisection's trials
@@ -227,6 +233,8 @@ def run_all(out: str | Path = "results", quick: bool = False, scenarios: list[st
     if pool is not None:
         pool.close()
     bar.close()
+    if after_runs is not None:
+        code = max(code, after_runs(out, names))
     wall = time.perf_counter() - t0
     (out / "run_all.json").write_text(json.dumps({"quick": quick, "wall_s": wall, "failures": failures,
                                                   "scenarios": names}, indent=2) + "\n")

@@ -22,18 +22,20 @@ from rnsqp.hooks import JointImpedance
 from rnsqp.laws.balance import GRAVITY as G
 from rnsqp.laws.balance import Eq41Balance, FallGuard, FootBalance, LiftLegSwitch, SingleSupportCascade, total_mass
 from rnsqp.laws.phase_qp import PhaseQP
+from rnsqp.sim.bisection import PushTrials
 from rnsqp.sim.disturbance import SitePush
-from rnsqp.sim.loop import simulate
+from rnsqp.sim.loop import settled_state as settled, simulate
+from rnsqp.sim.metrics import finite_or_none
 from rnsqp.sim.mujoco_reference import MujocoFootBalance, ReferenceCertificate
 from rnsqp.sim.record import Run
+from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System
 from rnsqp.trajectory import ForcePulse, SmoothstepMove
 from rnsqp.tasks import EndLinkMotion, PlanarContact, Posture
 from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .balance_figures import plot_snapshots, plot_timeseries
-from .balance_monitors import BoxSoleMonitor, PushTrials, finite
-from .scenario import Scenario, Setup
+from .balance_monitors import BoxSoleMonitor
 
 CONTROLLERS = ("qp", "closed-form", "none")
 
@@ -217,18 +219,15 @@ def make_controller(plant: Plant, controller: str, system: System | None = None,
 
 
 # ---- runs --------------------------------------------------------------------------------------------
-_SETTLED: dict[str, State] = {}
-
-
 def settled_state(plant: Plant) -> State:
-    """The home stance after SETTLE_S of stiff posture control (the soft contact sunk in), time reset to 0."""
-    if plant.robot not in _SETTLED:
+    """The home stance after SETTLE_S of stiff posture control (the soft contact sunk in), time reset to 0:
+    settled once per robot, soles, settling time, gains and model error (:func:`rnsqp.sim.loop.settled_state`)."""
+    def settle():
         system = rnsqp.load(plant.robot)
         stiff = Controller(system, Posture(kp=STIFF_KP, kd=STIFF_KD, name="posture"), contacts=sole_contacts(plant.soles))
-        run = simulate(system, stiff, SETTLE_S, progress=False)
-        _SETTLED[plant.robot] = State(q=run.log["q"][-1].copy(), v=run.log["v"][-1].copy(), t=0.0)
-    s = _SETTLED[plant.robot]
-    return State(q=s.q.copy(), v=s.v.copy(), t=0.0)
+        return simulate(system, stiff, SETTLE_S, progress=False)
+
+    return settled(("balance", plant.robot, plant.soles, SETTLE_S, STIFF_KP, STIFF_KD), settle)
 
 
 @dataclass
@@ -245,10 +244,13 @@ class Outcome:
     joint_error_final_deg: float | None = None
     switches: list = field(default_factory=list)
 
+    def __post_init__(self):
+        self.switches = [tuple(s) for s in self.switches]  # (t [s], phase); a saved trial reads back lists
+
 
 def _outcome(push_N: float, run: Run | None, mon: BoxSoleMonitor) -> Outcome:
     system, parts = mon.system, mon.parts
-    guard, raw, margin = parts.guard, finite(mon.margin_min_raw), finite(mon.margin_min)
+    guard, raw, margin = parts.guard, finite_or_none(mon.margin_min_raw), finite_or_none(mon.margin_min)
     switches = list(parts.switch.switches) if parts.switch is not None else []
     if run is None:  # aborted at the tilt limit (the tick the controller saw, before the monitor's)
         return Outcome(push_N, False, max(mon.tilt_max, guard.abort_tilt_deg), margin, False, raw, switches=switches)
@@ -284,7 +286,10 @@ def full_duration() -> float:
 def trials(plant: Plant) -> PushTrials:
     """The push trials of ``plant``'s scenario: ``.run(controller, push_N, ...)`` -> (run, :class:`Outcome`), and
     the bisection over the push in [0, BISECT_HI_N] N."""
-    return PushTrials(plant.scenario, partial(build_push, plant), _outcome, full_duration(), BISECT_HI_N, BISECT_ITERS)
+    key = {"push_site": plant.push_site, "push_direction": list(plant.push_dir), "push_t0_s": PUSH_T0,
+           "push_duration_s": PUSH_DURATION, "push_ramp_s": PUSH_RAMP, "tilt_limit_deg": TILT_LIMIT_DEG}
+    return PushTrials(plant.scenario, partial(build_push, plant), _outcome, full_duration(), BISECT_HI_N, BISECT_ITERS,
+                      outcome_type=Outcome, robot=plant.robot, key=key)
 
 
 def metrics(run: Run, setup: Setup) -> dict:
@@ -328,7 +333,8 @@ def metrics(run: Run, setup: Setup) -> dict:
         m["max_push_survived_N"] = None  # bisection: full-length runs only (rnsqp run without --duration)
         return m
     bisection, outcomes = trials(plant).bisection(run.controller_name, setup.progress, (
-        "push_N", "survived", "foot_tilt_max_deg", "cop_margin_min_m", "recovered"), setup.trial_runner)
+        "push_N", "survived", "foot_tilt_max_deg", "cop_margin_min_m", "recovered"), setup.trial_runner,
+        setup.trials_file)
     m.update(bisection)
     best = [o for o in outcomes if o.survived and o.push_N == bisection["max_push_survived_N"]]
     if best:

@@ -24,23 +24,18 @@ from rnsqp.laws.reactionless import BaseAccelerationLaw, ReactionlessLaw
 from rnsqp.laws.references import SineSpeed, SmoothRamp
 from rnsqp.laws.vector_field import FixedDirectionField, ReactionlessPath, ReactionlessVectorField
 from rnsqp.rns import coupling, reactionless_vector_field
-from rnsqp.sim.metrics import base_attitude_deg, settling_time
+from rnsqp.sim.metrics import base_attitude_deg, path_length, settling_time
 from rnsqp.sim.mujoco_reference import MujocoBaseAcceleration, MujocoReactionless, ReferenceCertificate
 from rnsqp.sim.record import Run
+from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System
 from rnsqp.tasks import BaseAttitude, EndLinkMotion, JointAcceleration, Posture, Reactionless
-
-from .scenario import Scenario, Setup
 
 CONTROLLERS = ("qp", "closed-form", "none")
 SPEED = 0.6  # rad/s: joint-speed norm of space-attitude's null-space motion (as tests/test_reactionless_mujoco.py)
 RAMP = 0.3  # s: space-attitude's speed profile rises smoothly from 0 to SPEED over this time
 # space-arm7/space-ets7: b(t) = SWING_SPEED sin(2 pi t / SWING_PERIOD), a back-and-forth swing along the
-# reactionless path. Why a swing: on space-arm7 the 1-D RNS is ~99% wrist roll j7 (the tool moves only
-# ~6 mm per rad of joint path), and j7 has +-170 deg of range: a one-way path reaches the j7 limit with the
-# tool 21 mm from its start (tests/test_sims_space.py). The swing's joint excursion is 2 SWING_SPEED T / (2 pi)
-# = 3.2 rad (j7 from 0.6 to -2.6 rad, inside its -2.97 limit): the tool goes 19 mm from its start and back,
-# ~3 times in 16 s (a 0.12 m path).
+# reactionless path (why a swing, and its excursions: docs/systems/S1-space.md, "The swings")
 SWING_SPEED = 2.0  # rad/s, peak joint-speed norm
 SWING_PERIOD = 2 * math.pi * 3.2 / (2 * SWING_SPEED)  # s (5.03 s): joint excursion 3.2 rad per half-period
 KV = 40.0  # 1/s: joint-velocity feedback gain (time constant 25 ms)
@@ -54,9 +49,7 @@ ATT_AXIS = np.array([1.0, 2.0, -1.0]) / math.sqrt(6.0)  # axis of the initial at
 
 speed_profile = SmoothRamp(SPEED, RAMP)  # space-attitude's b(t): 0 to SPEED over RAMP seconds
 swing_profile = SineSpeed(SWING_SPEED, SWING_PERIOD)
-# space-ets7: the orientation RNS moves the whole arm (~0.2 m of tool path per rad of joint path), so a
-# slower swing suffices; at 2 rad/s the open-loop drift of the momentum constraint (nothing feeds the
-# velocity-level coupling momentum back) reached 1.5e-4 deg in 2 s, at 0.6 rad/s it is far smaller.
+# space-ets7: a slower swing (docs/systems/S1-space.md, "The swings")
 ETS7_SWING = SineSpeed(0.6, 2 * math.pi * 1.5 / (2 * 0.6))  # joint excursion 1.5 rad per half-period (7.85 s)
 
 
@@ -135,13 +128,6 @@ def _tool_logger(system: System):
     return on_tick
 
 
-def _path_length(x: np.ndarray) -> float:
-    x = np.asarray(x, float)
-    ok = np.all(np.isfinite(x), axis=1)
-    x = x[ok]
-    return float(np.sum(np.linalg.norm(np.diff(x, axis=0), axis=1))) if len(x) > 1 else 0.0
-
-
 def reactionless_metrics(run: Run, setup: Setup) -> dict:
     """Base attitude change [deg] (MuJoCo's base quaternion; logged as ``base_attitude_deg``) and the tool [m]:
     path length, final and largest distance from its start, and (space-arm7) the largest distance from the
@@ -152,7 +138,7 @@ def reactionless_metrics(run: Run, setup: Setup) -> dict:
     reach = np.linalg.norm(tool - tool[0], axis=1)
     out = {"base_attitude_max_deg": float(np.nanmax(att)) if att.size else None,
            "base_attitude_final_deg": float(att[-1]) if att.size else None,
-           "ee_travel_m": _path_length(tool), "ee_displacement_m": float(reach[-1]),
+           "ee_travel_m": path_length(tool), "ee_displacement_m": float(reach[-1]),
            "ee_reach_max_m": float(np.nanmax(reach))}
     if setup.context is not None:  # NaN ticks (a diverged run) make the error NaN, never hide it
         ref = np.array([setup.context.sample(t)[0] for t in run.t])
@@ -163,14 +149,8 @@ def reactionless_metrics(run: Run, setup: Setup) -> dict:
 def rotated_home(system: System, angle_deg: float, axis: np.ndarray) -> tuple[State, np.ndarray]:
     """The home state with the base rotated by ``angle_deg`` about ``axis`` (world), and the home rotation."""
     st = system.keyframe()
-    f = system.bridge.free[0]
-    q = st.q.copy()
-    M0 = pin.XYZQUATToSE3(q[f.qadr : f.qadr + 7])
-    R_home_world = (f.placement * M0).rotation
     dR = pin.exp3(math.radians(angle_deg) * np.asarray(axis, float))
-    M = pin.SE3(f.placement.rotation.T @ dR @ R_home_world, M0.translation)  # rotate the world orientation
-    q[f.qadr : f.qadr + 7] = pin.SE3ToXYZQUAT(M)
-    return State(q=q, v=st.v.copy()), R_home_world
+    return State(q=system.bridge.rotate_base(st.q, dR), v=st.v.copy()), system.bridge.base_rotation(st.q)
 
 
 def build_attitude(controller: str) -> Setup:
@@ -192,10 +172,9 @@ def build_attitude(controller: str) -> Setup:
         ref = MujocoBaseAcceleration(system, p, R_home, ATT_KP, ATT_KD, KV, speed_profile,
                                      initial=lambda: vf.prev.copy())
         certificates.append(ReferenceCertificate(ref))
-    f = system.bridge.free[0]
 
     def on_tick(t, st, command, data):
-        R = (f.placement * pin.XYZQUATToSE3(st.q[f.qadr : f.qadr + 7])).rotation
+        R = system.bridge.base_rotation(st.q)
         return {"attitude_error_deg": math.degrees(np.linalg.norm(pin.log3(R_home.T @ R)))}
 
     return Setup(system, ctrl, state, on_tick=on_tick, metrics=metrics, certificates=certificates)
