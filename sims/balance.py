@@ -154,17 +154,12 @@ class _LiftedSole(EndLinkMotion):
 
 
 def double_support_edges(plant: Plant, system: System) -> dict[str, tuple[float, float]]:
-    """The support's edges along the balance coordinate u [m] (FootBalance's, from the stance sole centre, signed)
-    per phase: ``single`` the stance sole, ``double`` the span of both soles at home (the left ankle lets the legs
-    sway in parallel on two soles, so the CoM and the CoP move over both: Fig. 12 a-c)."""
-    st = system.keyframe()
-    dyn = system.dynamics(st.q, st.v)
-    centre = [plant.sign * (dyn.frame_placement(s.site).translation - dyn.frame_placement(plant.soles[0].site).translation)[plant.axis]
-              for s in plant.soles]
-    halves = [0.5 * (s.length if plant.axis == 0 else s.width) for s in plant.soles]
-    lo = min(c - h for c, h in zip(centre, halves))
-    hi = max(c + h for c, h in zip(centre, halves))
-    return {"single": (-plant.half, plant.half), "double": (lo, hi)}
+    """FootBalance's support edges along u [m] per phase: ``single`` the stance sole, ``double`` both soles' span."""
+    dyn = system.dynamics(system.keyframe().q, system.keyframe().v)
+    at = [plant.sign * (dyn.frame_placement(s.site).translation - dyn.frame_placement(plant.soles[0].site).translation)[plant.axis]
+          for s in plant.soles]
+    half = [0.5 * (s.length if plant.axis == 0 else s.width) for s in plant.soles]
+    return {"single": (-plant.half, plant.half), "double": (float(min(map(np.subtract, at, half))), float(max(map(np.add, at, half))))}
 
 
 def make_controller(plant: Plant, controller: str, system: System | None = None,
@@ -175,13 +170,10 @@ def make_controller(plant: Plant, controller: str, system: System | None = None,
     system = system or rnsqp.load(plant.robot)
     guard = FallGuard(system, plant.tilt_joint, GIVE_UP_DEG, abort_deg)
     if controller == "none":
-        # every sole in the model. On two soles the chain closes through the floor (one free coordinate left, the
-        # legs' parallel sway), so the stiffness is also added as joint torque: without it the sway yields and the
-        # robot falls at 6 N (measured). No damping torque in that hook: computed once a tick it chatters (D = 20
-        # N m s/rad: the foot and ankle rocking on a sole's corner contacts grew tick by tick and threw the robot
-        # at 6.375 N with both soles loaded, measured; the earlier model without a left ankle did the same at
-        # 7.5 N); the posture level's kd damps through the QP. With the stance sole alone the model puts the
-        # whole weight on it and the robot tilts 1.5 deg unpushed (measured)
+        # every sole in the model. On two soles the stiffness is also added as joint torque (without it the legs'
+        # sway yields: fell at 6 N), with no damping term (explicit at 1 kHz it chattered on the soles' corner
+        # contacts: fell at 6.375 N with both soles loaded; docs/systems/S6-balance.md). With the stance sole alone
+        # the model puts the whole weight on it and the robot tilts 1.5 deg unpushed (measured)
         two = len(plant.soles) > 1
         hooks = [JointImpedance(system, JOINT_K, 0.0)] if two else []
         ctrl = Controller(system, Posture(kp=STIFF_KP, kd=STIFF_KD, name="posture"),

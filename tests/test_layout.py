@@ -112,9 +112,9 @@ def test_no_scenario_module_is_over_400_lines():
     assert not big, f"sims/ files over 400 lines: {big}"
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9 target missed: sims/ is 2,506 lines against < 2,500 (2,473 after the "
-                                       "library moves, then +27 for the endlink-osf-singular-end scenario and +6 for the "
-                                       "push trials' saved key)")
+@pytest.mark.xfail(strict=True, reason="issue 9 target missed: sims/ is 2,519 lines against < 2,500 (2,473 after the "
+                                       "library moves, then +27 for the endlink-osf-singular-end scenario, +6 for the "
+                                       "push trials' saved key and +13 for the lift-leg model's two-sole support)")
 def test_sims_is_under_2500_lines():
     # issue 9: a scenario is a thin configuration, the generic parts live in the library (rnsqp/sim, rnsqp/laws)
     lines = _sims_lines()
