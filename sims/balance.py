@@ -26,7 +26,8 @@ from rnsqp.sim.bisection import PushTrials
 from rnsqp.sim.disturbance import SitePush
 from rnsqp.sim.loop import settled_state as settled, simulate
 from rnsqp.sim.metrics import finite_or_none
-from rnsqp.sim.mujoco_reference import MujocoFootBalance, ReferenceCertificate
+from rnsqp.sim.mujoco_reference import ReferenceCertificate
+from rnsqp.sim.mujoco_reference_contact import MujocoFootBalance
 from rnsqp.sim.record import Run
 from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System
@@ -263,8 +264,9 @@ def build_push(plant: Plant, controller: str, push_N: float, abort: bool = False
     parts = make_controller(plant, controller, system, abort_deg=TILT_LIMIT_DEG if abort else None)
     push = SitePush(system, plant.push_body, plant.push_site, push_profile(push_N, plant.push_dir))
     mon = BoxSoleMonitor(system, plant, push, parts, CONTACT_MIN_N, COP_FILTER_S)
-    # the independent certificate (Eq. 41 + M_fm^+ F_ref from MuJoCo's matrices) where the law is Eq41Balance
-    certificates = [] if parts.balance is None or plant.liftleg else [ReferenceCertificate(MujocoFootBalance(
+    # the independent certificate (Eq. 41 + M_fm^+ F_ref from MuJoCo's matrices) where the law is Eq41Balance;
+    # not in a bisection's trials, whose outcome does not read it
+    certificates = [] if parts.balance is None or plant.liftleg or abort else [ReferenceCertificate(MujocoFootBalance(
         system, system.partition("foot-moment"), parts.balance.imposed_at, POSTURE_KP, POSTURE_KD))]
     return Setup(system, parts.ctrl, settled_state(plant), [push], mon, context=mon,
                  signals=("tau", "residual", "timing"), certificates=certificates)
@@ -343,24 +345,11 @@ def figures(run: Run, setup: Setup, out: Path) -> None:
     plot_timeseries(run, plant, out / "balance.png", TILT_LIMIT_DEG)
 
 
-_COMMON_TARGETS = {
-    "max_push_survived_N": ">= 1.2 x none's (bisection, 2 s push)",
-    "foot_tilt_max_deg": "<= 0.5 deg at the pushes survived",
-    "cop_margin_min_m": "reported (> 0: CoP inside the support polygon)",
-    "recovered": "reported",
-    "survived": "at the nominal push",
-}
-TARGETS = {
-    "balance-sagittal": {**_COMMON_TARGETS, "recovered": "true (qp)"},
-    "balance-frontal": dict(_COMMON_TARGETS),
-    "balance-frontal-liftleg": dict(_COMMON_TARGETS),
-}
-
-
 def _scenario(plant: Plant, description: str) -> Scenario:
-    return Scenario(plant.scenario, plant.robot, CONTROLLERS, full_duration(), 2.0,  # quick: 2 s, no bisection
+    # quick: 2 s, no bisection; the targets and reported metrics: jobs/claims.py
+    return Scenario(plant.scenario, plant.robot, CONTROLLERS, full_duration(), 2.0,
                     build=lambda controller: build_push(plant, controller, plant.nominal_push_N), metrics=metrics,
-                    figures=figures, description=description, targets=TARGETS[plant.scenario], trials=True)
+                    figures=figures, description=description, trials=True)
 
 
 SCENARIOS = [
