@@ -10,7 +10,7 @@ module configures them. Design, measurements and definitions: docs/systems/S6-ba
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
 
@@ -345,11 +345,20 @@ def figures(run: Run, setup: Setup, out: Path) -> None:
     plot_timeseries(run, plant, out / "balance.png", TILT_LIMIT_DEG)
 
 
+def pushed(plant: Plant, controller: str, push_N: float | None = None, push_sign: float = 1.0) -> Setup:
+    """A scenario's run: ``push_N`` [N] (None: the plant's nominal push) along ``push_sign`` (+1 or -1) times its
+    direction (sweep parameters; the metrics, figures and a full-length bisection use the same push)."""
+    if push_sign not in (1, -1):
+        raise ValueError(f"scenario {plant.scenario!r}: push_sign must be +1 or -1, got {push_sign!r}")
+    plant = replace(plant, nominal_push_N=plant.nominal_push_N if push_N is None else float(push_N),
+                    push_dir=tuple(float(push_sign * d) + 0.0 for d in plant.push_dir))  # + 0.0: no -0.0
+    return build_push(plant, controller, plant.nominal_push_N)
+
+
 def _scenario(plant: Plant, description: str) -> Scenario:
     # quick: 2 s, no bisection; the targets and reported metrics: jobs/claims.py
-    return Scenario(plant.scenario, plant.robot, CONTROLLERS, full_duration(), 2.0,
-                    build=lambda controller: build_push(plant, controller, plant.nominal_push_N), metrics=metrics,
-                    figures=figures, description=description, trials=True)
+    return Scenario(plant.scenario, plant.robot, CONTROLLERS, full_duration(), 2.0, build=partial(pushed, plant),
+                    metrics=metrics, figures=figures, description=description, trials=True)
 
 
 SCENARIOS = [

@@ -177,3 +177,23 @@ def test_liftleg_double_support_does_not_clip_the_home_stance():
     single_hi = mg * (u + (b.LIFTLEG.half - b.COP_MARGIN))  # the largest F_ref a one-sole clip allows (< 0)
     assert single_hi < -0.8
     assert not parts.balance.clipped and abs(F) < 0.01 * 0.8
+
+
+def test_the_push_is_a_sweep_parameter_in_magnitude_and_sign():
+    """The planar balance scenarios take ``push_N`` [N] and ``push_sign`` (a sweep's [grid.params]): the
+    sagittal push reversed (-1: towards -x, a pull at the back) at 5 N is what the site gets at the pulse's
+    plateau, and the run's plant, so its metrics, figures and full-length bisection (the trials' key), carry
+    the same push; a sign other than +-1 is refused naming the scenario."""
+    from rnsqp.sims import balance as b
+    from rnsqp.sims.registry import SCENARIOS
+
+    assert SCENARIOS["balance-sagittal"].parameters == ("push_N", "push_sign")
+    setup = b.pushed(b.SAGITTAL, "qp", 5.0, -1)
+    (push,) = setup.disturbances
+    force, _ = push.wrench(b.PUSH_T0 + b.PUSH_DURATION / 2)
+    assert np.allclose(force, [-5.0, 0.0, 0.0], atol=1e-12)
+    plant = setup.context.plant
+    assert plant.nominal_push_N == 5.0 and b.trials(plant).key["push_direction"] == [-1.0, 0.0, 0.0]
+    assert b.trials(plant).key != b.trials(b.SAGITTAL).key
+    with pytest.raises(ValueError, match="balance-sagittal"):
+        b.pushed(b.SAGITTAL, "qp", 5.0, 0.5)
