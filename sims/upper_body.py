@@ -24,6 +24,7 @@ from rnsqp.laws.equilibrium import QuasiStatic
 from rnsqp.laws.modes import axis_damping_gain, axis_damping_ratio
 from rnsqp.rns import pinv
 from rnsqp.sim import plots
+from rnsqp.sim.mujoco_reference_upper import compensation_certificates
 from rnsqp.sim.record import Run, sibling_runs
 from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System
@@ -145,7 +146,8 @@ def build(scenario: str, controller: str) -> Setup:
     law = CompensationLaw(system, p, r, hand, comp, _pd(right_posture), _pd(comp_posture), hold=hold, balance=balance)
     metrics["static_balance"] = balance is not None
     ctrl = Controller(system, stack, mode="closed-form" if controller == "closed-form" else "qp", closed_form=law)
-    return _setup(system, ctrl, ref, state, metrics)
+    certs = compensation_certificates(system, p, hand, G, right_posture, comp_posture, hold, balance)  # MuJoCo Eq. 30
+    return _setup(system, ctrl, ref, state, metrics, certs)
 
 
 def _pd(posture: Posture):
@@ -153,15 +155,15 @@ def _pd(posture: Posture):
     return lambda ctx: Posture.rows(posture, ctx).b
 
 
-def _setup(system: System, ctrl: Controller, ref: MinJerkLine, state: State, metrics: dict) -> Setup:
-    """The run logs MuJoCo's hand site and the reference of each tick."""
+def _setup(system: System, ctrl: Controller, ref: MinJerkLine, state: State, metrics: dict, certs=()) -> Setup:
+    """The run logs MuJoCo's hand site and the reference of each tick; ``certs``: the run's certificates."""
     sid = system.mj_model.site(HAND).id
 
     def on_tick(t, st, command, data):
         return {"hand_pos": data.site_xpos[sid].copy(), "hand_ref": ref.sample(t)[0]}
 
     return Setup(system, ctrl, state, on_tick=on_tick, metrics=metrics, context=ref,
-                 signals=["q", "v", "tau", "residual", "timing", "closed_form_diff"])
+                 signals=["q", "v", "tau", "residual", "timing", "closed_form_diff"], certificates=list(certs))
 
 
 def reach_metrics(run: Run, setup: Setup) -> dict:
