@@ -267,3 +267,69 @@ def test_balance_reference_tells_a_wrong_input_apart():
     assert good.metrics()[f"{METRIC}_max"] <= AGREE
     assert bad_kp.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
     assert bad_F.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
+
+
+# ---- Eq. 30 (S4, upper body on a flexible base): the compensation law from MuJoCo's matrices ------------------
+@pytest.mark.parametrize("name,controller", [
+    ("upper-body", "qp"), ("upper-body", "closed-form"), ("upper-body-torso", "qp"),
+    pytest.param("upper-body-torso", "closed-form", marks=pytest.mark.slow),
+    pytest.param("upper-body", "qp-balance", marks=pytest.mark.slow),
+    pytest.param("upper-body-torso", "qp-no-balance", marks=pytest.mark.slow),
+])
+def test_compensation_plan_equals_the_mujoco_eq30(name, controller):
+    """The plans (QP, and the closed form's own) are Eq. 30 with the task arm's hand law as MuJoCo's M, bias, hand
+    Jacobian and its rate give it, on every tick of the first second (the reach accelerates from 0.1 s: |q̈|
+    reaches 6 rad/s² with the left arm, 13 with the torso and the static balance). The robot file has no joint or
+    torque limits, so nothing binds and every tick is compared. Tolerance: the module doc's 1e-8 (here cond M
+    <= 1.1e5 over the run, M_bb 1.02, J_r 3.3, M_bc 2.6: cond * eps <= 2.4e-11; measured 2.3e-13 .. 6.5e-13)."""
+    m = _run(name, controller, 1.0).metrics
+    assert m[f"{METRIC}_ticks"] == m["ticks"] == 1000 and m[f"{METRIC}_binding_ticks"] == 0
+    assert m["mujoco_closed_form_ddq_norm_max"] > 1.0
+    assert m[f"{METRIC}_max"] <= AGREE
+
+
+def _compensation_variant(setup, partition: str, **change):
+    """The setup's MuJoCo Eq. 30 reference with some of its parameters changed, as a second certificate."""
+    from rnsqp.sim.mujoco_reference_upper import MujocoCompensation
+
+    law = setup.certificates[0].law
+    args = dict(site=setup.system.mj_model.site(law.site).name, path=law.path, kp=law.kp, kd=law.kd, G=law.G,
+                task_posture=law.pd["r"], comp_posture=law.pd["c"], hold=law.pd["h"], balance=law.balance)
+    args.update(change)
+    return ReferenceCertificate(MujocoCompensation(setup.system, setup.system.partition(partition), **args))
+
+
+def test_compensation_reference_tells_a_wrong_gain_apart():
+    """Not vacuous: the Eq. 30 reference with G_c or the hand's kp 1 % off disagrees with the plan far beyond the
+    tolerance (measured 9e-5 and 1.8e-4 relative over 1 s)."""
+    from rnsqp.sims import upper_body as U
+
+    setup = U.build("upper-body", "qp")
+    good = setup.certificates[0]
+    bad_G = _compensation_variant(setup, "compensate-left", G=1.01 * good.law.G)
+    bad_kp = _compensation_variant(setup, "compensate-left", kp=1.01 * U.HAND_KP)
+    setup.certificates = [good, bad_G, bad_kp]
+    setup.simulate("qp", 1.0)
+    assert good.metrics()[f"{METRIC}_max"] <= AGREE
+    assert bad_G.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
+    assert bad_kp.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
+
+
+def test_compensation_reference_checks_the_static_balance():
+    """upper-body-torso's static balance (CoM x, y held inside ker M_bc) is part of what is certified: the
+    reference with the balance's kp 1 % off disagrees far beyond the tolerance (measured 1.3e-4), and without
+    the balance it is O(1) away (measured 1.06)."""
+    import dataclasses
+
+    from rnsqp.sims import upper_body as U
+
+    setup = U.build("upper-body-torso", "qp")
+    good = setup.certificates[0]
+    bal = good.law.balance
+    bad_kp = _compensation_variant(setup, "compensate-left-torso", balance=dataclasses.replace(bal, kp=1.01 * bal.kp))
+    without = _compensation_variant(setup, "compensate-left-torso", balance=None)
+    setup.certificates = [good, bad_kp, without]
+    setup.simulate("qp", 1.0)
+    assert good.metrics()[f"{METRIC}_max"] <= AGREE
+    assert bad_kp.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
+    assert without.metrics()[f"{METRIC}_max"] > 0.1
