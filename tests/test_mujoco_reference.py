@@ -16,6 +16,8 @@ Physical facts checked:
   MuJoCo's M, bias, site Jacobian and its rate; MuJoCo's summed M_Am equals Pinocchio's end-link M_Am.
 * S6 (planar balance): the plans' joint rows are Eq. 41 + M_fm^+ F_ref from MuJoCo's M and its central
   difference, F_ref being the tick's input.
+* S4 (upper body on a flexible base): the plans are Eq. 30 with the task arm's hand law (and upper-body-torso's
+  static balance inside ker M_bc) from MuJoCo's M, bias, the hand site's Jacobian and its rate, the CoM's.
 * A law with a 1 % wrong gain or input is told apart (the certificate can fail).
 
 Tolerances. Round-off of the reference: one solve with MuJoCo's M (condition number <= 4e4 measured at the
@@ -29,6 +31,9 @@ difference (step 1e-5 of joint motion: truncation and round-off each ~1e-11; mea
 4x4 system has cond 1.7e4-2.2e4 on both paths (round-off ~5e-12), and the law's own least-squares solve for
 (α, F_B) is worse conditioned (measured 1e-11 for qp, 7e-11 for closed-form): 1e-8 is 100x above. S6: M_fm is
 one row (its pseudoinverse exact to eps), dM_fm/dt a central difference as above (measured 4e-13 .. 1.4e-12).
+S4: cond M <= 1.1e5 (the plan's solve), the reference's own M_bb 1.02, J_r <= 3.6, M_bc <= 3.2, the balance rows
+over the RNS input <= 16 (measured over 3 s runs): cond * eps <= 2.4e-11, 1e-8 is 400x above (measured 2.3e-13 ..
+6.7e-13); a 1 % wrong gain shows at ~1e-4.
 """
 
 from __future__ import annotations

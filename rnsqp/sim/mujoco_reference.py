@@ -34,6 +34,8 @@ Laws (active joints of the partition: ``theta``; ``n`` the unit kernel vector of
   depends on the base coordinates too, so the free-floating identity above does not apply);
 * the laws with contacts, Eq. 37 on a surface (S5) and Eq. 41 on the floor (S6):
   :mod:`rnsqp.sim.mujoco_reference_contact`.
+* Eq. 30, the compensating subsystem on a flexible base (S4) with the task arm's hand law and the optional
+  static balance: :mod:`rnsqp.sim.mujoco_reference_upper`.
 
 The references (speed profile ``b(t)`` [rad/s], gains, the attitude target, the sign of ``n`` at t = 0) are
 the scenario's own parameters. :class:`ReferenceCertificate` accumulates the per-run metrics on *every*
