@@ -218,7 +218,8 @@ def hand_geom(system: System) -> int:
 LINK_RADII = (0.025, 0.022, 0.02)  # m, the capsule radii of links 1-3 in the robot file
 
 
-def _logger(system: System, spec: PathSpec, path: Arc, force_ref: MinJerkLine):
+def tick_logger(system: System, spec: PathSpec, path: Arc, force_ref: MinJerkLine):
+    """An S5 run's on_tick: MuJoCo's hand, contact force, surface gap, link clearance, sigma_min, p4's reach."""
     sid = system.mj_model.site(HAND).id
     bid = system.mj_model.body("endlink").id
     chain = [system.mj_model.body(b).id for b in ("link1", "link2", "link3", "endlink")]
@@ -264,7 +265,7 @@ def _builder(path_name: str):
             system, HAND, LINK_A, ["p4"], 3, hand_path(spec), force_ramp(), spec.center3, AXIS, spec.hand_radius,
             KP, KD, KD_NORMAL))] if controller != "osf" and mu == 0.0 else []
         return Setup(system, ctrl, state=initial_state(system, spec), certificates=certificates,
-                     on_tick=_logger(system, spec, hand_path(spec), force_ramp()), context=spec,
+                     on_tick=tick_logger(system, spec, hand_path(spec), force_ramp()), context=spec,
                      metrics={"path": path_name, "path_description": spec.description, "force_ref_N": F_REF, "mu": mu,
                               "kp_per_s2": KP, "kd_per_s": KD, "surface": f"cylinder r={spec.radius} m at (x, z)="
                               f"{spec.center} replacing the robot file's wall (see sims/endlink.py)"})

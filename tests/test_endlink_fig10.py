@@ -49,7 +49,7 @@ def run(spec: S.PathSpec, controller: str) -> dict:
     system = S.scenario_system(spec)
     ctrl, _ = S.make_controller(system, spec, controller)
     r = simulate(system, ctrl, S.DURATION, state=S.initial_state(system, spec), progress=False,
-                 on_tick=S._logger(system, spec, S.hand_path(spec), S.force_ramp()), controller_name=controller)
+                 on_tick=S.tick_logger(system, spec, S.hand_path(spec), S.force_ramp()), controller_name=controller)
     m = s5_metrics(r, system, S.T_RAMP + S.T_PATH + 0.1)
     m["nan_ticks"] = r.metrics["nan_ticks"]
     m["joint_acc_peak_rad_s2"] = float(np.max(np.abs(r.log["qacc"][:, list(system.actuated)])))

@@ -180,7 +180,7 @@ def test_endlink_reference_tells_a_wrong_gain_apart():
     from rnsqp.sim.mujoco_reference_contact import MujocoEndLinkPoint
 
     spec = S.PATHS["inner"]
-    setup = S._builder("inner")("qp")
+    setup = SCENARIOS["endlink-osf"].build("qp")
 
     def certificate(kp=S.KP, kd_normal=S.KD_NORMAL):
         return ReferenceCertificate(MujocoEndLinkPoint(
