@@ -143,16 +143,12 @@ def build(scenario: str, controller: str) -> Setup:
     for t in stack.tasks:  # the law reads the tasks' bound indices and rows (Controller binds them again)
         t.bind(system)
     r = [system.dof_slices[j].start for j in RIGHT]
-    law = CompensationLaw(system, p, r, hand, comp, _pd(right_posture), _pd(comp_posture), hold=hold, balance=balance)
+    law = CompensationLaw(system, p, r, hand, comp, right_posture.pd_acceleration, comp_posture.pd_acceleration,
+                          hold=hold, balance=balance)
     metrics["static_balance"] = balance is not None
     ctrl = Controller(system, stack, mode="closed-form" if controller == "closed-form" else "qp", closed_form=law)
     certs = compensation_certificates(system, p, hand, G, right_posture, comp_posture, hold, balance)  # MuJoCo Eq. 30
     return _setup(system, ctrl, ref, state, metrics, certs)
-
-
-def _pd(posture: Posture):
-    """The plain PD acceleration of a (null-space) posture: what Eq. 30's projectors act on."""
-    return lambda ctx: Posture.rows(posture, ctx).b
 
 
 def _setup(system: System, ctrl: Controller, ref: MinJerkLine, state: State, metrics: dict, certs=()) -> Setup:

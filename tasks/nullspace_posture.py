@@ -78,6 +78,11 @@ class NullSpacePosture(Posture):
             raise TaskError(f"task {self.name!r}: matrix has shape {A.shape}, expected (r, {self.idx.size})")
         return reactionless_projector(A)
 
+    def pd_acceleration(self, ctx: TickContext) -> np.ndarray:
+        """The plain PD acceleration ``a_pd`` over ``joints`` [rad/s²], before the projector: what a closed form's
+        own projector acts on (e.g. Eq. 30's ``P_bc ddq_ca``, the task arm's ``(I - J_r^+ J_r) ddq_ra``)."""
+        return super().rows(ctx).b
+
     def rows(self, ctx: TickContext) -> TaskRows:
         plain = super().rows(ctx)
         P = self.projector(ctx)
