@@ -381,3 +381,47 @@ def test_qp_equals_the_closed_form_over_the_full_run(full, name):
           f"|q̈_CF| max {m['closed_form_ddq_norm_max']})")
     assert v is not None, "no tick compared the QP with the closed form"
     assert v < CERTIFICATE
+
+
+# ---- every target of jobs/claims.py, decided as the report decides it --------------------------------------
+# The tests above state each target's physics; this one makes sure none is left out: every Target of every Claim
+# is evaluated by jobs/claims.py's own ``evaluate`` (what report.html marks met/missed) on the full-length runs.
+# Talos's targets are decided in tests/test_sims_talos.py (its bisection runs there, marked slow): running
+# talos-balance's full run here too would double the suite's longest runs.
+from rnsqp.jobs.claims import CLAIMS, evaluate  # noqa: E402
+
+TALOS_ELSEWHERE = ("talos-balance", "talos-standing")
+KNOWN_MISSES = {  # (scenario, metric, controller) -> the measured miss; strict xfail: a fix shows up as XPASS
+    ("balance-frontal-liftleg", "max_push_survived_N", "qp"): "measured 0.81x none (see the balance test above)",
+    ("space-attitude", "base_attitude_final_deg", "closed-form"):
+        "measured 0.367 deg at 4 s: the closed form (Eq. 18) ignores joint limits, drives j3 past its lower limit "
+        "(968 ticks reported violated) and MuJoCo's limit force, which the law does not know, leaves the attitude "
+        "error; the QP holds j3 at the limit and meets it (docs/systems/S1-space.md)",
+}
+
+
+def _claimed_targets():
+    out = []
+    for name, claim in CLAIMS.items():
+        if name in TALOS_ELSEWHERE:
+            continue
+        for t in claim.targets:
+            miss = KNOWN_MISSES.get((name, t.metric, t.controller))
+            marks = [pytest.mark.xfail(strict=True, reason=miss)] if miss else []
+            out.append(pytest.param(name, t, id=f"{name}: {t.text()}", marks=marks))
+    return out
+
+
+def test_every_claim_is_decided_here_or_in_the_talos_tests():
+    """The claims table's scenarios are this module's (ALL) or Talos's: a new claim cannot go unasserted."""
+    assert set(CLAIMS) <= set(ALL) | set(TALOS_ELSEWHERE)
+    assert all(k[0] in CLAIMS for k in KNOWN_MISSES)
+
+
+@pytest.mark.parametrize("name,target", _claimed_targets())
+def test_claimed_target_is_met_on_the_full_run(full, name, target):
+    """``target`` (jobs/claims.py, the report's own threshold) is met on the full-length runs it names."""
+    runs = {c: full(name, c) for c in {target.controller, target.of} if c is not None}
+    v = evaluate(target, runs, quick=False)
+    print(f"{name}: {target.text()}: {v.status} ({v.detail})")
+    assert v.status == "met", v.detail
