@@ -20,6 +20,7 @@ import numpy as np
 from rnsqp.controller import Controller
 from rnsqp.laws.endlink import Eq37Law, NullSpaceDamping
 from rnsqp.sim.metrics import finite_max
+from rnsqp.sim.mujoco_reference_cleaning import free_base_certificates
 from rnsqp.sim.probes import contacts_world
 from rnsqp.sim.record import Run
 from rnsqp.sim.scenario import Scenario, Setup
@@ -175,6 +176,7 @@ def build(controller: str = "qp", balance: bool = False, hand: str = "ball", nul
     stack = (motion + force) / level2 / last
     law = Eq37Law(system, LINK_A, force, null, foot=foot, hand_contacts=hand_contacts, hand_rows=[motion, level2])
     ctrl = Controller(system, stack, contacts=[foot] + hand_contacts, solver=solver, mode=controller, closed_form=law)
+    certs = [] if hand == "pad" else free_base_certificates(system, "endlink", foot, motion, level2, wall, force, null)
     measure = _measurements(system, point)
 
     def on_tick(t, state, command, data):
@@ -193,7 +195,7 @@ def build(controller: str = "qp", balance: bool = False, hand: str = "ball", nul
                "solver": solver, "null_damping_per_s": None if balance else null_damping,
                "stack": [lvl.names for lvl in ctrl.stack.levels], "balance": balance}
     return Setup(system, ctrl, state=system.keyframe(), on_tick=on_tick, metrics=metrics, context=(line, plane),
-                 signals=["q", "v", "tau", "residual", "timing", "closed_form_diff"])
+                 signals=["q", "v", "tau", "residual", "timing", "closed_form_diff"], certificates=certs)
 
 
 def _measurements(system: System, point: str):

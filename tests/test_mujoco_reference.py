@@ -18,6 +18,10 @@ Physical facts checked:
   difference, F_ref being the tick's input.
 * S4 (upper body on a flexible base): the plans are Eq. 30 with the task arm's hand law (and upper-body-torso's
   static balance inside ker M_bc) from MuJoCo's M, bias, the hand site's Jacobian and its rate, the CoM's.
+* S7 (cleaning, Eq. 37 for a free B): both controllers' plans, all 13 rows, are the acceleration that Eq. 37 with
+  its Lagrange multipliers (foot wrench; the foot still, the U-joint torque-free) and the damped RNS term, or
+  cleaning-balance's CoP row, defines, from MuJoCo's M, bias, site/body Jacobians and their rates; MuJoCo's M_Am
+  (from M and A's body Jacobian) equals Pinocchio's end-link M_Am.
 * A law with a 1 % wrong gain or input is told apart (the certificate can fail).
 
 Tolerances. Round-off of the reference: one solve with MuJoCo's M (condition number <= 4e4 measured at the
@@ -33,7 +37,9 @@ difference (step 1e-5 of joint motion: truncation and round-off each ~1e-11; mea
 one row (its pseudoinverse exact to eps), dM_fm/dt a central difference as above (measured 4e-13 .. 1.4e-12).
 S4: cond M <= 1.1e5 (the plan's solve), the reference's own M_bb 1.02, J_r <= 3.6, M_bc <= 3.2, the balance rows
 over the RNS input <= 16 (measured over 3 s runs): cond * eps <= 2.4e-11, 1e-8 is 400x above (measured 2.3e-13 ..
-6.7e-13); a 1 % wrong gain shows at ~1e-4.
+6.7e-13); a 1 % wrong gain shows at ~1e-4. S7: the reference's equilibrated 19 x 19 system has cond <= 135, M_Am
+<= 2e2; the plans carry cond M <= 3.7e5 and (closed form) its 8 x 8 multiplier system 1.3e6-1.6e6, ~3.5e-10
+relative: 1e-8 is 30x above (measured 7.8e-12 .. 1.4e-10); a 1 % wrong gain shows at 2e-4 .. 6e-2.
 """
 
 from __future__ import annotations
@@ -338,3 +344,125 @@ def test_compensation_reference_checks_the_static_balance():
     assert good.metrics()[f"{METRIC}_max"] <= AGREE
     assert bad_kp.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
     assert without.metrics()[f"{METRIC}_max"] > 0.1
+
+
+# ---- Eq. 37 for a free B (S7, cleaning): the end-link law with the foot held by the floor, from MuJoCo's matrices ---
+@pytest.mark.parametrize("name,controller", [
+    ("cleaning", "qp"), ("cleaning-balance", "closed-form"),
+    pytest.param("cleaning", "closed-form", marks=pytest.mark.slow),
+    pytest.param("cleaning-balance", "qp", marks=pytest.mark.slow),
+])
+def test_cleaning_plan_equals_the_mujoco_eq37_free_base(name, controller):
+    """Both controllers' plans (all 13 rows: the foot's motion is the law's too) are Eq. 37's acceleration for a free
+    B as MuJoCo's M, bias, site and body Jacobians and their rates give it (the free-joint and U-joint rows of the
+    EoM with the foot wrench and the 1-5 N wall force, the foot still, the hand's line, roll and wall rows, and
+    the RNS row: K_N's damping, or cleaning-balance's CoP-centring CoM row), on every tick of the first second
+    (the force ramps over 0.3 s, the line starts at 0.5 s; |q̈| reaches 19 rad/s² as the soles settle). Nothing
+    binds in either plan, so every tick is compared. Tolerance: the module doc's 1e-8 (the reference's equilibrated
+    19 x 19 system has cond <= 135 and M_Am <= 2e2; the plans' side: cond M <= 3.7e5, the closed form's own 8 x 8
+    multiplier system 1.3e6-1.6e6, ~3.5e-10 relative; measured 1.2e-11 .. 1.6e-11 for qp, 1.3e-10 .. 1.4e-10 for
+    closed-form over 1 s, 7.8e-12 .. 1.1e-10 over 3 s)."""
+    m = _run(name, controller, 1.0).metrics
+    assert m[f"{METRIC}_ticks"] == m["ticks"] == 1000 and m[f"{METRIC}_binding_ticks"] == 0
+    assert m["mujoco_closed_form_ddq_norm_max"] > 1.0
+    assert m[f"{METRIC}_max"] <= AGREE
+
+
+def _free_base_variant(setup, **change):
+    """The setup's MuJoCo free-B Eq. 37 reference with some of its parameters changed, as a second certificate."""
+    import dataclasses
+
+    from rnsqp.sim.mujoco_reference_cleaning import MujocoEndLinkFreeBase
+
+    law = setup.certificates[0].law
+    hand = dataclasses.replace(law.hand, **change.pop("hand", {}))
+    args = dict(null_damping=law.null_damping, balance=law.balance, force=law.force, kd_foot=law.kd_foot)
+    args.update(change)
+    foot = setup.system.mj_model.site(law.foot).name
+    return ReferenceCertificate(MujocoEndLinkFreeBase(setup.system, foot, passive=law.passive, hand=hand, **args))
+
+
+class _Scaled:
+    """A reference ``sample(t)`` with its value scaled (a wrong input)."""
+
+    def __init__(self, ref, k):
+        self.ref, self.k = ref, k
+
+    def sample(self, t):
+        p, v, a = self.ref.sample(t)
+        return self.k * np.asarray(p), v, a
+
+
+def test_cleaning_reference_tells_a_wrong_gain_apart():
+    """Not vacuous: the free-B Eq. 37 reference with K_N, the hand's kp or kd or the foot's kd 1 % off disagrees
+    with the plan far beyond the tolerance over the first second (measured 5.5e-2, 2.2e-4, 1.2e-3, 5.6e-2; the normal
+    kd 1.5e-3, the roll kd 2.0e-3). The wall force is not among them, by physics: the
+    ball's force passes through the U-joint centre (no torque on the passive rows) and the free foot wrench F_B
+    takes it up in the base rows, so f_n moves F_B and the torques, not q̈ — the reference with f_n 1 % off still
+    agrees to round-off (a force applied at the wrong point or in the passive rows would break that)."""
+    from rnsqp.sims import cleaning as S
+
+    setup = S.build("qp")
+    good = setup.certificates[0]
+    bad = {"K_N": _free_base_variant(setup, null_damping=1.01 * S.NULL_DAMPING),
+           "kp": _free_base_variant(setup, hand=dict(kp=1.01 * S.KP_HAND)),
+           "kd": _free_base_variant(setup, hand=dict(kd=1.01 * S.KD_HAND)),
+           "kd_foot": _free_base_variant(setup, kd_foot=1.01 * S.KD_FOOT)}
+    f_n = _free_base_variant(setup, force=_Scaled(good.law.force, 1.01))
+    setup.certificates = [good, f_n, *bad.values()]
+    setup.simulate("qp", 1.0)
+    assert good.metrics()[f"{METRIC}_max"] <= AGREE
+    gaps = {k: c.metrics()[f"{METRIC}_max"] for k, c in bad.items()}
+    assert all(g > 1e3 * AGREE for g in gaps.values()), gaps
+    assert f_n.metrics()[f"{METRIC}_max"] <= AGREE
+
+
+def test_cleaning_balance_reference_checks_the_cop_row():
+    """cleaning-balance's RNS row is part of what is certified: the reference with the CoP row's kp 1 % off
+    disagrees far beyond the tolerance (measured 6.6e-3; its kd 4.8e-3; here the wall force 1 % off shows too, 7.4e-3,
+    through the balance point c*), and with K_N's damping instead of the balance row it is O(1) away (0.67)."""
+    import dataclasses
+
+    from rnsqp.sims import cleaning as S
+
+    setup = S.build("qp", balance=True)
+    good = setup.certificates[0]
+    bad_kp = _free_base_variant(setup, balance=dataclasses.replace(good.law.balance, kp=1.01 * S.KP_COM))
+    damped = _free_base_variant(setup, balance=None, null_damping=S.NULL_DAMPING)
+    setup.certificates = [good, bad_kp, damped]
+    setup.simulate("qp", 1.0)
+    assert good.metrics()[f"{METRIC}_max"] <= AGREE
+    assert bad_kp.metrics()[f"{METRIC}_max"] > 1e3 * AGREE, bad_kp.metrics()
+    assert damped.metrics()[f"{METRIC}_max"] > 1e-2, damped.metrics()
+
+
+def test_free_base_coupling_inertia_matches_pinocchio():
+    """Two independent builds of the cleaning robot's M_Am (A = the hand, B = the free foot) — MuJoCo's M and A's
+    body Jacobian here (world axes), Pinocchio's change to end-link coordinates in rnsqp.endlink (A's axes) — are
+    one matrix at random states: ``M_Am^pin = blockdiag(R_A^T, R_A^T) M_Am^mj`` to 1e-13 relative (two solves with
+    the 6 x 6 free-joint columns of A's Jacobian; measured 5e-16 .. 1.3e-15, M itself is not inverted; a wrong
+    transport shows at O(1): J_Ab^-T left out 0.24-0.45, M_bθ alone 1.0-1.3); rank 6 over the 7 joints (smallest
+    singular value 6e-3 of 2), so ker M_Am is one direction (the RNS w.r.t. the hand)."""
+    from rnsqp.endlink import EndLinkModel
+    from rnsqp.sims import cleaning as S
+
+    setup = S.build("qp")
+    system, ref = setup.system, setup.certificates[0].law
+    model = EndLinkModel(system, S.LINK_A)
+    rng = np.random.default_rng(3)
+    link = system.mj_model.body(S.LINK_A).id
+    for _ in range(5):
+        d = system.make_mujoco_data(system.keyframe())
+        d.qpos[7:] += rng.uniform(-0.5, 0.5, system.mj_model.nq - 7)
+        d.qvel[:] = rng.uniform(-1.0, 1.0, system.nv)
+        mujoco.mj_forward(system.mj_model, d)
+        M = np.zeros((system.nv, system.nv))
+        mujoco.mj_fullM(system.mj_model, d, M)
+        M_mj = ref.coupling_inertia(d, M)
+        st = system.state_from_mujoco(d)
+        M_pin = model.dynamics(st.q, st.v).M_Am
+        R = d.xmat[link].reshape(3, 3)
+        rotated = np.vstack([R.T @ M_mj[:3], R.T @ M_mj[3:]])
+        assert np.max(np.abs(rotated - M_pin)) <= 1e-13 * np.max(np.abs(M_pin))
+        s, k = _kernel(M_mj)
+        assert np.sum(s > 1e-9 * s[0]) == 6 and np.linalg.norm(M_mj @ k) <= 1e-12 * s[0]

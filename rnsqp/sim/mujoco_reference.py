@@ -36,6 +36,8 @@ Laws (active joints of the partition: ``theta``; ``n`` the unit kernel vector of
   :mod:`rnsqp.sim.mujoco_reference_contact`.
 * Eq. 30, the compensating subsystem on a flexible base (S4) with the task arm's hand law and the optional
   static balance: :mod:`rnsqp.sim.mujoco_reference_upper`.
+* Eq. 37 for a free B held by a foot contact (S7, cleaning and cleaning-balance):
+  :mod:`rnsqp.sim.mujoco_reference_cleaning`.
 
 The references (speed profile ``b(t)`` [rad/s], gains, the attitude target, the sign of ``n`` at t = 0) are
 the scenario's own parameters. :class:`ReferenceCertificate` accumulates the per-run metrics on *every*
