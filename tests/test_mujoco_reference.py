@@ -466,3 +466,17 @@ def test_free_base_coupling_inertia_matches_pinocchio():
         assert np.max(np.abs(rotated - M_pin)) <= 1e-13 * np.max(np.abs(M_pin))
         s, k = _kernel(M_mj)
         assert np.sum(s > 1e-9 * s[0]) == 6 and np.linalg.norm(M_mj @ k) <= 1e-12 * s[0]
+
+
+def test_free_base_reference_refuses_what_it_does_not_cover():
+    """The pad hand (Coulomb friction fed forward, the pad's CoP rows) is outside the free-B reference: its runs
+    carry no certificate, and asking for one is an error naming the robot and the wall contact."""
+    from rnsqp.sim.mujoco_reference_cleaning import free_base_certificates
+    from rnsqp.sims import cleaning as S
+
+    setup = S.build("qp", hand="pad")
+    assert not setup.certificates
+    law = setup.controller.closed_form
+    with pytest.raises(ValueError, match="cleaning-pad.*frictionless"):
+        free_base_certificates(setup.system, "endlink", law.foot, *law.hand_rows, law.hand_contacts[0], law.force,
+                               law.null)

@@ -37,7 +37,8 @@ point of A's rows change M_Am by an invertible factor only. ``tests/test_mujoco_
 against Pinocchio's end-link M_Am at random states.
 
 The rows are equilibrated (each divided by its largest coefficient) and solved with numpy's LU; ``last_cond``
-keeps the tick's condition number of the equilibrated matrix. The result is completed to Pinocchio's
+keeps the tick's condition number of the equilibrated matrix (above ``1 / RANK_RTOL`` the tick's reference is NaN,
+with a warning, as at a rank drop of M_Am). The result is completed to Pinocchio's
 coordinates (:meth:`rnsqp.bridge.StateBridge.a_from_qacc`) and compared on all nv rows (the foot's motion is
 the law's too). Shared with the QP (the scenario's reference parameters, not computed quantities): the
 sites and bodies, the line, the force ramp, the wall plane, the gains and K_N, read from the scenario's task
@@ -46,13 +47,14 @@ objects' attributes by :func:`free_base_certificates` (never their rows).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any, Sequence
 
 import mujoco
 import numpy as np
 
-from .mujoco_reference import ReferenceCertificate, is_singular
+from .mujoco_reference import RANK_RTOL, ReferenceCertificate, is_singular
 
 __all__ = ["HandRows", "CopRow", "MujocoEndLinkFreeBase", "free_base_certificates"]
 
@@ -191,7 +193,7 @@ class MujocoEndLinkFreeBase:
         Jf, Jfd = self._site(data, self.foot, self.foot_body)
         Jp, Jpd = self._site(data, self.point, self.point_body)
         Jp, Jpd = Jp[:3], Jpd[:3]
-        JA, JAd = self._site_of_body(data)
+        JA, JAd = self._angular(data)
         p, v, n = data.site_xpos[self.point].copy(), Jp @ qv, self.n
         f_n = float(np.asarray(self.force.sample(t)[0], float).ravel()[0])
         p_ref, v_ref, a_ref = (np.asarray(x, float) for x in hd.path.sample(t))
@@ -200,11 +202,11 @@ class MujocoEndLinkFreeBase:
         axes = (R if hd.turn_local else np.eye(3))[:, list(hd.turn_rows)].T  # rows: the damped axes, world
         rows: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (coefficients of qacc, of F_B, right side)
         u = np.concatenate([self.b, self.passive])
-        rows.append((M[u], -Jf[:, u].T, f_n * (Jp[:, u].T @ n) - h[u]))  # unactuated rows of the EoM
+        rows.append((M[u], -Jf[:, u].T, f_n * (Jp[:, u].T @ n) - h[u]))  # the free-joint and passive EoM rows
         rows.append((Jf, np.zeros((6, 6)), -Jfd @ qv - self.kd_foot * (Jf @ qv)))  # the foot still
         S = list(hd.rows)
         rows.append((Jp[S], np.zeros((len(S), 6)), (a_line - Jpd @ qv)[S]))  # the line
-        rows.append((axes @ JA, np.zeros((len(axes), 6)), -axes @ (JAd @ qv) - hd.kd_turn * (axes @ (JA @ qv))))
+        rows.append((axes @ JA, np.zeros((len(axes), 6)), -axes @ (JAd @ qv) - hd.kd_turn * (axes @ (JA @ qv))))  # roll
         rows.append((n @ Jp, np.zeros(6), -n @ (Jpd @ qv) - hd.kd_normal * (n @ v)))  # the wall's normal row
         if self.balance is None:  # k^T (ddθ - ddθ_a) = 0, ddθ_a = -K_N dθ
             a_k = np.zeros(nv)
@@ -217,9 +219,14 @@ class MujocoEndLinkFreeBase:
         scale = np.abs(A).max(axis=1)
         A, rhs = A / scale[:, None], rhs / scale
         self.last_cond = float(np.linalg.cond(A))
+        if not self.last_cond < 1.0 / RANK_RTOL:
+            warnings.warn(f"MuJoCo end-link reference ({self.name}): the law's conditions are singular (cond "
+                          f"{self.last_cond:.3g} at t = {t:.4f} s): the hand's rows, the foot and the RNS row do not "
+                          "fix q̈; this tick's reference is NaN", stacklevel=2)
+            return np.full(nv, np.nan)
         return np.linalg.solve(A, rhs)[:nv]
 
-    def _site_of_body(self, data) -> tuple[np.ndarray, np.ndarray]:
+    def _angular(self, data) -> tuple[np.ndarray, np.ndarray]:
         """Angular (J, dJ/dt) of end-link A's body, 3 x nv each (world axes)."""
         J, Jd = np.zeros((3, self.nv)), np.zeros((3, self.nv))
         mujoco.mj_jacBody(self.model, data, None, J, self.link)
@@ -245,19 +252,20 @@ class MujocoEndLinkFreeBase:
 def free_base_certificates(system, partition: str, foot: Any, motion: Any, turn: Any, wall: Any, force: Any,
                            null: Any) -> list[ReferenceCertificate]:
     """The S7 certificate from the scenario's task objects' parameters (frames, references, gains; never their rows):
-    ``partition`` the end-link partition's name (end-link A = ``link``, the passive joints), ``foot`` the foot contact (``frame``, ``kd``), ``motion`` the hand point's PD (``frame``, ``target``, ``sel``,
-    world rows), ``turn`` the end-link's damped rotation (``frame``, ``sel``, ``reference``, ``kd``, ``kp`` 0),
+    ``partition`` the end-link partition's name (end-link A = its ``link``, its passive joints), ``foot`` the foot
+    contact (``frame``, ``kd``), ``motion`` the hand point's PD (``frame``, ``target``, ``sel``, world rows), ``turn``
+    the end-link's damped rotation (``frame``, ``sel``, ``reference``, ``kd``, ``kp`` 0),
     ``wall`` the frictionless sliding contact on a plane (``frame`` = the motion's, ``surface``, ``kd``),
     ``force`` the normal-force task (``target``), ``null`` K_N's damping (``gain``) or the CoP-centring task
     (``kp``, ``kd``, ``sel``, its wall force being ``wall``'s expected one). Raises naming what does not fit."""
     what = f"MuJoCo end-link reference (robot {system.name!r})"
     p = system.partition(partition)
+    if wall.frame != motion.frame or getattr(wall, "mu", None) != 0.0 or not hasattr(wall.surface, "n"):
+        raise ValueError(f"{what}: the wall must be a frictionless sliding contact of the motion's point on a plane")
     if p.link != turn.frame:
         raise ValueError(f"{what}: the damped rotation is of {turn.frame!r}, not of end-link A {p.link!r}")
     if motion.reference != "world" or max(motion.sel) > 2 or min(turn.sel) < 3 or turn.kp != 0.0:
         raise ValueError(f"{what}: the hand's rows must be world position rows and damped angular rows (kp 0)")
-    if wall.frame != motion.frame or getattr(wall, "mu", None) != 0.0 or not hasattr(wall.surface, "n"):
-        raise ValueError(f"{what}: the wall must be a frictionless sliding contact of the motion's point on a plane")
     if hasattr(null, "gain"):
         extra = dict(null_damping=float(null.gain))
     elif hasattr(null, "foot_frame") and null.foot_frame == foot.frame and len(null.sel) == 1:
