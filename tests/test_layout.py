@@ -114,6 +114,6 @@ def test_no_scenario_module_is_over_400_lines():
 
 def test_sims_is_under_2500_lines():
     # issue 9: a scenario is a thin configuration, the generic parts live in the library (rnsqp/sim, rnsqp/laws)
-    # and its targets once in jobs/claims.py; measured 2,496 lines
+    # and its targets once in jobs/claims.py; measured 2,498 lines (after cleaning's certificate wiring)
     lines = _sims_lines()
     assert sum(lines.values()) < 2500, f"sims/ is {sum(lines.values())} lines: {lines}"
