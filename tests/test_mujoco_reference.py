@@ -109,6 +109,15 @@ def _run(name: str, controller: str, duration: float):
     return SCENARIOS[name].run(controller, duration=duration, progress=False)
 
 
+def _gaps(setup, good: ReferenceCertificate, others: dict[str, ReferenceCertificate], duration: float = 1.0):
+    """Simulate ``setup`` (qp) with its own certificate ``good`` and ``others`` (references with a wrong input)
+    beside it on the same run; assert ``good`` agrees and return each other's gap ``{name: max relative}``."""
+    setup.certificates = [good, *others.values()]
+    setup.simulate("qp", duration)
+    assert good.metrics()[f"{METRIC}_max"] <= AGREE
+    return {k: c.metrics()[f"{METRIC}_max"] for k, c in others.items()}
+
+
 @pytest.mark.parametrize("name", ["space-arm7", "space-ets7"])
 @pytest.mark.parametrize("controller", ["qp", "closed-form"])
 def test_plan_equals_the_mujoco_law_on_every_tick(name, controller):
@@ -145,10 +154,7 @@ def test_a_wrong_gain_is_told_apart():
     bad = ReferenceCertificate(MujocoReactionless(setup.system, setup.system.partition("base"), 1.01 * space.KV,
                                                   space.swing_profile, initial=space.initial_direction(
                                                       setup.system, setup.system.partition("base"), "space-arm7")))
-    setup.certificates = [good, bad]
-    setup.simulate("qp", 0.2)
-    assert good.metrics()[f"{METRIC}_max"] <= AGREE
-    assert bad.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
+    assert _gaps(setup, good, {"kv": bad}, 0.2)["kv"] > 1e3 * AGREE
 
 
 def test_a_rank_drop_is_nan_with_a_warning(monkeypatch):
@@ -199,11 +205,8 @@ def test_endlink_reference_tells_a_wrong_gain_apart():
             spec.hand_radius, kp, S.KD, kd_normal))
 
     good, bad_kp, bad_kdn = setup.certificates[0], certificate(kp=1.01 * S.KP), certificate(kd_normal=1.01 * S.KD_NORMAL)
-    setup.certificates = [good, bad_kp, bad_kdn]
-    setup.simulate("qp", 1.0)
-    assert good.metrics()[f"{METRIC}_max"] <= AGREE
-    assert bad_kp.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
-    assert bad_kdn.metrics()[f"{METRIC}_max"] > 1e2 * AGREE
+    gaps = _gaps(setup, good, {"kp": bad_kp, "kd_normal": bad_kdn})
+    assert gaps["kp"] > 1e3 * AGREE and gaps["kd_normal"] > 1e2 * AGREE, gaps
 
 
 def test_endlink_coupling_inertia_matches_pinocchio():
@@ -273,11 +276,8 @@ def test_balance_reference_tells_a_wrong_input_apart():
     bad_kp = ReferenceCertificate(MujocoFootBalance(setup.system, p, balance.imposed_at, 1.01 * B.POSTURE_KP, B.POSTURE_KD))
     bad_F = ReferenceCertificate(MujocoFootBalance(setup.system, p, lambda t: 1.01 * balance.imposed_at(t),
                                                    B.POSTURE_KP, B.POSTURE_KD))
-    setup.certificates = [good, bad_kp, bad_F]
-    setup.simulate("qp", 1.0)
-    assert good.metrics()[f"{METRIC}_max"] <= AGREE
-    assert bad_kp.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
-    assert bad_F.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
+    gaps = _gaps(setup, good, {"kp": bad_kp, "F_ref": bad_F})
+    assert min(gaps.values()) > 1e3 * AGREE, gaps
 
 
 # ---- Eq. 30 (S4, upper body on a flexible base): the compensation law from MuJoCo's matrices ------------------
@@ -319,11 +319,8 @@ def test_compensation_reference_tells_a_wrong_gain_apart():
     good = setup.certificates[0]
     bad_G = _compensation_variant(setup, "compensate-left", G=1.01 * good.law.G)
     bad_kp = _compensation_variant(setup, "compensate-left", kp=1.01 * U.HAND_KP)
-    setup.certificates = [good, bad_G, bad_kp]
-    setup.simulate("qp", 1.0)
-    assert good.metrics()[f"{METRIC}_max"] <= AGREE
-    assert bad_G.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
-    assert bad_kp.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
+    gaps = _gaps(setup, good, {"G_c": bad_G, "kp": bad_kp})
+    assert min(gaps.values()) > 1e3 * AGREE, gaps
 
 
 def test_compensation_reference_checks_the_static_balance():
@@ -339,11 +336,8 @@ def test_compensation_reference_checks_the_static_balance():
     bal = good.law.balance
     bad_kp = _compensation_variant(setup, "compensate-left-torso", balance=dataclasses.replace(bal, kp=1.01 * bal.kp))
     without = _compensation_variant(setup, "compensate-left-torso", balance=None)
-    setup.certificates = [good, bad_kp, without]
-    setup.simulate("qp", 1.0)
-    assert good.metrics()[f"{METRIC}_max"] <= AGREE
-    assert bad_kp.metrics()[f"{METRIC}_max"] > 1e3 * AGREE
-    assert without.metrics()[f"{METRIC}_max"] > 0.1
+    gaps = _gaps(setup, good, {"kp": bad_kp, "without": without})
+    assert gaps["kp"] > 1e3 * AGREE and gaps["without"] > 0.1, gaps
 
 
 # ---- Eq. 37 for a free B (S7, cleaning): the end-link law with the foot held by the floor, from MuJoCo's matrices ---
@@ -409,12 +403,9 @@ def test_cleaning_reference_tells_a_wrong_gain_apart():
            "kd": _free_base_variant(setup, hand=dict(kd=1.01 * S.KD_HAND)),
            "kd_foot": _free_base_variant(setup, kd_foot=1.01 * S.KD_FOOT)}
     f_n = _free_base_variant(setup, force=_Scaled(good.law.force, 1.01))
-    setup.certificates = [good, f_n, *bad.values()]
-    setup.simulate("qp", 1.0)
-    assert good.metrics()[f"{METRIC}_max"] <= AGREE
-    gaps = {k: c.metrics()[f"{METRIC}_max"] for k, c in bad.items()}
-    assert all(g > 1e3 * AGREE for g in gaps.values()), gaps
-    assert f_n.metrics()[f"{METRIC}_max"] <= AGREE
+    gaps = _gaps(setup, good, {**bad, "f_n": f_n})
+    assert all(gaps[k] > 1e3 * AGREE for k in bad), gaps
+    assert gaps["f_n"] <= AGREE, gaps
 
 
 def test_cleaning_balance_reference_checks_the_cop_row():
@@ -429,11 +420,8 @@ def test_cleaning_balance_reference_checks_the_cop_row():
     good = setup.certificates[0]
     bad_kp = _free_base_variant(setup, balance=dataclasses.replace(good.law.balance, kp=1.01 * S.KP_COM))
     damped = _free_base_variant(setup, balance=None, null_damping=S.NULL_DAMPING)
-    setup.certificates = [good, bad_kp, damped]
-    setup.simulate("qp", 1.0)
-    assert good.metrics()[f"{METRIC}_max"] <= AGREE
-    assert bad_kp.metrics()[f"{METRIC}_max"] > 1e3 * AGREE, bad_kp.metrics()
-    assert damped.metrics()[f"{METRIC}_max"] > 1e-2, damped.metrics()
+    gaps = _gaps(setup, good, {"kp": bad_kp, "damped": damped})
+    assert gaps["kp"] > 1e3 * AGREE and gaps["damped"] > 1e-2, gaps
 
 
 def test_free_base_coupling_inertia_matches_pinocchio():
