@@ -37,9 +37,10 @@ from .qp import UNMET_TOL, HardConstraints, LevelReport, Solution, report_soluti
 from .solvers import DEFAULT_SOLVER, make_solver
 from .stack import Stack, as_stack
 from .system import State, System
-from .task import Contact, Layout, TaskError, TaskRows, TickContext, reset_once
+from .task import Contact, Layout, TaskError, TaskRows, TickContext, is_kept_selection, reset_once
 
 ClosedFormLaw = Callable[[TickContext], np.ndarray]
+_add_all = np.add.reduce  # x.sum() without its Python wrapper (a finiteness screen on every tick's rows)
 MODES = ("qp", "closed-form")
 
 
@@ -196,6 +197,8 @@ class Controller:
         with np.errstate(invalid="ignore"):
             self._tau_tol = 1e-9 * (1.0 + np.maximum(np.abs(np.where(np.isfinite(self._tau_lo), self._tau_lo, 0.0)),
                                                      np.abs(np.where(np.isfinite(self._tau_hi), self._tau_hi, 0.0))))
+        # no motor with a finite limit (the space robots): nothing can be clipped or named saturated, whatever tau is
+        self._motor_limited = bool(np.isfinite(self._tau_lo).any() or np.isfinite(self._tau_hi).any())
 
     # ---- the active phase ------------------------------------------------------------------------
     @property
@@ -256,9 +259,11 @@ class Controller:
         nx = self.layout.nx
         if rows.A.ndim != 2 or rows.A.shape[1] != nx or rows.b.shape != (rows.A.shape[0],):
             raise TaskError(f"task {task.name!r}: rows have shapes A{rows.A.shape}, b{rows.b.shape}; expected A (r, {nx}), b (r,)")
-        # one sum is cheaper than two isfinite scans; a non-finite sum (or an overflow) gets the exact test
-        if not math.isfinite(float(rows.A.sum()) + float(rows.b.sum())) and not (
-                np.isfinite(rows.A).all() and np.isfinite(rows.b).all()):
+        # one sum is cheaper than two isfinite scans; a non-finite sum (or an overflow) gets the exact test. A kept
+        # selection matrix (a posture's, the joint limits') is finite by construction: its b alone is summed
+        b_sum = float(_add_all(rows.b, None))
+        total = b_sum if is_kept_selection(rows.A) else float(_add_all(rows.A, None)) + b_sum
+        if not math.isfinite(total) and not (np.isfinite(rows.A).all() and np.isfinite(rows.b).all()):
             raise TaskError(f"task {task.name!r}: its rows are not finite at t={ctx.t:.4f} s (check its reference and gains)")
 
     def _task_rows(self, ctx: TickContext):
@@ -375,7 +380,7 @@ class Controller:
             sol = solver.solve(hard, levels)
         except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:  # backend trouble, not bad input
             return None, f"{type(exc).__name__}: {exc}"
-        if not np.all(np.isfinite(sol.x)):
+        if not math.isfinite(float(_add_all(sol.x, None))) and not np.all(np.isfinite(sol.x)):  # a finite sum: all finite
             return sol, "non-finite solution"
         if any(lv.status == "failed" for lv in sol.levels):
             return sol, "solver status failed"
@@ -413,11 +418,12 @@ class Controller:
     def _fallback(self, cmd: Command, notes: list[str]) -> None:
         """Torques within the motor limits, always: clip, name the clipped actuators, say what happened."""
         lo, hi = self._tau_lo, self._tau_hi
-        excess = np.maximum(cmd.tau - hi, lo - cmd.tau)
-        if self.saturate and excess.max(initial=0.0) > 0.0:
-            cmd.tau = np.clip(cmd.tau, lo, hi)
-        over = excess > self._tau_tol
-        if over.any():
+        if self._motor_limited:
+            excess = np.maximum(cmd.tau - hi, lo - cmd.tau)
+            if self.saturate and excess.max(initial=0.0) > 0.0:
+                cmd.tau = np.clip(cmd.tau, lo, hi)
+            over = excess > self._tau_tol
+        if self._motor_limited and over.any():
             cmd.saturated = [self.system.actuator_names[i] for i in np.flatnonzero(over)]
             worst = float(np.max(excess))
             if self.saturate:

@@ -42,7 +42,9 @@ class Workspace:
         self.data = model.createData()
         self.aux = model.createData()
         self.zero_v = np.zeros(model.nv)
-        self.lower = np.tril_indices(model.nv, -1)
+        # M's strict lower triangle and its mirror in the upper one, as flat indices (one 1-D gather a tick)
+        lo, hi = np.tril_indices(model.nv, -1)
+        self.lower_flat, self.upper_flat = lo * model.nv + hi, hi * model.nv + lo
 
 
 class Dynamics:
@@ -65,12 +67,14 @@ class Dynamics:
         data = ws.data
         self._model, self._data, self._ws = model, data, ws
         M = pin.crba(model, data, q).copy()  # upper triangle only: mirror it
-        M[ws.lower] = M.T[ws.lower]
+        Mf = M.reshape(-1)  # a view (M is contiguous)
+        Mf[ws.lower_flat] = Mf[ws.upper_flat]
         self.M = M
         self.h = pin.nonLinearEffects(model, data, q, v) - system.passive_force(q, v)
-        # kinematics with zero acceleration: frame accelerations are then the drift terms dJ/dt v
+        # kinematics with zero acceleration: frame accelerations are then the drift terms dJ/dt v; the
+        # Jacobians from these kinematics (no second forward pass: the same placements)
         pin.forwardKinematics(model, data, q, v, ws.zero_v)
-        pin.computeJointJacobians(model, data, q)
+        pin.computeJointJacobians(model, data)
         pin.updateFramePlacements(model, data)
 
     @cached_property

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .qp import HardConstraints
+from .partition import index_or_slice
 from .task import Contact, Layout, TaskRows, TickContext, selection_rows
 
 
@@ -21,7 +22,9 @@ def contact_jacobian_transpose(ctx: TickContext, contacts: list[Contact]) -> np.
     """nv x n_lambda matrix mapping all contact forces into generalized forces (once per tick and contact set)."""
     def stacked() -> np.ndarray:
         blocks = [c.jacobian_transpose(ctx) for c in contacts]
-        return np.hstack(blocks) if blocks else np.zeros((ctx.layout.nv, 0))
+        if not blocks:
+            return np.zeros((ctx.layout.nv, 0))
+        return np.concatenate(blocks, axis=1) if all(b.ndim == 2 for b in blocks) else np.hstack(blocks)
 
     return ctx.memo(contacts, stacked)  # the controller passes the same list object all tick
 
@@ -31,13 +34,16 @@ def hard_constraints(ctx: TickContext, contacts: list[Contact], torque_limits: b
     """Equalities and inequalities over x for this tick (see module doc)."""
     sys_, dyn, lay = ctx.system, ctx.dyn, ctx.layout
     nx, nv = lay.nx, lay.nv
-    JcT = contact_jacobian_transpose(ctx, contacts)
-    u = sys_.unactuated
+    lim = _limit_tables(ctx)
     E_rows, f_rows = [], []
-    if u.size:
-        Eu = np.zeros((u.size, nx))
-        Eu[:, :nv] = dyn.M[u]
-        Eu[:, nv:] = -JcT[u]
+    if lim.n_unactuated:
+        u = lim.unactuated  # a slice where contiguous (a free-flyer's rows 0:6)
+        if contacts:
+            Eu = np.empty((lim.n_unactuated, nx))
+            Eu[:, :nv] = dyn.M[u]
+            Eu[:, nv:] = -contact_jacobian_transpose(ctx, contacts)[u]
+        else:  # x is dv alone
+            Eu = dyn.M[u].copy() if isinstance(u, slice) else dyn.M[u]
         E_rows.append(Eu)
         f_rows.append(-dyn.h[u])
     C_rows, lo, hi, labels = [], [], [], []
@@ -45,16 +51,16 @@ def hard_constraints(ctx: TickContext, contacts: list[Contact], torque_limits: b
         rows = c.constraint(ctx)
         E_rows.append(rows.A)
         f_rows.append(rows.b)
-        lim = c.force_limits(ctx)
-        if lim is not None and lim.A.shape[0]:
-            C_rows.append(lim.A)
-            lo.append(np.full(lim.A.shape[0], -np.inf))
-            hi.append(lim.b)
-            labels.extend(lim.labels or [f"{c.name}:{i}" for i in range(lim.A.shape[0])])
+        cl = c.force_limits(ctx)
+        if cl is not None and cl.A.shape[0]:
+            C_rows.append(cl.A)
+            lo.append(np.full(cl.A.shape[0], -np.inf))
+            hi.append(cl.b)
+            labels.extend(cl.labels or [f"{c.name}:{i}" for i in range(cl.A.shape[0])])
     blocks = []
-    if torque_limits:
+    if torque_limits and lim.torque_dofs.size:  # (no motor with a finite limit: no rows)
         blocks.append(torque_limit_bounds(ctx, contacts))
-    if joint_limits:
+    if joint_limits and lim.joint_dofs.size:
         blocks.append(joint_limit_bounds(ctx, limit_horizon))
     for Cb, lb, ub, lab in blocks:
         if Cb.shape[0]:
@@ -67,7 +73,9 @@ def hard_constraints(ctx: TickContext, contacts: list[Contact], torque_limits: b
 
 def _stacked(blocks: list[np.ndarray], nx: int) -> np.ndarray:
     """Row blocks as one matrix (one block as it is: no copy a tick)."""
-    return np.vstack(blocks) if len(blocks) > 1 else (blocks[0] if blocks else np.zeros((0, nx)))
+    if len(blocks) > 1:  # np.vstack's result; without its wrapper when every block is 2-D already
+        return np.concatenate(blocks) if all(b.ndim == 2 for b in blocks) else np.vstack(blocks)
+    return blocks[0] if blocks else np.zeros((0, nx))
 
 
 def _joined(parts: list[np.ndarray]) -> np.ndarray:
@@ -77,8 +85,11 @@ def _joined(parts: list[np.ndarray]) -> np.ndarray:
 def torques(ctx: TickContext, contacts: list[Contact], x: np.ndarray) -> np.ndarray:
     """Actuator torques from the actuated rows: ``tau = (M dv + h - J_c^T lambda)_a``."""
     nv = ctx.layout.nv
-    gen = ctx.dyn.M @ x[:nv] + ctx.dyn.h - contact_jacobian_transpose(ctx, contacts) @ x[nv:]
-    return gen[ctx.system.actuated]
+    gen = ctx.dyn.M.dot(x[:nv]) + ctx.dyn.h
+    if contacts:
+        gen = gen - contact_jacobian_transpose(ctx, contacts).dot(x[nv:])
+    act = ctx.limits.actuated if ctx.limits is not None and ctx.system is ctx.limits.system else ctx.system.actuated
+    return gen[act]
 
 
 def complete_acceleration(hard: HardConstraints, x_partial: np.ndarray, layout: Layout) -> np.ndarray:
@@ -107,12 +118,15 @@ def torque_limit_bounds(ctx: TickContext, contacts: list[Contact]) -> Bounds:
     """``tau_lo - h_a <= M_a dv - J_c,a^T lambda <= tau_hi - h_a`` on actuators with finite limits."""
     dyn, nv = ctx.dyn, ctx.layout.nv
     lim = _limit_tables(ctx)
-    rows = lim.torque_dofs
-    if not rows.size:  # no motor has a finite limit (e.g. the space robots)
+    if not lim.torque_dofs.size:  # no motor has a finite limit (e.g. the space robots)
         return np.zeros((0, ctx.layout.nx)), np.zeros(0), np.zeros(0), []
-    C = np.zeros((rows.size, ctx.layout.nx))
+    rows = lim.torque_rows  # torque_dofs, as a slice where contiguous
+    C = np.empty((lim.torque_dofs.size, ctx.layout.nx))
     C[:, :nv] = dyn.M[rows]
-    C[:, nv:] = -contact_jacobian_transpose(ctx, contacts)[rows]
+    if contacts:
+        C[:, nv:] = -contact_jacobian_transpose(ctx, contacts)[rows]
+    else:
+        C[:, nv:] = 0.0
     h = dyn.h[rows]
     return C, lim.torque_lower - h, lim.torque_upper - h, lim.torque_labels
 
@@ -139,9 +153,12 @@ def joint_limit_bounds(ctx: TickContext, horizon: float | None = None) -> Bounds
     T = float(ctx.dt if horizon is None else horizon)
     if not T > 0:
         raise ValueError(f"joint-limit period must be positive, got {T} s")
-    qd = ctx.system.joint_positions(ctx.state.q)[idx]
-    lo, hi = lim.viable_bounds(qd, ctx.state.v[idx], T)
-    return selection_rows(idx, ctx.layout.nx), lo, hi, lim.joint_labels
+    if lim.joint_q is not None and ctx.system is lim.system:  # the joints' positions, read straight from q
+        qd = ctx.state.q[lim.joint_q]
+    else:
+        qd = ctx.system.joint_positions(ctx.state.q)[idx]
+    lo, hi = lim.viable_bounds(qd, ctx.state.v[lim.joint_v], T)
+    return lim.joint_rows(ctx.layout.nx), lo, hi, lim.joint_labels
 
 
 LIMIT_MARGIN = 1e-4  # rad or m kept from each range end: MuJoCo's limit force acts from the end on, not before
@@ -241,11 +258,57 @@ class LimitTables:
         self._finite_ends = np.isfinite(self._ends)
         self._ab2, self._vmax2 = np.tile(self.a_brake, 2), np.tile(self.v_max, 2)
         self._rate_limited = bool(np.isfinite(self.v_max).any() or np.isfinite(self.a_box).any())
+        # read every tick, so read once: index sets as slices where contiguous, the joints' places in q
+        self.system = sys_
+        self.unactuated = index_or_slice(tuple(int(i) for i in sys_.unactuated))
+        self.actuated = index_or_slice(tuple(int(i) for i in sys_.actuated))
+        self.n_unactuated = int(sys_.unactuated.size)
+        self.torque_rows = index_or_slice(tuple(int(i) for i in self.torque_dofs))
+        self.joint_v = index_or_slice(tuple(int(i) for i in self.joint_dofs))
+        self.joint_q = sys_.joint_position_index(self.joint_dofs) if self.joint_dofs.size else None
+        self._joint_rows: dict[int, np.ndarray] = {}
+        self._per_period: dict[float, tuple] = {}
+
+    def joint_rows(self, nx: int) -> np.ndarray:
+        """The joint-limit rows over x (read-only selection rows of :func:`rnsqp.task.selection_rows`)."""
+        A = self._joint_rows.get(nx)
+        if A is None:
+            A = self._joint_rows[nx] = selection_rows(self.joint_dofs, nx)
+        return A
 
     def viable_bounds(self, q: np.ndarray, v: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
-        """:func:`viable_acceleration_bounds` for these joints, with the constant parts kept."""
-        return _viable(q, v, self._ends, self._finite_ends, self._ab2, self._vmax2, self.v_max, self.a_brake,
-                       self.a_box, T, self._rate_limited)
+        """:func:`viable_acceleration_bounds` for these joints, with the constant parts kept: the same
+        arithmetic as :func:`_viable` and :func:`_upper_bound`, operation for operation (so the same bits), with
+        the products of constants computed once per period ``T``."""
+        c = self._per_period.get(T)
+        if c is None:
+            ab = self._ab2
+            c = self._per_period[T] = (ab * T * T, ab * T, -ab, 2.0 * T, bool(self._finite_ends.all()))
+        abTT, abT, neg_ab, twoT, all_finite = c
+        n = q.size
+        ab2 = self._ab2
+        D = np.empty(2 * n)  # the distances to the ends: (q_max - m) - q, and -(q_min + m) - (-q)
+        np.subtract(self._ends[:n], q, out=D[:n])
+        np.add(self._ends[n:], q, out=D[n:])
+        vv = np.empty(2 * n)
+        vv[:n] = v
+        np.negative(v, out=vv[n:])
+        with np.errstate(invalid="ignore"):  # an infinite range end gives an infinite bound, never NaN
+            disc = ab2 * (abTT + 8.0 * D - 4.0 * vv * T)
+            root = (-2.0 * vv - abT + np.sqrt(np.maximum(disc, 0.0))) / twoT
+            b = np.where(disc >= 0.0, root, neg_ab)
+            past = D < 0.0
+            if past.any():  # as _upper_bound
+                Dp, vp, abp = D[past], vv[past], ab2[past]
+                b[past] = np.maximum((-np.minimum(np.sqrt(-2.0 * abp * Dp), self._vmax2[past]) - vp) / T, -abp)
+        if not all_finite:
+            b[~self._finite_ends] = np.inf
+        if not self._rate_limited:
+            return -b[n:], b[:n]
+        v_max, a_brake, a_box = self.v_max, self.a_brake, self.a_box
+        hi = np.minimum(np.maximum((v_max - v) / T, -a_brake), a_box)
+        lo = np.maximum(np.minimum((-v_max - v) / T, a_brake), -a_box)
+        return np.maximum(lo, -b[n:]), np.minimum(hi, b[:n])
 
 
 def _default_braking(sys_, idx: np.ndarray) -> np.ndarray:

@@ -62,14 +62,15 @@ class SequentialDAQP:
         physics = scale = None
         if self.exact and self.last_path != "qp":
             physics, scale = _physics_stage(hard, nx), _scale(hard)  # shared by both exact attempts
-            x = _exact(np.zeros(nx), hard, levels, *_no_active(hard), inequality_tasks=False, physics=physics)
-            if _keeps_limits(x, hard, levels, scale):
+            x = _exact(np.zeros(nx), hard, levels, None, None, inequality_tasks=False, physics=physics)
+            cx = hard.C.dot(x) if hard.C.shape[0] else None  # shared by the checks and the report
+            if _keeps_limits(x, hard, levels, scale, cx):
                 self.last_path, self.last_verified = "exact", True
-                return report_solution(x, hard, levels, time.perf_counter() - t_start, 0, "ok")
-            x1 = _one_limit(x, hard, levels, physics, scale)
-            if x1 is not None:
+                return report_solution(x, hard, levels, time.perf_counter() - t_start, 0, "ok", cx)
+            one = _one_limit(x, hard, levels, physics, scale, cx)
+            if one is not None:
                 self.last_path, self.last_verified = "exact, one limit", True
-                return report_solution(x1, hard, levels, time.perf_counter() - t_start, 0, "ok")
+                return report_solution(one[0], hard, levels, time.perf_counter() - t_start, 0, "ok", one[1])
         self.last_path = "qp"
         status = "ok"
         physics = physics if physics is not None else _physics_stage(hard, nx)
@@ -82,9 +83,10 @@ class SequentialDAQP:
         if x is None:  # not even the physics rows: their least squares
             status = "failed"
             x = np.linalg.lstsq(hard.E, hard.f, rcond=None)[0] if hard.E.shape[0] else np.zeros(nx)
-        elif status == "ok" and self.exact:
-            x, self.last_verified = exact_on_active_set(x, hard, levels, physics=physics, scale=scale)
-        sol = report_solution(x, hard, levels, time.perf_counter() - t_start, iters, status)
+        cx = None
+        if x is not None and status == "ok" and self.exact:
+            x, self.last_verified, cx = _exact_on_active_set(x, hard, levels, 4, physics, scale)
+        sol = report_solution(x, hard, levels, time.perf_counter() - t_start, iters, status, cx)
         if len(sol.binding) <= 1:  # the next tick tries the exact paths first again
             self.last_path = "qp, at most one limit bound"
         return sol
@@ -100,22 +102,25 @@ class SequentialDAQP:
         if hard_residual(xe, hard) > _PHYSICS_TOL:  # E x = f inconsistent: no QP over x could keep it either
             return None, 0
         nz = N.shape[1]
-        Cz, shift = hard.C @ N, hard.C @ xe
-        tasks = [[(r.A @ N, r.b - r.A @ xe, r.kind, w) for _, r, w in lvl if r.A.shape[0]] for lvl in levels]
+        Cz, shift = hard.C.dot(N), hard.C.dot(xe)
+        tasks = [[(r.A.dot(N), r.b - r.A.dot(xe), r.kind, w) for _, r, w in lvl if r.A.shape[0]] for lvl in levels]
         if not nz:  # nothing left to choose: x_e, if it keeps the limits
             inside = np.all(shift <= hard.u + _KEEP_RTOL * (1 + np.abs(hard.u))) and np.all(shift >= hard.l - _KEEP_RTOL * (1 + np.abs(hard.l)))
             return (xe.copy() if inside else None), 0
-        blocks = [Cz] + [Az for lvl in tasks for Az, _, _, _ in lvl]
-        A = np.vstack(blocks) if len(blocks) > 1 else Cz
+        # the last level solved holds nothing below it: only the levels above it become rows of later QPs
+        last = max((k for k, lvl in enumerate(tasks) if lvl), default=-1)
+        blocks = [Cz] + [Az for lvl in tasks[:max(last, 0)] for Az, _, _, _ in lvl]
+        A = np.concatenate(blocks) if len(blocks) > 1 else Cz  # 2-D blocks: vstack without its wrapper
         m = A.shape[0]
         bl, bu = np.empty(m), np.empty(m)
         nC = Cz.shape[0]
-        np.clip(hard.l - shift, -_BIG, _BIG, out=bl[:nC])
-        np.clip(hard.u - shift, -_BIG, _BIG, out=bu[:nC])
+        # np.clip's values (NaN kept), as two ufuncs without clip's Python wrappers
+        np.minimum(np.maximum(hard.l - shift, -_BIG), _BIG, out=bl[:nC])
+        np.minimum(np.maximum(hard.u - shift, -_BIG), _BIG, out=bu[:nC])
         sense = np.zeros(m, dtype=np.int32)
         held = nC  # rows [0, held) are constraints of the next QP
         z, iters = None, 0
-        for live in tasks:
+        for k_level, live in enumerate(tasks):
             if not live:
                 continue
             H = np.zeros((nz, nz))
@@ -123,11 +128,11 @@ class SequentialDAQP:
             ineqs = []
             for Az, bz, kind, w in live:
                 if kind == "eq":
-                    H += w * (Az.T @ Az)
-                    f -= w * (Az.T @ bz)
+                    H += w * Az.T.dot(Az)
+                    f -= w * Az.T.dot(bz)
                 else:
                     ineqs.append((Az, bz, w))
-            H[np.diag_indices(nz)] += _EPS_REL * max(1.0, float(H.diagonal().max()))
+            H.flat[:: nz + 1] += _EPS_REL * max(1.0, float(H.diagonal().max()))  # the diagonal
             if ineqs:
                 y, flag, it = self._with_slacks(H, f, A[:held], bu[:held], bl[:held], sense[:held], ineqs)
             else:
@@ -140,9 +145,11 @@ class SequentialDAQP:
                     return None, iters  # the first QP: the hard rows themselves are infeasible
                 break  # a lower level's QP failed numerically: keep what the higher levels gave
             z = np.asarray(y)[:nz]
+            if k_level == last:
+                break
             for Az, bz, kind, _ in live:  # hold this level at what it achieved
                 k = Az.shape[0]
-                az = Az @ z
+                az = Az.dot(z)
                 if kind == "eq":
                     bl[held : held + k] = bu[held : held + k] = az
                 else:
@@ -156,7 +163,7 @@ class SequentialDAQP:
             if flag < 0:
                 return None, iters
             z = np.asarray(y)[:nz]
-        return xe + N @ z, iters
+        return xe + N.dot(z), iters
 
     def _with_slacks(self, H, f, A, bu, bl, sense, ineqs):
         """A level with inequality tasks ``G x <= h`` (``ineqs``: (G, h, weight)): slacks s >= 0 with
@@ -200,15 +207,13 @@ def _lstsq_null(A: np.ndarray, b: np.ndarray, want_null: bool = True) -> tuple[n
     r, n = A.shape
     if 0 < r <= n:  # wide: A^T = Q R, A z = b solved exactly, ker A = the last n - r columns of Q
         qr, tau, _, info = _lapack.dgeqrf(A.T)
-        d = np.abs(qr.diagonal())
-        if info == 0 and d.min() > _QR_RTOL * d.max():
+        if info == 0 and _well_ranked(qr):
             return _wide_solve(qr, tau, b, r, n, want_null)
     elif r > n > 0:  # tall: A = Q R, least squares, ker A = {0}
         qr, tau, _, info = _lapack.dgeqrf(A)
-        d = np.abs(qr.diagonal())
-        if info == 0 and d.min() > _QR_RTOL * d.max():
+        if info == 0 and _well_ranked(qr):
             Q, _, _ = _lapack.dorgqr(qr[:, :n], tau)
-            z, _ = _lapack.dtrtrs(qr[:n], Q.T @ b, lower=0)
+            z, _ = _lapack.dtrtrs(qr[:n], Q.T.dot(b), lower=0)
             return z, np.zeros((n, 0))
     if not (r and n):
         return np.zeros(n), (np.eye(n) if want_null else None)
@@ -223,16 +228,25 @@ def _lstsq_null(A: np.ndarray, b: np.ndarray, want_null: bool = True) -> tuple[n
     return z, (Vt[rank:].T if want_null else None)
 
 
+def _well_ranked(qr: np.ndarray) -> bool:
+    """R's diagonal (in a QR factorisation's output) has no entry at or below _QR_RTOL of its largest, and no
+    NaN. As Python floats: at most a few dozen entries, where two numpy reductions cost more than the list."""
+    d = np.abs(qr.diagonal()).tolist()
+    if not math.isfinite(sum(d)):  # NaN or inf: what d.min() > tol * d.max() rejected
+        return False
+    return min(d) > _QR_RTOL * max(d)
+
+
 def _wide_solve(qr: np.ndarray, tau: np.ndarray, b: np.ndarray, r: int, n: int, want_null: bool):
     """From the QR of A^T (r <= n, full rank): the minimum-norm solution of A z = b and ker A."""
     y, _ = _lapack.dtrtrs(qr[:r], b, lower=0, trans=1)
     if not want_null or n == r:
         Q, _, _ = _lapack.dorgqr(qr, tau)  # the first r columns suffice
-        return Q @ y, (np.zeros((n, 0)) if want_null else None)
+        return Q.dot(y), (np.zeros((n, 0)) if want_null else None)
     full = np.zeros((n, n), order="F")  # Fortran order: LAPACK takes it without a copy
     full[:, :r] = qr
     Q, _, _ = _lapack.dorgqr(full, tau, overwrite_a=1)
-    return Q[:, :r] @ y, Q[:, r:]
+    return Q[:, :r].dot(y), Q[:, r:]
 
 
 def _pivoted(A: np.ndarray, b: np.ndarray, want_null: bool):
@@ -251,11 +265,23 @@ def _pivoted(A: np.ndarray, b: np.ndarray, want_null: bool):
     if info2 != 0:
         return None
     W = np.zeros((rank, n))
-    W[:, jpvt - 1] = np.triu(qr[:rank])  # R1 P^T
+    W[:, jpvt - 1] = np.where(_below_diagonal(rank, n), 0.0, qr[:rank])  # R1 P^T (np.triu, its mask kept)
     qr2, tau2, _, info3 = _lapack.dgeqrf(W.T)
     if info3 != 0:
         return None
     return _wide_solve(qr2, tau2, qtb[:rank, 0], rank, n, want_null)
+
+
+_BELOW: dict[tuple[int, int], np.ndarray] = {}
+
+
+def _below_diagonal(r: int, n: int) -> np.ndarray:
+    """The r x n mask of the entries below the diagonal (np.triu's, ``np.tri(r, n, -1)``), kept per shape."""
+    m = _BELOW.get((r, n))
+    if m is None:
+        m = _BELOW[(r, n)] = np.tri(r, n, -1, dtype=bool)
+        m.flags.writeable = False
+    return m
 
 
 def exact_on_active_set(x: np.ndarray, hard: HardConstraints, levels: list[Level], repairs: int = 4,
@@ -269,26 +295,33 @@ def exact_on_active_set(x: np.ndarray, hard: HardConstraints, levels: list[Level
     recomputed, up to ``repairs`` times; if it still breaks a limit, ``x`` itself is returned.
     ``physics``/``scale``: this tick's :func:`_physics_stage` and :func:`_scale`, if already computed.
     """
+    return _exact_on_active_set(x, hard, levels, repairs, physics, scale)[:2]
+
+
+def _exact_on_active_set(x, hard, levels, repairs, physics, scale) -> tuple[np.ndarray, bool, np.ndarray | None]:
+    """:func:`exact_on_active_set`, and ``hard.C`` times the kept point (None when x itself is returned)."""
     physics = physics if physics is not None else _physics_stage(hard, x.size)
     if not hard.C.shape[0]:
-        return _exact(x, hard, levels, *_no_active(hard), physics=physics), True
+        return _exact(x, hard, levels, None, None, physics=physics), True, None
     # within _ACTIVE_RTOL of a bound counts as at it (an infinite bound never is: its gap is infinite)
     scale = scale if scale is not None else _scale(hard)
-    cx = hard.C @ x
+    cx = hard.C.dot(x)
     at_hi = hard.u - cx <= _ACTIVE_RTOL * scale
     at_lo = (cx - hard.l <= _ACTIVE_RTOL * scale) & ~at_hi
     for _ in range(repairs + 1):
         xe = _exact(x, hard, levels, at_hi, at_lo, physics=physics)
-        over, under = _outside(hard.C @ xe, hard, _KEEP_RTOL, scale)
+        cxe = hard.C.dot(xe)
+        over, under = _outside(cxe, hard, _KEEP_RTOL, scale)
         if not (over.any() or under.any()):
-            return xe, True
+            return xe, True, cxe
         at_hi, at_lo = at_hi | over, (at_lo | under) & ~(at_hi | over)
-    return x, False
+    return x, False, None
 
 
 def _scale(hard: HardConstraints) -> np.ndarray:
     """Per limit row, ``1 + |l| + |u|`` over the finite bounds: the scale of the relative tolerances."""
-    return 1.0 + np.abs(np.where(np.isfinite(hard.l), hard.l, 0.0)) + np.abs(np.where(np.isfinite(hard.u), hard.u, 0.0))
+    al, au = hard.bound_magnitudes()
+    return 1.0 + al + au
 
 
 def _outside(cx: np.ndarray, hard: HardConstraints, rtol: float, scale: np.ndarray):
@@ -304,31 +337,34 @@ def _no_active(hard: HardConstraints) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _one_limit(x: np.ndarray, hard: HardConstraints, levels: list[Level], physics: "_Stage",
-               scale: np.ndarray) -> np.ndarray | None:
+               scale: np.ndarray, cx: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """The answer when the unconstrained optimum x breaks exactly one limit (and no task is an inequality).
 
     Then that limit is active at the constrained optimum (were it slack there, the segment towards x would
     improve some level or the norm while keeping every limit: convexity), so the exact hierarchy with it
     held at its bound is the answer if it keeps the other limits. Measured: a joint-limit row binding on
-    82 % of the benchmark's space-arm7 ticks; each such tick was a DAQP sequence plus an exact step."""
+    82 % of the benchmark's space-arm7 ticks; each such tick was a DAQP sequence plus an exact step.
+    Returns (the answer, ``hard.C`` times it) or None; ``cx``: ``hard.C @ x`` if already computed."""
     if not hard.C.shape[0] or any(r.kind != "eq" for lvl in levels for _, r, _ in lvl):
         return None
-    over, under = _outside(hard.C @ x, hard, _KEEP_RTOL, scale)  # the same test _keeps_limits applies
+    over, under = _outside(hard.C.dot(x) if cx is None else cx, hard, _KEEP_RTOL, scale)  # the test _keeps_limits applies
     if int(over.sum() + under.sum()) != 1:
         return None
     x1 = _exact(x, hard, levels, over, under, inequality_tasks=False, physics=physics)
-    return x1 if _keeps_limits(x1, hard, levels, scale) else None
+    cx1 = hard.C.dot(x1)
+    return (x1, cx1) if _keeps_limits(x1, hard, levels, scale, cx1) else None
 
 
-def _keeps_limits(x: np.ndarray, hard: HardConstraints, levels: list[Level], scale: np.ndarray) -> bool:
-    """x keeps every limit and every inequality task (to _KEEP_RTOL relative)."""
+def _keeps_limits(x: np.ndarray, hard: HardConstraints, levels: list[Level], scale: np.ndarray,
+                  cx: np.ndarray | None = None) -> bool:
+    """x keeps every limit and every inequality task (to _KEEP_RTOL relative); ``cx``: ``hard.C @ x`` if known."""
     if hard.C.shape[0]:
-        over, under = _outside(hard.C @ x, hard, _KEEP_RTOL, scale)
+        over, under = _outside(hard.C.dot(x) if cx is None else cx, hard, _KEEP_RTOL, scale)
         if over.any() or under.any():
             return False
     for level in levels:
         for _, rows, _ in level:
-            if rows.kind == "ineq" and rows.A.shape[0] and np.any(rows.A @ x > rows.b + _KEEP_RTOL * (1.0 + np.abs(rows.b))):
+            if rows.kind == "ineq" and rows.A.shape[0] and np.any(rows.A.dot(x) > rows.b + _KEEP_RTOL * (1.0 + np.abs(rows.b))):
                 return False
     return True
 
@@ -344,20 +380,20 @@ def _physics_stage(hard: HardConstraints, nx: int) -> _Stage:
     return np.zeros(nx), np.eye(nx)
 
 
-def _exact(x: np.ndarray, hard: HardConstraints, levels: list[Level], at_hi: np.ndarray, at_lo: np.ndarray,
+def _exact(x: np.ndarray, hard: HardConstraints, levels: list[Level], at_hi: np.ndarray | None, at_lo: np.ndarray | None,
            inequality_tasks: bool = True, physics: _Stage | None = None) -> np.ndarray:
     """Successive null spaces (see above): the physics rows, the limits held at their bounds, then the levels.
 
     The limits come after the physics rows, in their null space: where both can be kept this is the same
     point as taking them together; where they cannot, the physics is kept and the limits met in least
     squares (the caller's checks then reject the point). ``inequality_tasks=False`` leaves the inequality
-    tasks out (the caller checks them afterwards)."""
+    tasks out (the caller checks them afterwards). ``at_hi = at_lo = None``: no limit active."""
     xe, N = physics if physics is not None else _physics_stage(hard, x.size)
-    act = at_hi | at_lo
-    if act.any() and N.shape[1]:
+    act = None if at_hi is None else at_hi | at_lo
+    if act is not None and act.any() and N.shape[1]:
         Ca = hard.C[act]
-        z, K = _lstsq_null(Ca @ N, np.where(at_hi, hard.u, hard.l)[act] - Ca @ xe)
-        xe, N = xe + N @ z, N @ K
+        z, K = _lstsq_null(Ca.dot(N), np.where(at_hi, hard.u, hard.l)[act] - Ca.dot(xe))
+        xe, N = xe + N.dot(z), N.dot(K)
     stages = []
     for level in levels:
         blocks_A, blocks_b = [], []
@@ -368,21 +404,21 @@ def _exact(x: np.ndarray, hard: HardConstraints, levels: list[Level], at_hi: np.
             if rows.kind == "ineq":
                 if not inequality_tasks:
                     continue
-                tight = A @ x >= b - _ACTIVE_RTOL * (1.0 + np.abs(b))
+                tight = A.dot(x) >= b - _ACTIVE_RTOL * (1.0 + np.abs(b))
                 A, b = A[tight], b[tight]
             sw = math.sqrt(w)
             blocks_A.append(sw * A if sw != 1.0 else A)
             blocks_b.append(sw * b if sw != 1.0 else b)
         if blocks_A:
-            A = np.vstack(blocks_A) if len(blocks_A) > 1 else blocks_A[0]
+            A = np.concatenate(blocks_A) if len(blocks_A) > 1 else blocks_A[0]  # 2-D (checked rows): vstack's result
             if A.shape[0]:
                 stages.append((A, np.concatenate(blocks_b) if len(blocks_b) > 1 else blocks_b[0]))
     for k, (A, b) in enumerate(stages):
         if not N.shape[1]:
             break
         last = k == len(stages) - 1  # no lower level: its kernel is not needed
-        z, K = _lstsq_null(A @ N, b - A @ xe, want_null=not last)
-        xe = xe + N @ z
+        z, K = _lstsq_null(A.dot(N), b - A.dot(xe), want_null=not last)
+        xe = xe + N.dot(z)
         if not last:
-            N = N @ K
+            N = N.dot(K)
     return xe

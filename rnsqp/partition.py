@@ -151,3 +151,12 @@ def index_array(idx: tuple[int, ...]) -> np.ndarray:
     a = np.asarray(idx, dtype=int)
     a.flags.writeable = False
     return a
+
+
+@lru_cache(maxsize=256)
+def index_or_slice(idx: tuple[int, ...]) -> slice | np.ndarray:
+    """A contiguous ascending run of indices as a slice (basic indexing: no gather), others as
+    :func:`index_array`; memoised. Indexing with either picks the same entries in the same order."""
+    if len(idx) and all(b == a + 1 for a, b in zip(idx, idx[1:])):
+        return slice(idx[0], idx[-1] + 1)
+    return index_array(idx)

@@ -77,6 +77,17 @@ class HardConstraints:
     u: np.ndarray
     labels: list[str] = field(default_factory=list)
 
+    def bound_magnitudes(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(|l|, |u|)`` per limit row, an infinite bound counted as 0: the scale of every relative tolerance on
+        the limits (the solver's and the binding report's), computed once for these rows (the arrays are the
+        tick's: no one changes them after they are made)."""
+        got = self.__dict__.get("_bound_abs")
+        if got is None:
+            l, u = self.l, self.u
+            got = self.__dict__["_bound_abs"] = (np.abs(np.where(np.isfinite(l), l, 0.0)),
+                                                 np.abs(np.where(np.isfinite(u), u, 0.0)))
+        return got
+
     @property
     def nx(self) -> int | None:
         """Number of QP variables, if any hard row tells it."""
@@ -95,32 +106,36 @@ def task_residuals(x: np.ndarray, level: Level, residuals: dict[str, float]) -> 
         if not rows.A.shape[0]:
             residuals[n] = 0.0
             continue
-        d = rows.A @ x - rows.b
+        d = rows.A.dot(x) - rows.b
         if rows.kind != "eq":
             d = np.maximum(d, 0.0)
-        rv = math.sqrt(float(d @ d))
+        rv = math.sqrt(float(d.dot(d)))
         residuals[n] = rv
-        worst = max(worst, rv / (1.0 + math.sqrt(float(rows.b @ rows.b))))
+        worst = max(worst, rv / (1.0 + math.sqrt(float(rows.b.dot(rows.b)))))
     return worst
 
 
-def binding_rows(x: np.ndarray, hard: HardConstraints, task_ineqs: list[tuple[np.ndarray, np.ndarray, list[str]]]) -> list[str]:
-    """Names of the limit rows at a bound (``:lower``/``:upper``, ``(violated)`` past it) and binding inequality tasks."""
+def binding_rows(x: np.ndarray, hard: HardConstraints, task_ineqs: list[tuple[np.ndarray, np.ndarray, list[str]]],
+                 cx: np.ndarray | None = None) -> list[str]:
+    """Names of the limit rows at a bound (``:lower``/``:upper``, ``(violated)`` past it) and binding inequality tasks.
+
+    ``cx``: ``hard.C @ x`` if the caller has it already."""
     binding: list[str] = []
     if hard.C.shape[0]:
         l, u = hard.l, hard.u
-        cx = hard.C @ x
-        fl, fu = np.isfinite(l), np.isfinite(u)
-        tol = BINDING_TOL * (1.0 + np.maximum(np.where(fl, np.abs(l), 0.0), np.where(fu, np.abs(u), 0.0)))
+        cx = hard.C.dot(x) if cx is None else cx
+        al, au = hard.bound_magnitudes()
+        tol = BINDING_TOL * (1.0 + np.maximum(al, au))
         lo_gap, hi_gap = cx - l, u - cx
-        for i in np.flatnonzero((lo_gap <= tol) | (hi_gap <= tol)):
+        hit = (lo_gap <= tol) | (hi_gap <= tol)
+        for i in (np.flatnonzero(hit) if hit.any() else ()):
             lab = hard.labels[i]
             if lo_gap[i] <= tol[i]:
                 binding.append(f"{lab}:lower" if lo_gap[i] >= -tol[i] else f"{lab}:lower(violated)")
             else:
                 binding.append(f"{lab}:upper" if hi_gap[i] >= -tol[i] else f"{lab}:upper(violated)")
     for G, hh, names in task_ineqs:
-        if np.any(G @ x - hh >= -BINDING_TOL * (1 + np.abs(hh))):
+        if np.any(G.dot(x) - hh >= -BINDING_TOL * (1 + np.abs(hh))):
             binding.extend(f"task:{n}" for n in names)
     return binding
 
@@ -129,14 +144,15 @@ def hard_residual(x: np.ndarray, hard: HardConstraints) -> float:
     """|E x - f| / (1 + |f|): how far x is from the physics and contact rows, relative."""
     if not hard.E.shape[0]:
         return 0.0
-    d = hard.E @ x - hard.f
-    return math.sqrt(float(d @ d)) / (1.0 + math.sqrt(float(hard.f @ hard.f)))
+    d = hard.E.dot(x) - hard.f
+    return math.sqrt(float(d.dot(d))) / (1.0 + math.sqrt(float(hard.f.dot(hard.f))))
 
 
 def report_solution(x: np.ndarray, hard: HardConstraints, levels: list[Level], solve_time_s: float,
-                    iterations: int | None, status: str = "ok") -> Solution:
+                    iterations: int | None, status: str = "ok", cx: np.ndarray | None = None) -> Solution:
     """The Solution at a point x found without the cascade (``"hqp"``, a closed form): per-level status from
-    the residuals (``status`` overrides "ok"); every level reports the whole solve's time and iterations."""
+    the residuals (``status`` overrides "ok"); every level reports the whole solve's time and iterations.
+    ``cx``: ``hard.C @ x`` if the caller has it already."""
     hard_res = hard_residual(x, hard)
     residuals: dict[str, float] = {}
     reports = []
@@ -145,7 +161,7 @@ def report_solution(x: np.ndarray, hard: HardConstraints, levels: list[Level], s
         st = status if status != "ok" else ("unmet" if worst > UNMET_TOL else "ok")
         reports.append(LevelReport(k + 1, [n for n, _, _ in level], st, worst, solve_time_s, iterations, None))
     ineqs = [(r.A, r.b, [n]) for level in levels for n, r, _ in level if r.kind == "ineq" and r.A.shape[0]]
-    return Solution(x, reports, residuals, binding_rows(x, hard, ineqs), hard_res, solve_time_s)
+    return Solution(x, reports, residuals, binding_rows(x, hard, ineqs, cx), hard_res, solve_time_s)
 
 
 def null_basis(A: np.ndarray, rtol: float = 1e-10) -> tuple[np.ndarray, int]:

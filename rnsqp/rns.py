@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dynamics import Dynamics
-from .partition import Partition, index_array
+from .partition import Partition, index_array, index_or_slice
 
 RANK_TOL = 1e-9  # relative singular-value threshold for rank decisions
 
@@ -44,10 +44,18 @@ class Coupling:
     partition: Partition
 
 
+def _block(M: np.ndarray, rows, cols) -> np.ndarray:
+    """``M[rows][:, cols]`` as a new array; rows and cols index arrays or slices (:func:`index_or_slice`). In the
+    memory order numpy's column gather gives (Fortran), so that the products with it round as before."""
+    if isinstance(rows, slice) and isinstance(cols, slice):
+        return M[rows, cols].copy(order="F")
+    return M[rows][:, cols]
+
+
 def _schur(M: np.ndarray, Md: np.ndarray | None, rows, cols, elim):
     """``M[r,c] - M[r,e] M[e,e]^-1 M[e,c]`` and (if Md is given) its time derivative."""
-    A = M[rows][:, cols]
-    dA = None if Md is None else Md[rows][:, cols]
+    A = _block(M, rows, cols)
+    dA = None if Md is None else _block(Md, rows, cols)
     if len(elim) == 0:
         return A, dA
     Mre, Mee, Mec = M[np.ix_(rows, elim)], M[np.ix_(elim, elim)], M[np.ix_(elim, cols)]
@@ -63,7 +71,11 @@ def _schur(M: np.ndarray, Md: np.ndarray | None, rows, cols, elim):
 
 def coupling(dyn: Dynamics, partition: Partition, with_derivative: bool = True) -> Coupling:
     """Coupling inertia M_bm (Eqs. 4–8), its derivative, and the base inertia M_b."""
-    b, m, e = index_array(partition.base), index_array(partition.active), index_array(partition.eliminate)
+    e = index_array(partition.eliminate)
+    if len(e) == 0:  # no Schur complement: plain blocks, by slices where the indices are contiguous
+        b, m = index_or_slice(partition.base), index_or_slice(partition.active)
+    else:
+        b, m = index_array(partition.base), index_array(partition.active)
     Md = dyn.Mdot if with_derivative else None
     M_bm, Mdot_bm = _schur(dyn.M, Md, b, m, e)
     M_b, _ = _schur(dyn.M, None, b, b, e)

@@ -414,6 +414,20 @@ class System:
         out[self._scalar_dofs] = q[self._scalar_q]
         return out
 
+    def joint_position_index(self, dofs) -> slice | np.ndarray | None:
+        """Where the positions of the dofs ``dofs`` sit in q: ``q[k] == joint_positions(q)[dofs]`` for the returned
+        index ``k`` (a slice where contiguous), read once instead of a full joint_positions a tick; None if some
+        dof is not a single-dof joint's (a free joint's: joint_positions gives NaN there)."""
+        where = np.full(self.nv, -1, dtype=int)
+        where[self._scalar_dofs] = self._scalar_q
+        k = where[np.asarray(dofs, dtype=int)]
+        if k.size == 0 or np.any(k < 0):
+            return None
+        if np.all(np.diff(k) == 1):
+            return slice(int(k[0]), int(k[-1]) + 1)
+        k.flags.writeable = False
+        return k
+
     def passive_force(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Joint spring and damper forces in Pinocchio coordinates [N·m]: ``-K(q - q_s) - D v``."""
         out = -self.damping * v
@@ -424,10 +438,13 @@ class System:
 
     def frame_id(self, name: str) -> int:
         """Pinocchio frame id of a site or body; error naming the robot and the frame otherwise."""
-        cache = self.__dict__.setdefault("_frame_ids", {})
-        if name not in cache:
-            cache[name] = self._find_frame(name)
-        return cache[name]
+        cache = self.__dict__.get("_frame_ids")
+        if cache is None:
+            cache = self.__dict__["_frame_ids"] = {}
+        fid = cache.get(name)
+        if fid is None:
+            fid = cache[name] = self._find_frame(name)
+        return fid
 
     def _find_frame(self, name: str) -> int:
         if not self.model.existFrame(name):
@@ -446,7 +463,7 @@ class System:
             x = np.asarray(x)
             if x.shape != (n,):
                 raise ValueError(f"robot {self.name!r}: {label} has shape {x.shape}, expected ({n},)")
-            if not math.isfinite(float(x.sum())) and not np.isfinite(x).all():
+            if not math.isfinite(float(np.add.reduce(x, None))) and not np.isfinite(x).all():  # x.sum(), unwrapped
                 bad = np.flatnonzero(~np.isfinite(x)).tolist()
                 raise ValueError(f"robot {self.name!r}: {label} is not finite at indices {bad}")
         return Dynamics(self, np.asarray(q, dtype=float), np.asarray(v, dtype=float), workspace)

@@ -114,6 +114,12 @@ class TaskRows:
 
 
 _SELECTIONS: dict[tuple[bytes, int], np.ndarray] = {}
+_SELECTION_IDS: set[int] = set()  # ids of the kept selection rows (alive for good in _SELECTIONS, so ids stay theirs)
+
+
+def is_kept_selection(A: np.ndarray) -> bool:
+    """A is one of :func:`selection_rows`' kept matrices (read-only unit rows, finite by construction)."""
+    return id(A) in _SELECTION_IDS
 
 
 def selection_rows(dofs: np.ndarray, nx: int) -> np.ndarray:
@@ -127,6 +133,7 @@ def selection_rows(dofs: np.ndarray, nx: int) -> np.ndarray:
         A[np.arange(dofs.size), dofs] = 1.0
         A.flags.writeable = False
         A = _SELECTIONS.setdefault(key, A)
+        _SELECTION_IDS.add(id(A))
     return A
 
 
@@ -242,7 +249,7 @@ class MotionTask(Task):
     def rows(self, ctx: TickContext) -> TaskRows:
         e, v_ref, a_ref = self.compute_error(ctx)
         J, drift = self.compute_jacobian(ctx)
-        a_des = a_ref + self.kd * (v_ref - J @ ctx.state.v) - self.kp * e
+        a_des = a_ref + self.kd * (v_ref - J.dot(ctx.state.v)) - self.kp * e
         return TaskRows(ctx.acc_rows(J), a_des - drift)
 
 

@@ -57,7 +57,7 @@ class _FrameContact(Contact):
         J, drift = self._J(ctx)
         if not self._all_live:
             J, drift = J[self._live], drift[self._live]
-        b = -drift - self.kd * (J @ ctx.state.v) if self.kd else -drift
+        b = -drift - self.kd * J.dot(ctx.state.v) if self.kd else -drift
         return TaskRows(ctx.acc_rows(J), b)
 
 
@@ -119,6 +119,6 @@ class PlanarContact(_FrameContact):
         s = ctx.layout.force(self.name)
         R = ctx.dyn.frame_placement(self.frame).rotation  # sole axes: x along the length, z the normal
         A = np.zeros((self._bounds.size, ctx.layout.nx))
-        A[:, s.start : s.start + 3] = self._K_force @ R.T
-        A[:, s.start + 3 : s.stop] = self._K_moment @ R.T
+        A[:, s.start : s.start + 3] = self._K_force.dot(R.T)
+        A[:, s.start + 3 : s.stop] = self._K_moment.dot(R.T)
         return TaskRows(A, self._bounds.copy(), "ineq", list(self._labels))

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from rnsqp.partition import index_or_slice
 from rnsqp.task import MotionTask, TaskError, TickContext, as_trajectory, sample_reference
 
 from ._common import check_frame, check_gains
@@ -28,6 +29,8 @@ class EndLinkMotion(MotionTask):
             raise TaskError(f"task {name or frame!r}: rows must be in 0..5, got {rows!r}")
         self.reference = reference
         self._position_only = bool(self.sel.max() < 3)
+        # the rows picked each tick: a slice where they are a contiguous run (no gather), else the index array
+        self._pick = index_or_slice(tuple(int(i) for i in self.sel))
         self.name, self.weight = name or f"endlink:{frame}", weight
         check_gains(self.name, kp=kp, kd=kd, weight=weight)
 
@@ -54,7 +57,8 @@ class EndLinkMotion(MotionTask):
             if self.reference == "local":
                 R = M.rotation
                 e, v, a = R.T @ e, R.T @ v, R.T @ a
-            return e[self.sel], v[self.sel], a[self.sel]
+            k = self._pick
+            return e[k], v[k], a[k]
         e_rot = M.rotation @ pin.log3(self._rot.T @ M.rotation)  # world axes
         e = np.concatenate([M.translation - p, e_rot])
         v_ref = np.concatenate([v, np.zeros(3)])
@@ -62,9 +66,11 @@ class EndLinkMotion(MotionTask):
         if self.reference == "local":
             R = M.rotation
             e, v_ref, a_ref = (np.concatenate([R.T @ x[:3], R.T @ x[3:]]) for x in (e, v_ref, a_ref))
-        return e[self.sel], v_ref[self.sel], a_ref[self.sel]
+        k = self._pick
+        return e[k], v_ref[k], a_ref[k]
 
     def compute_jacobian(self, ctx: TickContext):
         J = ctx.dyn.frame_jacobian(self.frame, self.reference)
         drift = ctx.dyn.frame_drift(self.frame, self.reference)
-        return J[self.sel], drift[self.sel]
+        k = self._pick
+        return J[k], drift[k]

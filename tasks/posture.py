@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rnsqp.partition import index_or_slice
 from rnsqp.task import Task, TaskError, TaskRows, TickContext, as_trajectory, sample_reference, selection_rows
 
 from ._common import joint_indices, check_gains
@@ -33,11 +34,17 @@ class Posture(Task):
         if self.target is None:
             self.target = system.joint_positions(system.keyframe().q)[self.idx]
         self._ref = as_trajectory(self.target)
+        self._qk = system.joint_position_index(self.idx)  # where these joints' positions are in q (None: not all scalar)
+        self._vk = index_or_slice(tuple(int(i) for i in self.idx)) if self.idx.size else self.idx
+        self._system = system
 
     def rows(self, ctx: TickContext) -> TaskRows:
-        q = ctx.system.joint_positions(ctx.state.q)[self.idx]
+        if self._qk is not None and ctx.system is self._system:
+            q = ctx.state.q[self._qk]
+        else:
+            q = ctx.system.joint_positions(ctx.state.q)[self.idx]
         qr, vr, ar = sample_reference(self.name, self._ref, ctx.t, self.idx.size)
-        return TaskRows(selection_rows(self.idx, ctx.layout.nx), ar + self.kp * (qr - q) + self.kd * (vr - ctx.state.v[self.idx]),
+        return TaskRows(selection_rows(self.idx, ctx.layout.nx), ar + self.kp * (qr - q) + self.kd * (vr - ctx.state.v[self._vk]),
                         unit_rows=True)
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rnsqp.partition import index_or_slice
 from rnsqp.task import Task, TaskRows, TickContext, as_trajectory, sample_reference
 
 from ._common import resolve_partition, check_gains
@@ -31,7 +32,8 @@ class ImposedForce(Task):
 
     def bind(self, system) -> None:
         self.partition = resolve_partition(self.name, system, self.partition_spec)
-        self._active = np.asarray(self.partition.active, dtype=int)
+        self._active = index_or_slice(tuple(self.partition.active))  # columns of A: a slice where contiguous
+        self._active_v = np.asarray(self.partition.active, dtype=int)  # a gather: M_bm's product on a fresh vector
         if self.reference is None:
             self.reference = np.zeros(self.partition.n_base)
         self._ref = as_trajectory(self.reference)
@@ -43,7 +45,7 @@ class ImposedForce(Task):
         c = ctx.coupling(self.partition)
         A = np.zeros((self.partition.n_base, ctx.layout.nx))
         A[:, self._active] = c.M_bm
-        r = self.imposed_force_reference(ctx) - c.Mdot_bm @ ctx.state.v[self._active]
+        r = self.imposed_force_reference(ctx) - c.Mdot_bm.dot(ctx.state.v[self._active_v])
         if self.damping > 0.0:  # damped least squares through the right-hand side (module doc)
             U, sv, _ = np.linalg.svd(c.M_bm, full_matrices=False)
             r = U @ ((sv**2 / (sv**2 + self.damping**2)) * (U.T @ r)) + (r - U @ (U.T @ r))

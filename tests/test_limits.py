@@ -10,7 +10,7 @@ import pytest
 
 import rnsqp
 from rnsqp import urdf
-from rnsqp.formulation import LIMIT_MARGIN, viable_acceleration_bounds
+from rnsqp.formulation import LIMIT_MARGIN, LimitTables, viable_acceleration_bounds
 from rnsqp.sim.loop import simulate
 from rnsqp.sim.metrics import base_attitude_deg
 from rnsqp.tasks import EndLinkMotion, Posture, Reactionless
@@ -53,6 +53,40 @@ def test_braking_bound_is_viable_for_a_held_acceleration():
             a = hi[0]
             q, v = q + v * T + 0.5 * a * T * T, v + a * T
             assert q <= q_hi - LIMIT_MARGIN + 1e-9
+
+
+@pytest.mark.parametrize("rate_limits", [False, True])
+def test_limit_tables_bounds_equal_the_reference_function_bit_for_bit(rate_limits):
+    # LimitTables.viable_bounds (the controller's per-tick path, constants kept per period) is a second
+    # implementation of viable_acceleration_bounds: same operations, so the same bits, on states inside the
+    # range, past either end and too fast to stop, with and without speed/acceleration limits and with one
+    # joint's range made infinite (its bound must be infinite, not NaN)
+    system = rnsqp.load("space-arm7")
+    if rate_limits:
+        system.set_joint_limits(system.actuator_names[0], velocity=1.5, acceleration=20.0)
+        system.set_joint_limits(system.actuator_names[3], velocity=0.7)
+    lim = LimitTables(system)
+    lim_inf = LimitTables(system)
+    lim_inf.q_upper = lim_inf.q_upper.copy()
+    lim_inf.q_upper[1] = np.inf
+    lim_inf._ends = np.concatenate([lim_inf.q_upper - LIMIT_MARGIN, -(lim_inf.q_lower + LIMIT_MARGIN)])
+    lim_inf._finite_ends = np.isfinite(lim_inf._ends)
+    rng = np.random.default_rng(3)
+    n = lim.joint_dofs.size
+    for tables in (lim, lim_inf):
+        for T in (1e-3, 2e-3):
+            for _ in range(200):
+                span = tables.q_upper - tables.q_lower
+                mid = np.where(np.isfinite(span), 0.5 * (tables.q_upper + tables.q_lower), 0.0)
+                half = np.where(np.isfinite(span), 0.5 * span, 1.0)
+                q = mid + half * rng.uniform(-1.05, 1.05, n)  # some past the ends
+                v = rng.normal(0.0, 2.0, n)
+                got = tables.viable_bounds(q, v, T)
+                want = viable_acceleration_bounds(q, v, tables.q_lower, tables.q_upper, tables.v_max, tables.a_brake,
+                                                  tables.a_box, T)
+                for g, w in zip(got, want):
+                    assert np.array_equal(g, w), (g, w)
+    assert np.isinf(lim_inf.viable_bounds(np.zeros(n), np.zeros(n), 1e-3)[1][1])
 
 
 def test_space_arm7_step_target_keeps_the_wrist_inside_and_the_base_still():
