@@ -41,7 +41,7 @@ def hard_constraints(ctx: TickContext, contacts: list[Contact], torque_limits: b
         if contacts:
             Eu = np.empty((lim.n_unactuated, nx))
             Eu[:, :nv] = dyn.M[u]
-            Eu[:, nv:] = -contact_jacobian_transpose(ctx, contacts)[u]
+            np.negative(contact_jacobian_transpose(ctx, contacts)[u], out=Eu[:, nv:])
         else:  # x is dv alone
             Eu = dyn.M[u].copy() if isinstance(u, slice) else dyn.M[u]
         E_rows.append(Eu)
@@ -124,7 +124,7 @@ def torque_limit_bounds(ctx: TickContext, contacts: list[Contact]) -> Bounds:
     C = np.empty((lim.torque_dofs.size, ctx.layout.nx))
     C[:, :nv] = dyn.M[rows]
     if contacts:
-        C[:, nv:] = -contact_jacobian_transpose(ctx, contacts)[rows]
+        np.negative(contact_jacobian_transpose(ctx, contacts)[rows], out=C[:, nv:])
     else:
         C[:, nv:] = 0.0
     h = dyn.h[rows]

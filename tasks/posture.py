@@ -37,6 +37,7 @@ class Posture(Task):
         self._qk = system.joint_position_index(self.idx)  # where these joints' positions are in q (None: not all scalar)
         self._vk = index_or_slice(tuple(int(i) for i in self.idx)) if self.idx.size else self.idx
         self._system = system
+        self._sel_rows: dict[int, np.ndarray] = {}
 
     def rows(self, ctx: TickContext) -> TaskRows:
         if self._qk is not None and ctx.system is self._system:
@@ -44,8 +45,11 @@ class Posture(Task):
         else:
             q = ctx.system.joint_positions(ctx.state.q)[self.idx]
         qr, vr, ar = sample_reference(self.name, self._ref, ctx.t, self.idx.size)
-        return TaskRows(selection_rows(self.idx, ctx.layout.nx), ar + self.kp * (qr - q) + self.kd * (vr - ctx.state.v[self._vk]),
-                        unit_rows=True)
+        nx = ctx.layout.nx
+        A = self._sel_rows.get(nx)
+        if A is None:  # selection_rows' kept matrix, looked up once per size of x
+            A = self._sel_rows[nx] = selection_rows(self.idx, nx)
+        return TaskRows(A, ar + self.kp * (qr - q) + self.kd * (vr - ctx.state.v[self._vk]), unit_rows=True)
 
 
 class JointAcceleration(Task):
