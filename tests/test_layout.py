@@ -107,7 +107,7 @@ def _sims_lines() -> dict[str, int]:
 
 
 def test_no_scenario_module_is_over_400_lines():
-    # issue 9: a scenario is a thin configuration; no file of sims/ over 400 lines (measured: balance.py 354)
+    # issue 9: a scenario is a thin configuration; no file of sims/ over 400 lines (measured: balance.py 368)
     big = {n: k for n, k in _sims_lines().items() if k > 400}
     assert not big, f"sims/ files over 400 lines: {big}"
 

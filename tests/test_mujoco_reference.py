@@ -401,7 +401,9 @@ def test_cleaning_reference_tells_a_wrong_gain_apart():
     bad = {"K_N": _free_base_variant(setup, null_damping=1.01 * S.NULL_DAMPING),
            "kp": _free_base_variant(setup, hand=dict(kp=1.01 * S.KP_HAND)),
            "kd": _free_base_variant(setup, hand=dict(kd=1.01 * S.KD_HAND)),
-           "kd_foot": _free_base_variant(setup, kd_foot=1.01 * S.KD_FOOT)}
+           "kd_foot": _free_base_variant(setup, kd_foot=1.01 * S.KD_FOOT),
+           "kd_normal": _free_base_variant(setup, hand=dict(kd_normal=1.01 * good.law.hand.kd_normal)),
+           "kd_turn": _free_base_variant(setup, hand=dict(kd_turn=1.01 * good.law.hand.kd_turn))}
     f_n = _free_base_variant(setup, force=_Scaled(good.law.force, 1.01))
     gaps = _gaps(setup, good, {**bad, "f_n": f_n})
     assert all(gaps[k] > 1e3 * AGREE for k in bad), gaps
@@ -419,9 +421,11 @@ def test_cleaning_balance_reference_checks_the_cop_row():
     setup = S.build("qp", balance=True)
     good = setup.certificates[0]
     bad_kp = _free_base_variant(setup, balance=dataclasses.replace(good.law.balance, kp=1.01 * S.KP_COM))
+    bad_kd = _free_base_variant(setup, balance=dataclasses.replace(good.law.balance, kd=1.01 * S.KD_COM))
+    f_n = _free_base_variant(setup, force=_Scaled(good.law.force, 1.01))
     damped = _free_base_variant(setup, balance=None, null_damping=S.NULL_DAMPING)
-    gaps = _gaps(setup, good, {"kp": bad_kp, "damped": damped})
-    assert gaps["kp"] > 1e3 * AGREE and gaps["damped"] > 1e-2, gaps
+    gaps = _gaps(setup, good, {"kp": bad_kp, "kd": bad_kd, "f_n": f_n, "damped": damped})
+    assert min(gaps["kp"], gaps["kd"], gaps["f_n"]) > 1e3 * AGREE and gaps["damped"] > 1e-2, gaps
 
 
 def test_free_base_coupling_inertia_matches_pinocchio():

@@ -134,7 +134,8 @@ def _dies_at_one(x: int) -> int:
     import os
     import time
 
-    if x == 1:
+    if x == 1:  # after the others are done (0, 2, 3 take 0.6 s on the other worker)
+        time.sleep(1.5)
         os._exit(3)
     time.sleep(0.2)
     return x * x
@@ -149,7 +150,7 @@ def test_a_worker_that_dies_is_a_failed_call_not_a_crashed_sweep():
     with Executor(2) as ex:
         res = ex.map(_dies_at_one, [0, 1, 2, 3], lost=lambda x, why: ("lost", x, why))
         assert res[1][:2] == ("lost", 1) and "worker process died" in res[1][2]
-        assert all(r == x * x or r[:2] == ("lost", x) for x, r in zip([0, 2, 3], [res[0], res[2], res[3]]))
+        assert (res[0], res[2], res[3]) == (0, 4, 9)  # finished before the pool broke: kept
         assert ex.map(_dies_at_one, [2, 3], lost=lambda x, why: ("lost", x)) == [4, 9]  # a fresh pool
 
 

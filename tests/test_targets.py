@@ -385,14 +385,14 @@ def test_qp_equals_the_closed_form_over_the_full_run(full, name):
 
 # ---- every target of jobs/claims.py, decided as the report decides it --------------------------------------
 # The tests above state each target's physics; this one makes sure none is left out: every Target of every Claim
-# is evaluated by jobs/claims.py's own ``evaluate`` (what report.html marks met/missed) on the full-length runs.
-# Talos's targets are decided in tests/test_sims_talos.py (its bisection runs there, marked slow): running
-# talos-balance's full run here too would double the suite's longest runs.
+# is evaluated by jobs/claims.py's own ``evaluate`` (what report.html marks met/missed) on the full-length runs
+# (Talos's too: its push bisections cost ~1.5 min here).
 from rnsqp.jobs.claims import CLAIMS, evaluate  # noqa: E402
 
-TALOS_ELSEWHERE = ("talos-balance", "talos-standing")
 KNOWN_MISSES = {  # (scenario, metric, controller) -> the measured miss; strict xfail: a fix shows up as XPASS
-    ("balance-frontal-liftleg", "max_push_survived_N", "qp"): "measured 0.81x none (see the balance test above)",
+    ("balance-frontal-liftleg", "max_push_survived_N", "qp"):
+        "measured 0.81x none's largest survived push (8.25 / 10.125 N; 0.79x its smallest fallen, 10.5 N): see the "
+        "balance test above",
     ("space-attitude", "base_attitude_final_deg", "closed-form"):
         "measured 0.367 deg at 4 s: the closed form (Eq. 18) ignores joint limits, drives j3 past its lower limit "
         "(968 ticks reported violated) and MuJoCo's limit force, which the law does not know, leaves the attitude "
@@ -403,8 +403,6 @@ KNOWN_MISSES = {  # (scenario, metric, controller) -> the measured miss; strict 
 def _claimed_targets():
     out = []
     for name, claim in CLAIMS.items():
-        if name in TALOS_ELSEWHERE:
-            continue
         for t in claim.targets:
             miss = KNOWN_MISSES.get((name, t.metric, t.controller))
             marks = [pytest.mark.xfail(strict=True, reason=miss)] if miss else []
@@ -412,10 +410,12 @@ def _claimed_targets():
     return out
 
 
-def test_every_claim_is_decided_here_or_in_the_talos_tests():
-    """The claims table's scenarios are this module's (ALL) or Talos's: a new claim cannot go unasserted."""
-    assert set(CLAIMS) <= set(ALL) | set(TALOS_ELSEWHERE)
-    assert all(k[0] in CLAIMS for k in KNOWN_MISSES)
+def test_every_known_miss_names_one_claimed_target():
+    """Each strict xfail above applies to exactly one target of the claims table (a renamed metric or controller
+    would otherwise leave a stale entry that marks nothing)."""
+    for name, metric, controller in KNOWN_MISSES:
+        hits = [t for t in CLAIMS[name].targets if (t.metric, t.controller) == (metric, controller)]
+        assert len(hits) == 1, (name, metric, controller)
 
 
 @pytest.mark.parametrize("name,target", _claimed_targets())

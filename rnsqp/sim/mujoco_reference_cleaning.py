@@ -4,8 +4,8 @@
 :class:`rnsqp.laws.endlink.Eq37Law` (B free) defines, from MuJoCo's own quantities only (after the loop's
 ``mj_forward``): ``mj_fullM``, the bias ``h = qfrc_bias - qfrc_passive`` (Coriolis, gravity, the U-joint's
 dampers), ``mj_jacSite`` / ``mj_jacBody`` / ``mj_jacSubtreeCom`` and ``mj_jacDot`` (the drifts), the sites'
-positions and the bodies' orientations. No Pinocchio, no :mod:`rnsqp.rns`, :mod:`rnsqp.endlink` or
-:mod:`rnsqp.laws`, no task rows.
+positions and the bodies' orientations. No Pinocchio dynamics (only the bridge's coordinate conversion), no
+:mod:`rnsqp.rns`, :mod:`rnsqp.endlink` or :mod:`rnsqp.laws`, no task rows.
 
 **What the law's acceleration is.** Eq. 37, ``ddθ = M_Am^+ (F_A - M_A dV_A + A_T_B^T F_B - C_A - G_A) +
 P_Am ddθ_a``, with the bracket equal to ``M_Am ddθ`` by the upper rows of Eq. 33 — B's six unactuated

@@ -1,8 +1,8 @@
 """The independent certificate for Eq. 30 (S4, humanoid upper body on a flexible base) from MuJoCo's matrices.
 
 :class:`MujocoCompensation` computes, at each controller tick, the acceleration that
-:class:`rnsqp.laws.compensation.CompensationLaw` defines for a scenario without a balance level, from MuJoCo's
-own quantities only (after the loop's ``mj_forward``):
+:class:`rnsqp.laws.compensation.CompensationLaw` defines, with or without the static balance (:class:`StaticLoad`),
+from MuJoCo's own quantities only (after the loop's ``mj_forward``):
 
 * ``M`` from ``mj_fullM``; the bias ``h = qfrc_bias - qfrc_passive`` (Coriolis, gravity, the base's springs
   and dampers); gravity alone as ``qfrc_bias`` at zero velocity (a scratch ``MjData``), so Eq. 29's ``N`` (the
@@ -30,8 +30,8 @@ drift the bodies' ``mj_jacDot`` at their centres of mass weighted by ``body_mass
 at the reference configuration. The pseudoinverses and
 projectors are this module's own SVDs; the base rows are then completed with MuJoCo's unactuated base rows
 ``M_bb dV_b = -h_b - M_b,rest qacc_rest`` (they equal Eq. 29's prediction when Eq. 30 holds exactly, so the
-plan's base rows are checked against MuJoCo's equations of motion). No Pinocchio, no :mod:`rnsqp.rns`, no
-:mod:`rnsqp.laws`, no task rows.
+plan's base rows are checked against MuJoCo's equations of motion). No Pinocchio dynamics (only the bridge's
+coordinate conversion), no :mod:`rnsqp.rns`, no :mod:`rnsqp.laws`, no task rows.
 
 Shared with the QP (the scenario's reference parameters, not computed quantities): the hand site and its path
 ``sample(t) -> (p, v, a)`` [m, m/s, m/s²], the hand gains ``kp`` [1/s²], ``kd`` [1/s], the damping gain ``G_c``
@@ -80,9 +80,11 @@ class StaticLoad:
     kd: float
 
     @classmethod
-    def of(cls, task: Any) -> "StaticLoad":
-        """The parameters of a StaticBalance-like task, nothing of its rows or its (Pinocchio) target."""
-        return cls(tuple(task.base_joints), np.asarray(task.reference_q, dtype=float), float(task.kp), float(task.kd))
+    def of(cls, task: Any, system) -> "StaticLoad":
+        """The parameters of a StaticBalance-like task, nothing of its rows or its (Pinocchio) target; its
+        ``reference_q`` None means the system's home keyframe, as for the task."""
+        q = system.keyframe().q if task.reference_q is None else task.reference_q
+        return cls(tuple(task.base_joints), np.asarray(q, dtype=float), float(task.kp), float(task.kd))
 
 
 class MujocoCompensation:
@@ -156,7 +158,7 @@ class MujocoCompensation:
         the balance's (:meth:`StaticLoad.of`)."""
         return cls(system, partition, hand.frame, hand.target, hand.kp, hand.kd, G, JointPD.of(task_posture),
                    JointPD.of(comp_posture), None if hold is None else JointPD.of(hold),
-                   None if balance is None else StaticLoad.of(balance))
+                   None if balance is None else StaticLoad.of(balance, system))
 
     def _balance_rows(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """(J_xy, w): the static balance's rows over qacc (2 x nv, base columns zero) and right-hand side."""
