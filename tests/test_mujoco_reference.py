@@ -109,6 +109,12 @@ def _run(name: str, controller: str, duration: float):
     return SCENARIOS[name].run(controller, duration=duration, progress=False)
 
 
+def _in_link_axes(d, link: int, M_world: np.ndarray) -> np.ndarray:
+    """A 6-row coupling inertia in world axes (linear rows first, then angular) expressed in body ``link``'s axes."""
+    R = d.xmat[link].reshape(3, 3)
+    return np.vstack([R.T @ M_world[:3], R.T @ M_world[3:]])
+
+
 def _gaps(setup, good: ReferenceCertificate, others: dict[str, ReferenceCertificate], duration: float = 1.0):
     """Simulate ``setup`` (qp) with its own certificate ``good`` and ``others`` (references with a wrong input)
     beside it on the same run; assert ``good`` agrees and return each other's gap ``{name: max relative}``."""
@@ -235,9 +241,7 @@ def test_endlink_coupling_inertia_matches_pinocchio():
         M_mj = ref.coupling_inertia(d)
         st = system.state_from_mujoco(d)
         M_pin = model.dynamics(st.q, st.v).M_Am
-        R = d.xmat[link].reshape(3, 3)
-        rotated = np.vstack([R.T @ M_mj[:3], R.T @ M_mj[3:]])
-        assert np.max(np.abs(rotated - M_pin)) <= 1e-12 * np.max(np.abs(M_pin))
+        assert np.max(np.abs(_in_link_axes(d, link, M_mj) - M_pin)) <= 1e-12 * np.max(np.abs(M_pin))
         s, k = _kernel(M_mj)
         assert np.sum(s > 1e-9 * s[0]) == 3 and abs(abs(k[0]) - 1.0) <= 1e-12  # rank 3, kernel e_a1
 
@@ -453,9 +457,7 @@ def test_free_base_coupling_inertia_matches_pinocchio():
         M_mj = ref.coupling_inertia(d, M)
         st = system.state_from_mujoco(d)
         M_pin = model.dynamics(st.q, st.v).M_Am
-        R = d.xmat[link].reshape(3, 3)
-        rotated = np.vstack([R.T @ M_mj[:3], R.T @ M_mj[3:]])
-        assert np.max(np.abs(rotated - M_pin)) <= 1e-13 * np.max(np.abs(M_pin))
+        assert np.max(np.abs(_in_link_axes(d, link, M_mj) - M_pin)) <= 1e-13 * np.max(np.abs(M_pin))
         s, k = _kernel(M_mj)
         assert np.sum(s > 1e-9 * s[0]) == 6 and np.linalg.norm(M_mj @ k) <= 1e-12 * s[0]
 
