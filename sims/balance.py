@@ -27,7 +27,7 @@ from rnsqp.sim.disturbance import SitePush
 from rnsqp.sim.loop import settled_state as settled, simulate
 from rnsqp.sim.metrics import finite_or_none
 from rnsqp.sim.mujoco_reference import ReferenceCertificate
-from rnsqp.sim.mujoco_reference_contact import MujocoFootBalance
+from rnsqp.sim.mujoco_reference_contact import MujocoFootBalance, MujocoLiftedSoleBalance
 from rnsqp.sim.record import Run
 from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System
@@ -63,7 +63,7 @@ SS_MIN_S = 0.2  # s in single support before a touch-down counts
 LIFT_HEIGHT = 0.006  # m, left sole lifted this much (no knee, no left ankle: lifting it rolls the pelvis)
 LIFT_S = 0.25  # s, duration of a lift or a lowering (smoothstep)
 LOWER_TO = -0.005  # m: lowered 5 mm into the floor (the touch-down is sure)
-LIFT_ROWS = (2,)  # the left sole's height only (with its roll too, the trunk rolls ~20 deg: measured)
+LIFT_ROWS, LIFT_KP, LIFT_KD = (2,), 100.0, 20.0  # the left sole's height only (with its roll the trunk rolls ~20 deg)
 SS_POSTURE_KP, SS_POSTURE_KD = 200.0, 28.0  # single support: a stiffer trunk (kp = 50 yields to the push: measured)
 SHIFT_S = 0.8  # s: after a switch the CoM's rest place moves over the new support in this time (smoothstep)
 SWITCH_SHIFT = 0.025  # m: lift off once the measured CoP of both soles has moved this far towards the push
@@ -143,7 +143,7 @@ class _LiftedSole(EndLinkMotion):
     """Left sole height above its home height (``lift``, m): row z of EndLinkMotion."""
 
     def __init__(self, home_pose, lift: SmoothstepMove):
-        super().__init__("l_sole_center", target=home_pose, kp=100.0, kd=20.0, rows=LIFT_ROWS, name="left_sole")
+        super().__init__("l_sole_center", target=home_pose, kp=LIFT_KP, kd=LIFT_KD, rows=LIFT_ROWS, name="left_sole")
         self.home_z = float(home_pose.translation[2])
         self.lift = lift
 
@@ -264,10 +264,11 @@ def build_push(plant: Plant, controller: str, push_N: float, abort: bool = False
     parts = make_controller(plant, controller, system, abort_deg=TILT_LIMIT_DEG if abort else None)
     push = SitePush(system, plant.push_body, plant.push_site, push_profile(push_N, plant.push_dir))
     mon = BoxSoleMonitor(system, plant, push, parts, CONTACT_MIN_N, COP_FILTER_S)
-    # the independent certificate (Eq. 41 + M_fm^+ F_ref from MuJoCo's matrices) where the law is Eq41Balance;
-    # not in a bisection's trials, whose outcome does not read it
-    certificates = [] if parts.balance is None or plant.liftleg or abort else [ReferenceCertificate(MujocoFootBalance(
-        system, system.partition("foot-moment"), parts.balance.imposed_at, POSTURE_KP, POSTURE_KD))]
+    # the MuJoCo certificate (lift-leg: single support only, double support has no closed form); not in a bisection
+    p, F = system.partition("foot-moment"), None if parts.balance is None else parts.balance.imposed_at
+    certificates = [] if F is None or abort else [ReferenceCertificate(MujocoLiftedSoleBalance(
+        system, p, F, SS_POSTURE_KP, SS_POSTURE_KD, plant.soles[1].site, parts.switch.lift.value, LIFT_KP, LIFT_KD),
+        phases=("single",)) if plant.liftleg else ReferenceCertificate(MujocoFootBalance(system, p, F, POSTURE_KP, POSTURE_KD))]
     return Setup(system, parts.ctrl, settled_state(plant), [push], mon, context=mon,
                  signals=("tau", "residual", "timing"), certificates=certificates)
 

@@ -16,6 +16,9 @@ Physical facts checked:
   MuJoCo's M, bias, site Jacobian and its rate; MuJoCo's summed M_Am equals Pinocchio's end-link M_Am.
 * S6 (planar balance): the plans' joint rows are Eq. 41 + M_fm^+ F_ref from MuJoCo's M and its central
   difference, F_ref being the tick's input.
+* S6 lift-leg (balance-frontal-liftleg): the single-support plans are the cascade F_ref / lifted-sole height /
+  posture from MuJoCo's M, its central difference, the sole site's Jacobian and its rate; the double-support
+  ticks (a QP without closed form) are counted apart, as not compared.
 * S4 (upper body on a flexible base): the plans are Eq. 30 with the task arm's hand law (and upper-body-torso's
   static balance inside ker M_bc) from MuJoCo's M, bias, the hand site's Jacobian and its rate, the CoM's.
 * S7 (cleaning, Eq. 37 for a free B): both controllers' plans, all 13 rows, are the acceleration that Eq. 37 with
@@ -35,6 +38,12 @@ difference (step 1e-5 of joint motion: truncation and round-off each ~1e-11; mea
 4x4 system has cond 1.7e4-2.2e4 on both paths (round-off ~5e-12), and the law's own least-squares solve for
 (α, F_B) is worse conditioned (measured 1e-11 for qp, 7e-11 for closed-form): 1e-8 is 100x above. S6: M_fm is
 one row (its pseudoinverse exact to eps), dM_fm/dt a central difference as above (measured 4e-13 .. 1.4e-12).
+S6 lift-leg, single support (measured over the 403 ticks of the first second): the reference's level-1 and
+level-2 rows are single rows (pseudoinverses exact to eps), the stacked 4 x 4 system of its three levels (rows
+normalised) has cond 4.1-5.0, the sole row loses <= 2.6x of its norm inside ker M_fm, the plan's M has cond
+1.08e5 (cond * eps ~ 2.4e-11), dM/dt's central difference changes by 3e-9 relative from step 1e-5 to 1e-4 (the
+h^2 truncation: ~3e-11 at 1e-5): the bound is ~1e-10, 1e-8 is 100x above (measured 6.1e-13 qp, 6.9e-13
+closed-form); a 1 % wrong gain shows at 4e-3.
 S4: cond M <= 1.1e5 (the plan's solve), the reference's own M_bb 1.02, J_r <= 3.6, M_bc <= 3.2, the balance rows
 over the RNS input <= 16 (measured over 3 s runs): cond * eps <= 2.4e-11, 1e-8 is 400x above (measured 2.3e-13 ..
 6.7e-13); a 1 % wrong gain shows at ~1e-4. S7: the reference's equilibrated 19 x 19 system has cond <= 135, M_Am
@@ -281,6 +290,45 @@ def test_balance_reference_tells_a_wrong_input_apart():
     bad_F = ReferenceCertificate(MujocoFootBalance(setup.system, p, lambda t: 1.01 * balance.imposed_at(t),
                                                    B.POSTURE_KP, B.POSTURE_KD))
     gaps = _gaps(setup, good, {"kp": bad_kp, "F_ref": bad_F})
+    assert min(gaps.values()) > 1e3 * AGREE, gaps
+
+
+# ---- single support with the lifted sole (S6 balance-frontal-liftleg) ------------------------------------------
+@pytest.mark.parametrize("controller,duration", [
+    ("closed-form", 1.0), ("qp", 1.0), pytest.param("qp", 4.8, marks=pytest.mark.slow)])  # 4.8 s: the full run
+def test_liftleg_single_support_equals_the_mujoco_cascade(controller, duration):
+    """balance-frontal-liftleg's single-support plans are the cascade ``F_ref / sole height / posture`` from
+    MuJoCo's M, its central difference and the left sole site's Jacobian and rate, on every single-support tick of
+    the run (single support from 0.597 s; |ddθ| reaches 13 rad/s² in the first second, 46 over the full 4.8 s). Double support is a QP in both modes
+    (PhaseQP, no closed form): its ticks are counted as not compared, and they are exactly the ticks before the
+    switch hook's first switch (the phase is read from each Command). Tolerance: module doc (S6 lift-leg)."""
+    m = _run("balance-frontal-liftleg", controller, duration).metrics
+    assert m["phase_switches"][0][1] == "single"
+    double = round(m["phase_switches"][0][0] / 1e-3)  # the ticks at t < the switch's time (1 kHz, from t = 0)
+    assert m[f"{METRIC}_not_compared_ticks"] == double, (m[f"{METRIC}_not_compared_ticks"], m["phase_switches"])
+    assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] + double == m["ticks"] == round(duration * 1e3)
+    assert m[f"{METRIC}_ticks"] > 300 and m["mujoco_closed_form_ddq_norm_max"] > 1.0
+    assert m[f"{METRIC}_max"] <= AGREE
+
+
+def test_liftleg_reference_tells_a_wrong_gain_apart():
+    """Not vacuous: the single-support reference with the posture's kp, the sole row's kp or the imposed moment
+    1 % off disagrees with the plan far beyond the tolerance (measured 7.6e-3, 4.3e-3, 7.0e-3 over 403 ticks):
+    each level of the cascade is seen."""
+    from rnsqp.sim.mujoco_reference_contact import MujocoLiftedSoleBalance
+    from rnsqp.sims import balance as B
+
+    setup = B.build_push(B.LIFTLEG, "qp", B.LIFTLEG.nominal_push_N)
+    good = setup.certificates[0]
+    law = good.law
+
+    def variant(kp=1.0, sole_kp=1.0, F=1.0):
+        return ReferenceCertificate(MujocoLiftedSoleBalance(
+            setup.system, setup.system.partition("foot-moment"), lambda t: F * law.imposed(t), kp * law.kp, law.kd,
+            "l_sole_center", law.lift, sole_kp * law.sole_kp, law.sole_kd), phases=("single",))
+
+    gaps = _gaps(setup, good, {"kp": variant(kp=1.01), "sole_kp": variant(sole_kp=1.01), "F_ref": variant(F=1.01)})
+    assert good.metrics()[f"{METRIC}_ticks"] > 300
     assert min(gaps.values()) > 1e3 * AGREE, gaps
 
 

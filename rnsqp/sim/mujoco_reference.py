@@ -283,12 +283,17 @@ class ReferenceCertificate:
     * ``METRIC + "_abs_max"`` [rad/s² | m/s²] (non-binding numerator), ``mujoco_closed_form_ddq_norm_max``
       (the denominator), ``METRIC + "_ticks"`` / ``_binding_ticks`` (ticks compared).
 
+    ``phases``: for a controller with phases, the names of those whose ticks the law covers (read from each
+    tick's ``command.phase``, the phase the plan was made in); the other ticks are not compared and are counted
+    in ``METRIC + "_not_compared_ticks"`` (a key only then). None (default): every tick.
+
     NaN in a compared tick propagates (a diverged run never reads as agreement). Under ``--model-error`` the
     controller plans with another model than MuJoCo's, so the metrics then measure that error, not the law.
     """
 
-    def __init__(self, law: Any):
+    def __init__(self, law: Any, phases: tuple[str, ...] | None = None):
         self.law = law
+        self.phases = None if phases is None else tuple(phases)
         self.reset()
 
     def reset(self) -> None:
@@ -296,10 +301,14 @@ class ReferenceCertificate:
         self.gap = {False: None, True: None}
         self.count = {False: 0, True: 0}
         self.norm_max = 0.0
+        self.not_compared = 0
 
     def on_tick(self, t: float, state: Any, command: Any, data: mujoco.MjData) -> None:
         plan = getattr(command, "ddq", None)
         if plan is None:
+            return
+        if self.phases is not None and getattr(command, "phase", None) not in self.phases:
+            self.not_compared += 1  # a phase the law does not cover (e.g. a QP-only phase without closed form)
             return
         ref, plan = self.law.ddq(data), np.asarray(plan, dtype=float)
         dofs = getattr(self.law, "dofs", None)  # a law that decides only some rows (e.g. the joints, not the foot)
@@ -319,9 +328,12 @@ class ReferenceCertificate:
                 return None
             return g / self.norm_max if self.norm_max > 0.0 else (0.0 if g == 0.0 else math.inf)
 
-        return {f"{METRIC}_max": rel(self.gap[False]), f"{METRIC}_binding_max": rel(self.gap[True]),
-                f"{METRIC}_abs_max": self.gap[False], "mujoco_closed_form_ddq_norm_max": self.norm_max,
-                f"{METRIC}_ticks": self.count[False], f"{METRIC}_binding_ticks": self.count[True]}
+        out = {f"{METRIC}_max": rel(self.gap[False]), f"{METRIC}_binding_max": rel(self.gap[True]),
+               f"{METRIC}_abs_max": self.gap[False], "mujoco_closed_form_ddq_norm_max": self.norm_max,
+               f"{METRIC}_ticks": self.count[False], f"{METRIC}_binding_ticks": self.count[True]}
+        if self.phases is not None:
+            out[f"{METRIC}_not_compared_ticks"] = self.not_compared
+        return out
 
 
 class MujocoDampingInjection:

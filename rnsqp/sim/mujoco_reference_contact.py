@@ -22,7 +22,7 @@ import numpy as np
 
 from .mujoco_reference import RANK_RTOL, is_singular, mass_rate
 
-__all__ = ["MujocoEndLinkPoint", "MujocoFootBalance"]
+__all__ = ["MujocoEndLinkPoint", "MujocoFootBalance", "MujocoLiftedSoleBalance"]
 
 
 class MujocoEndLinkPoint:
@@ -191,4 +191,69 @@ class MujocoFootBalance:
         a = self.kp * (self.home - th) - self.kd * dth
         F = np.atleast_1d(np.asarray(self.imposed(float(data.time)), dtype=float))
         out[m] = Ainv @ (F - Md[np.ix_(b, m)] @ dth) + a - Vt[:r].T @ (Vt[:r] @ a)
+        return out
+
+
+class MujocoLiftedSoleBalance(MujocoFootBalance):
+    """Single support with a lifted sole (S6 lift-leg): the cascade ``F_ref / sole height / posture`` from MuJoCo.
+
+    The joint acceleration ``ddθ`` (active joints) the law defines is the one that
+
+    1. imposes the foot moment: ``M_fm ddθ = F_ref - dM_fm/dt dθ`` (Eq. 41 + M_fm^+ F_ref, as
+       :class:`MujocoFootBalance`; ``M_fm`` one row here, exact);
+    2. inside ``ker M_fm``, meets the lifted sole's height row in the least-squares sense:
+       ``J_z ddθ = -kp (z - z_home - lift(t)) - kd J_z v - dJ_z/dt v`` with ``z`` [m] MuJoCo's ``site_xpos`` of
+       ``site`` (world z), ``J_z`` the z row of ``mj_jacSite`` (active columns act: the stance foot does not
+       accelerate; ``J_z v`` and ``dJ_z/dt v`` from ``mj_jacDot`` over the whole velocity, the foot's included),
+       ``z_home`` the site's height at MuJoCo's "home" keyframe, ``lift(t)`` [m] the scenario's lift reference;
+    3. in what is left, ``ker M_fm ∩ ker J_z``, equals the posture's PD ``a`` (gains the single-support ones).
+
+    Solved here with two SVDs (numpy): ``N1`` an orthonormal basis of ker M_fm, ``N2`` of the kernel of
+    ``J_z N1`` inside it; ``ddθ = x1 + N1 (J_z N1)^+ (b_z - J_z x1) + N1 N2 N2^T N1^T a`` with
+    ``x1 = M_fm^+ (F_ref - dM_fm/dt dθ)``. Gains: ``kp``, ``kd`` [1/s², 1/s] the posture's; ``sole_kp``,
+    ``sole_kd`` [1/s², 1/s] the sole row's. Only the active joints are compared (``dofs``).
+    """
+
+    def __init__(self, system, partition, imposed: Callable[[float], float], kp: float, kd: float, site: str,
+                 lift: Callable[[float], float], sole_kp: float, sole_kd: float, home: np.ndarray | None = None):
+        super().__init__(system, partition, imposed, kp, kd, home)
+        self.site = self.model.site(site).id  # KeyError names a missing site
+        self.site_body = int(self.model.site_bodyid[self.site])
+        self.lift, self.sole_kp, self.sole_kd = lift, sole_kp, sole_kd
+        d = mujoco.MjData(self.model)
+        d.qpos[:] = self.model.key("home").qpos
+        mujoco.mj_kinematics(self.model, d)
+        self.z_home = float(d.site_xpos[self.site][2])
+        self.name += f", lifted site {site!r}"
+
+    def ddq(self, data: mujoco.MjData) -> np.ndarray:
+        """The law's acceleration (nv): the active joints' [rad/s²], NaN elsewhere (not compared)."""
+        m_, nv, t = self.model, self.nv, float(data.time)
+        M = np.zeros((nv, nv))
+        mujoco.mj_fullM(m_, data, M)
+        Md = mass_rate(m_, data, self._scratch)
+        b, m = self.b, self.dofs
+        out = np.full(nv, np.nan)
+        U, S, Vt = np.linalg.svd(M[np.ix_(b, m)])  # full: Vt's last rows span ker M_fm
+        r = len(b)
+        if is_singular(self.name, S, r):
+            return out
+        dth = data.qvel[m]
+        F = np.atleast_1d(np.asarray(self.imposed(t), dtype=float))
+        x1 = (Vt[:r].T / S[:r]) @ (U[:, :r].T @ (F - Md[np.ix_(b, m)] @ dth))
+        N1 = Vt[r:].T
+        J, Jd = np.zeros((3, nv)), np.zeros((3, nv))
+        mujoco.mj_jacSite(m_, data, J, None, self.site)
+        mujoco.mj_jacDot(m_, data, Jd, None, data.site_xpos[self.site].copy(), self.site_body)
+        z = float(data.site_xpos[self.site][2])
+        bz = -self.sole_kp * (z - self.z_home - float(self.lift(t))) - self.sole_kd * (J[2] @ data.qvel) - Jd[2] @ data.qvel
+        B = J[2, m][None, :] @ N1
+        U2, S2, Vt2 = np.linalg.svd(B)
+        if is_singular(self.name + " (sole row in ker M_fm)", S2, 1):
+            return out
+        N2 = Vt2[1:].T
+        th = data.qpos[self._qadr] - self.model.qpos0[self._qadr]
+        a = self.kp * (self.home - th) - self.kd * dth
+        x2 = x1 + N1 @ ((Vt2[:1].T / S2[:1]) @ (U2[:, :1].T @ np.array([bz - J[2, m] @ x1])))
+        out[m] = x2 + N1 @ (N2 @ (N2.T @ (N1.T @ a)))
         return out
