@@ -32,7 +32,7 @@ Laws (active joints of the partition: ``theta``; ``n`` the unit kernel vector of
   moving equilibrium E, centering PD ``a_c``; tasks/centered_damping.py) and a joint PD ``a`` as the lower
   level; here ``dM/dt`` is a central difference of ``mj_fullM`` along the tick's velocity (:func:`mass_rate`; M
   depends on the base coordinates too, so the free-floating identity above does not apply);
-* the laws with contacts, Eq. 37 on a surface (S5) and Eq. 41 on the floor (S6):
+* the laws with contacts, Eq. 37 on a surface (S5) and Eq. 41 on the floor (S6, with lift-leg's single support):
   :mod:`rnsqp.sim.mujoco_reference_contact`.
 * Eq. 30, the compensating subsystem on a flexible base (S4) with the task arm's hand law and the optional
   static balance: :mod:`rnsqp.sim.mujoco_reference_upper`.

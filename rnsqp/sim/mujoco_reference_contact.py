@@ -9,7 +9,9 @@ Pinocchio, no :mod:`rnsqp.rns` or :mod:`rnsqp.endlink`, no task rows), compared 
   from MuJoCo's bodies;
 * :class:`MujocoFootBalance` — Eq. 41 with the imposed foot moment on a planar stance foot (S6),
   ``ddtheta = M_fm^+ (F_ref - dM_fm/dt dtheta) + P_fm a`` with the posture's PD ``a`` (joint rows only: the
-  foot's motion is the floor contact's).
+  foot's motion is the floor contact's);
+* :class:`MujocoLiftedSoleBalance` — the lift-leg single support (S6): the same foot moment, the lifted sole's
+  height row inside ker M_fm, the posture in what is left (its phase only: ``ReferenceCertificate(phases=...)``).
 """
 
 from __future__ import annotations
