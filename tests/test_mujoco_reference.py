@@ -314,7 +314,8 @@ def test_liftleg_single_support_equals_the_mujoco_cascade(controller, duration):
 def test_liftleg_reference_tells_a_wrong_gain_apart():
     """Not vacuous: the single-support reference with the posture's kp, the sole row's kp or the imposed moment
     1 % off disagrees with the plan far beyond the tolerance (measured 7.6e-3, 4.3e-3, 7.0e-3 over 403 ticks):
-    each level of the cascade is seen."""
+    each level of the cascade is seen. And the phase matters: compared on every tick, double support's included
+    (the two-sole QP, not this law), the same reference is O(1) away (measured 1.32)."""
     from rnsqp.sim.mujoco_reference_contact import MujocoLiftedSoleBalance
     from rnsqp.sims import balance as B
 
@@ -322,12 +323,13 @@ def test_liftleg_reference_tells_a_wrong_gain_apart():
     good = setup.certificates[0]
     law = good.law
 
-    def variant(kp=1.0, sole_kp=1.0, F=1.0):
+    def variant(kp=1.0, sole_kp=1.0, F=1.0, phases=("single",)):
         return ReferenceCertificate(MujocoLiftedSoleBalance(
             setup.system, setup.system.partition("foot-moment"), lambda t: F * law.imposed(t), kp * law.kp, law.kd,
-            "l_sole_center", law.lift, sole_kp * law.sole_kp, law.sole_kd), phases=("single",))
+            "l_sole_center", law.lift, sole_kp * law.sole_kp, law.sole_kd), phases=phases)
 
-    gaps = _gaps(setup, good, {"kp": variant(kp=1.01), "sole_kp": variant(sole_kp=1.01), "F_ref": variant(F=1.01)})
+    gaps = _gaps(setup, good, {"kp": variant(kp=1.01), "sole_kp": variant(sole_kp=1.01), "F_ref": variant(F=1.01),
+                               "every phase": variant(phases=None)})
     assert good.metrics()[f"{METRIC}_ticks"] > 300
     assert min(gaps.values()) > 1e3 * AGREE, gaps
 
