@@ -63,7 +63,7 @@ SS_MIN_S = 0.2  # s in single support before a touch-down counts
 LIFT_HEIGHT = 0.006  # m, left sole lifted this much (no knee, no left ankle: lifting it rolls the pelvis)
 LIFT_S = 0.25  # s, duration of a lift or a lowering (smoothstep)
 LOWER_TO = -0.005  # m: lowered 5 mm into the floor (the touch-down is sure)
-LIFT_ROWS, LIFT_KP, LIFT_KD = (2,), 100.0, 20.0  # the left sole's height only (with its roll the trunk rolls ~20 deg)
+LIFT_ROWS, LIFT_KP, LIFT_KD = (2,), 100.0, 20.0  # left sole height only (with its roll too the trunk rolls ~20 deg: measured)
 SS_POSTURE_KP, SS_POSTURE_KD = 200.0, 28.0  # single support: a stiffer trunk (kp = 50 yields to the push: measured)
 SHIFT_S = 0.8  # s: after a switch the CoM's rest place moves over the new support in this time (smoothstep)
 SWITCH_SHIFT = 0.025  # m: lift off once the measured CoP of both soles has moved this far towards the push
