@@ -75,6 +75,13 @@ def is_singular(what: str, s: np.ndarray, rank: int) -> bool:
 FD_STEP = 1e-5  # joint motion of each side of mass_rate's difference: truncation ~1e-10, round-off ~eps/1e-5 ~ 2e-11
 
 
+def full_mass(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """MuJoCo's joint-space inertia ``M`` (nv x nv, dense, from ``mj_fullM``) at ``data``'s positions."""
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    return M
+
+
 def mass_rate(model: mujoco.MjModel, data: mujoco.MjData, scratch: mujoco.MjData) -> np.ndarray:
     """dM/dt along ``data.qvel`` from MuJoCo: ``(M(q + h v) - M(q - h v)) / 2h``, ``h |v|_inf = FD_STEP``
     (``mj_fullM`` at both sides; ``scratch`` is overwritten). MuJoCo's dof coordinates; units of M per second
@@ -89,9 +96,7 @@ def mass_rate(model: mujoco.MjModel, data: mujoco.MjData, scratch: mujoco.MjData
         scratch.qpos[:] = data.qpos
         mujoco.mj_integratePos(model, scratch.qpos, data.qvel, step)
         mujoco.mj_fwdPosition(model, scratch)
-        M = np.zeros((nv, nv))
-        mujoco.mj_fullM(model, scratch, M)
-        out.append(M)
+        out.append(full_mass(model, scratch))
     return (out[0] - out[1]) / (2.0 * h)
 
 
@@ -378,8 +383,7 @@ class MujocoDampingInjection:
 
     def qacc(self, data: mujoco.MjData) -> np.ndarray:
         """The law's acceleration at ``data``'s state (nv; MuJoCo's and Pinocchio's coincide here)."""
-        M = np.zeros((self.nv, self.nv))
-        mujoco.mj_fullM(self.model, data, M)
+        M = full_mass(self.model, data)
         Md = mass_rate(self.model, data, self._scratch)
         b, m = self.b, self.m
         th, dth = data.qpos[self._qadr] - self.model.qpos0[self._qadr], data.qvel[m]

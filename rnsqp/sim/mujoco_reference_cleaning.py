@@ -54,7 +54,7 @@ from typing import Any, Sequence
 import mujoco
 import numpy as np
 
-from .mujoco_reference import RANK_RTOL, ReferenceCertificate, is_singular
+from .mujoco_reference import RANK_RTOL, ReferenceCertificate, full_mass, is_singular
 
 __all__ = ["HandRows", "CopRow", "MujocoEndLinkFreeBase", "free_base_certificates"]
 
@@ -184,8 +184,7 @@ class MujocoEndLinkFreeBase:
     def qacc(self, data: mujoco.MjData) -> np.ndarray:
         """The law's acceleration at ``data``'s state, MuJoCo coordinates (nv) [m/s² | rad/s²]."""
         m, nv, t, hd, qv = self.model, self.nv, float(data.time), self.hand, data.qvel
-        M = np.zeros((nv, nv))
-        mujoco.mj_fullM(m, data, M)
+        M = full_mass(m, data)
         h = data.qfrc_bias - data.qfrc_passive
         k = self.kernel(data, M)
         if k is None:

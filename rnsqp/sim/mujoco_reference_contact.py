@@ -22,7 +22,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from .mujoco_reference import RANK_RTOL, is_singular, mass_rate
+from .mujoco_reference import RANK_RTOL, full_mass, is_singular, mass_rate
 
 __all__ = ["MujocoEndLinkPoint", "MujocoFootBalance", "MujocoLiftedSoleBalance"]
 
@@ -110,8 +110,7 @@ class MujocoEndLinkPoint:
     def ddq(self, data: mujoco.MjData) -> np.ndarray:
         """The law's joint acceleration at ``data``'s state [rad/s²] (MuJoCo's coordinates = Pinocchio's here)."""
         m, nv, t = self.model, self.nv, float(data.time)
-        M = np.zeros((nv, nv))
-        mujoco.mj_fullM(m, data, M)
+        M = full_mass(m, data)
         h = data.qfrc_bias - data.qfrc_passive
         J, Jd = np.zeros((3, nv)), np.zeros((3, nv))
         mujoco.mj_jacSite(m, data, J, None, self.site)
@@ -176,23 +175,32 @@ class MujocoFootBalance:
     def reset(self) -> None:  # stateless (F_ref's feedback keeps its own state)
         pass
 
-    def ddq(self, data: mujoco.MjData) -> np.ndarray:
-        """The law's acceleration (nv): the active joints' [rad/s²], NaN elsewhere (not compared)."""
-        M = np.zeros((self.nv, self.nv))
-        mujoco.mj_fullM(self.model, data, M)
+    def _foot_moment(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """``(x1, Vt, a)``: ``x1 = M_fm^+ (F_ref - dM_fm/dt dθ)`` [rad/s²], ``Vt`` the right singular vectors of
+        ``M_fm`` (all of them: its first ``len(b)`` rows span the row space, the rest ker M_fm) and the posture's
+        PD ``a`` [rad/s²]; None (with a warning) where M_fm drops rank."""
+        M = full_mass(self.model, data)
         Md = mass_rate(self.model, data, self._scratch)
         b, m = self.b, self.dofs
-        A, dth = M[np.ix_(b, m)], data.qvel[m]
-        U, S, Vt = np.linalg.svd(A, full_matrices=False)
+        U, S, Vt = np.linalg.svd(M[np.ix_(b, m)])
         r = len(b)
-        out = np.full(self.nv, np.nan)
         if is_singular(self.name, S, r):
-            return out
-        Ainv = (Vt[:r].T / S[:r]) @ U[:, :r].T
-        th = data.qpos[self._qadr] - self.model.qpos0[self._qadr]
-        a = self.kp * (self.home - th) - self.kd * dth
+            return None
+        dth = data.qvel[m]
         F = np.atleast_1d(np.asarray(self.imposed(float(data.time)), dtype=float))
-        out[m] = Ainv @ (F - Md[np.ix_(b, m)] @ dth) + a - Vt[:r].T @ (Vt[:r] @ a)
+        x1 = (Vt[:r].T / S[:r]) @ (U[:, :r].T @ (F - Md[np.ix_(b, m)] @ dth))
+        th = data.qpos[self._qadr] - self.model.qpos0[self._qadr]
+        return x1, Vt, self.kp * (self.home - th) - self.kd * dth
+
+    def ddq(self, data: mujoco.MjData) -> np.ndarray:
+        """The law's acceleration (nv): the active joints' [rad/s²], NaN elsewhere (not compared)."""
+        out = np.full(self.nv, np.nan)
+        level = self._foot_moment(data)
+        if level is None:
+            return out
+        x1, Vt, a = level
+        r = len(self.b)
+        out[self.dofs] = x1 + a - Vt[:r].T @ (Vt[:r] @ a)
         return out
 
 
@@ -230,20 +238,13 @@ class MujocoLiftedSoleBalance(MujocoFootBalance):
 
     def ddq(self, data: mujoco.MjData) -> np.ndarray:
         """The law's acceleration (nv): the active joints' [rad/s²], NaN elsewhere (not compared)."""
-        m_, nv, t = self.model, self.nv, float(data.time)
-        M = np.zeros((nv, nv))
-        mujoco.mj_fullM(m_, data, M)
-        Md = mass_rate(m_, data, self._scratch)
-        b, m = self.b, self.dofs
+        m_, nv, t, m = self.model, self.nv, float(data.time), self.dofs
         out = np.full(nv, np.nan)
-        U, S, Vt = np.linalg.svd(M[np.ix_(b, m)])  # full: Vt's last rows span ker M_fm
-        r = len(b)
-        if is_singular(self.name, S, r):
+        level = self._foot_moment(data)
+        if level is None:
             return out
-        dth = data.qvel[m]
-        F = np.atleast_1d(np.asarray(self.imposed(t), dtype=float))
-        x1 = (Vt[:r].T / S[:r]) @ (U[:, :r].T @ (F - Md[np.ix_(b, m)] @ dth))
-        N1 = Vt[r:].T
+        x1, Vt, a = level
+        N1 = Vt[len(self.b):].T  # ker M_fm
         J, Jd = np.zeros((3, nv)), np.zeros((3, nv))
         mujoco.mj_jacSite(m_, data, J, None, self.site)
         mujoco.mj_jacDot(m_, data, Jd, None, data.site_xpos[self.site].copy(), self.site_body)
@@ -254,8 +255,6 @@ class MujocoLiftedSoleBalance(MujocoFootBalance):
         if is_singular(self.name + " (sole row in ker M_fm)", S2, 1):
             return out
         N2 = Vt2[1:].T
-        th = data.qpos[self._qadr] - self.model.qpos0[self._qadr]
-        a = self.kp * (self.home - th) - self.kd * dth
         x2 = x1 + N1 @ ((Vt2[:1].T / S2[:1]) @ (U2[:, :1].T @ np.array([bz - J[2, m] @ x1])))
         out[m] = x2 + N1 @ (N2 @ (N2.T @ (N1.T @ a)))
         return out

@@ -47,7 +47,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from .mujoco_reference import ReferenceCertificate, is_singular
+from .mujoco_reference import ReferenceCertificate, full_mass, is_singular
 
 _ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 
@@ -196,8 +196,7 @@ class MujocoCompensation:
         """The law's acceleration at ``data``'s state (nv) [rad/s²]; NaN at a rank drop of J_r or M_bc."""
         m, nv, b = self.model, self.nv, self.b
         h_i, r, c = self.idx["h"], self.idx["r"], self.idx["c"]
-        M = np.zeros((nv, nv))
-        mujoco.mj_fullM(m, data, M)
+        M = full_mass(m, data)
         bias = data.qfrc_bias - data.qfrc_passive
         d = self._scratch  # gravity alone: the bias at zero velocity
         d.qpos[:] = data.qpos
