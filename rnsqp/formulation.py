@@ -164,7 +164,8 @@ def joint_limit_bounds(ctx: TickContext, horizon: float | None = None) -> Bounds
 LIMIT_MARGIN = 1e-4  # rad or m kept from each range end: MuJoCo's limit force acts from the end on, not before
 
 
-def _upper_bound(D: np.ndarray, v: np.ndarray, a_b: np.ndarray, v_max: np.ndarray, T: float) -> np.ndarray:
+def _upper_bound(D: np.ndarray, v: np.ndarray, a_b: np.ndarray, v_max: np.ndarray, T: float,
+                 per_period: tuple | None = None) -> np.ndarray:
     """Largest a with ``max(v + aT, 0)² <= 2 a_b (D - vT - aT²/2)``, D the distance to the (upper) end.
 
     Viable state (disc >= 0): the quadratic's upper root. A state past the end (D < 0) is pulled back at
@@ -172,13 +173,16 @@ def _upper_bound(D: np.ndarray, v: np.ndarray, a_b: np.ndarray, v_max: np.ndarra
     be stopped (only after a disturbance or a start outside the viable set) could only be kept inside by
     stopping within one tick (measured: 1e4 rad/s² asked of Talos's ankles): it brakes at a_b, the most
     the bound counts on, and MuJoCo's limit may then act (the probe reports it).
+
+    ``per_period``: :func:`period_constants` of ``(a_b, T)``, when kept from an earlier call (the same bits).
     """
-    disc = a_b * (a_b * T * T + 8.0 * D - 4.0 * v * T)
-    root = (-2.0 * v - a_b * T + np.sqrt(np.maximum(disc, 0.0))) / (2.0 * T)
+    abTT, abT, neg_ab, twoT = period_constants(a_b, T) if per_period is None else per_period
+    disc = a_b * (abTT + 8.0 * D - 4.0 * v * T)
+    root = (-2.0 * v - abT + np.sqrt(np.maximum(disc, 0.0))) / twoT
     # too fast to be stopped at a_b (a contact or a disturbance pushed it there): brake at a_b. Stopping
     # within one tick instead asked Talos's rocking ankles for 3e3-1e4 rad/s² (measured), which made the
     # hard rows infeasible and the fallback's least squares threw the robot over
-    out = np.where(disc >= 0.0, root, -a_b)
+    out = np.where(disc >= 0.0, root, neg_ab)
     past = D < 0.0
     if past.any():
         # past the end (by the margin, normally: MuJoCo's integrator is not the held-acceleration model):
@@ -186,6 +190,11 @@ def _upper_bound(D: np.ndarray, v: np.ndarray, a_b: np.ndarray, v_max: np.ndarra
         Dp, vp, abp = D[past], v[past], a_b[past]
         out[past] = np.maximum((-np.minimum(np.sqrt(-2.0 * abp * Dp), v_max[past]) - vp) / T, -abp)
     return out
+
+
+def period_constants(a_b: np.ndarray, T: float) -> tuple:
+    """The products of constants :func:`_upper_bound` uses, ``(a_b T², a_b T, -a_b, 2 T)``, for one period T."""
+    return a_b * T * T, a_b * T, -a_b, 2.0 * T
 
 
 def viable_acceleration_bounds(q: np.ndarray, v: np.ndarray, q_lower: np.ndarray, q_upper: np.ndarray,
@@ -200,14 +209,21 @@ def viable_acceleration_bounds(q: np.ndarray, v: np.ndarray, q_lower: np.ndarray
     return _viable(q, v, ends, np.isfinite(ends), np.tile(a_brake, 2), np.tile(v_max, 2), v_max, a_brake, a_box, T)
 
 
-def _viable(q, v, ends, finite_ends, ab2, vmax2, v_max, a_brake, a_box, T, rate_limited: bool = True):
+def _viable(q, v, ends, finite_ends, ab2, vmax2, v_max, a_brake, a_box, T, rate_limited: bool = True,
+            per_period: tuple | None = None):
     """The bounds, with the lower range end as the upper end's mirror image (q -> -q): one vectorised call.
 
     ``rate_limited=False`` says no joint has a finite velocity or acceleration limit (the rows below are
-    then infinite and are skipped)."""
+    then infinite and are skipped); ``per_period``: as :func:`_upper_bound`'s."""
     n = q.size
+    D = np.empty(2 * n)  # the distances to the ends: (q_max - m) - q, and -(q_min + m) - (-q) = ... + q
+    np.subtract(ends[:n], q, out=D[:n])
+    np.add(ends[n:], q, out=D[n:])
+    vv = np.empty(2 * n)
+    vv[:n] = v
+    np.negative(v, out=vv[n:])
     with np.errstate(invalid="ignore"):  # an infinite range end gives an infinite bound, never NaN
-        b = _upper_bound(ends - np.concatenate([q, -q]), np.concatenate([v, -v]), ab2, vmax2, T)
+        b = _upper_bound(D, vv, ab2, vmax2, T, per_period)
     b[~finite_ends] = np.inf
     if not rate_limited:
         return -b[n:], b[:n]
@@ -277,38 +293,13 @@ class LimitTables:
         return A
 
     def viable_bounds(self, q: np.ndarray, v: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
-        """:func:`viable_acceleration_bounds` for these joints, with the constant parts kept: the same
-        arithmetic as :func:`_viable` and :func:`_upper_bound`, operation for operation (so the same bits), with
-        the products of constants computed once per period ``T``."""
+        """:func:`viable_acceleration_bounds` for these joints, with the constant parts kept (the products of
+        constants once per period ``T``: :func:`period_constants`)."""
         c = self._per_period.get(T)
         if c is None:
-            ab = self._ab2
-            c = self._per_period[T] = (ab * T * T, ab * T, -ab, 2.0 * T, bool(self._finite_ends.all()))
-        abTT, abT, neg_ab, twoT, all_finite = c
-        n = q.size
-        ab2 = self._ab2
-        D = np.empty(2 * n)  # the distances to the ends: (q_max - m) - q, and -(q_min + m) - (-q)
-        np.subtract(self._ends[:n], q, out=D[:n])
-        np.add(self._ends[n:], q, out=D[n:])
-        vv = np.empty(2 * n)
-        vv[:n] = v
-        np.negative(v, out=vv[n:])
-        with np.errstate(invalid="ignore"):  # an infinite range end gives an infinite bound, never NaN
-            disc = ab2 * (abTT + 8.0 * D - 4.0 * vv * T)
-            root = (-2.0 * vv - abT + np.sqrt(np.maximum(disc, 0.0))) / twoT
-            b = np.where(disc >= 0.0, root, neg_ab)
-            past = D < 0.0
-            if past.any():  # as _upper_bound
-                Dp, vp, abp = D[past], vv[past], ab2[past]
-                b[past] = np.maximum((-np.minimum(np.sqrt(-2.0 * abp * Dp), self._vmax2[past]) - vp) / T, -abp)
-        if not all_finite:
-            b[~self._finite_ends] = np.inf
-        if not self._rate_limited:
-            return -b[n:], b[:n]
-        v_max, a_brake, a_box = self.v_max, self.a_brake, self.a_box
-        hi = np.minimum(np.maximum((v_max - v) / T, -a_brake), a_box)
-        lo = np.maximum(np.minimum((-v_max - v) / T, a_brake), -a_box)
-        return np.maximum(lo, -b[n:]), np.minimum(hi, b[:n])
+            c = self._per_period[T] = period_constants(self._ab2, T)
+        return _viable(q, v, self._ends, self._finite_ends, self._ab2, self._vmax2, self.v_max, self.a_brake,
+                       self.a_box, T, self._rate_limited, c)
 
 
 def _default_braking(sys_, idx: np.ndarray) -> np.ndarray:

@@ -57,8 +57,8 @@ def test_braking_bound_is_viable_for_a_held_acceleration():
 
 @pytest.mark.parametrize("rate_limits", [False, True])
 def test_limit_tables_bounds_equal_the_reference_function_bit_for_bit(rate_limits):
-    # LimitTables.viable_bounds (the controller's per-tick path, constants kept per period) is a second
-    # implementation of viable_acceleration_bounds: same operations, so the same bits, on states inside the
+    # LimitTables.viable_bounds (the controller's per-tick path, the period's constants kept) runs
+    # viable_acceleration_bounds' arithmetic with those constants cached: the same bits, on states inside the
     # range, past either end and too fast to stop, with and without speed/acceleration limits and with one
     # joint's range made infinite (its bound must be infinite, not NaN)
     system = rnsqp.load("space-arm7")
