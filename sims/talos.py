@@ -10,7 +10,6 @@ measurements (why the joint impedance) and definitions: docs/systems/S6-balance.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import partial
 
@@ -22,7 +21,7 @@ from rnsqp.controller import Controller
 from rnsqp.hooks import JointImpedance
 from rnsqp.laws.balance import LeanTarget, SupportBalance
 from rnsqp.sim.bisection import PushTrials
-from rnsqp.sim.disturbance import Disturbance
+from rnsqp.sim.disturbance import Disturbance, turned_about_vertical
 from rnsqp.sim.loop import settled_state as settled, simulate
 from rnsqp.sim.metrics import finite_or_none
 from rnsqp.sim.probes import contact_friction, flat_sole_rectangle
@@ -172,8 +171,7 @@ def _outcome(push_N: float, run: Run | None, mon: MeshFootMonitor) -> Outcome:
 
 def push_direction(heading_deg: float) -> tuple[float, float, float]:
     """PUSH_DIR turned by ``heading_deg`` [deg] about the vertical (0: on the back, forwards; 90: towards +y)."""
-    h = math.radians(heading_deg)
-    return (PUSH_DIR[0] * math.cos(h) - PUSH_DIR[1] * math.sin(h), PUSH_DIR[0] * math.sin(h) + PUSH_DIR[1] * math.cos(h), 0.0)
+    return turned_about_vertical(PUSH_DIR, heading_deg)
 
 
 def build_push(controller: str, push_N: float, abort: bool = False, heading_deg: float = 0.0) -> Setup:

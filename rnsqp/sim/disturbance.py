@@ -19,7 +19,7 @@ import numpy as np
 from ..system import System
 from ..trajectory import ForcePulse
 
-__all__ = ["Disturbance", "Disturber", "SitePush"]
+__all__ = ["Disturbance", "Disturber", "SitePush", "turned_about_vertical"]
 
 
 @dataclass
@@ -124,3 +124,10 @@ class SitePush(Disturbance):
             return f, np.zeros(3)
         r = self.data.site_xpos[self.sid] - self.data.xipos[self.bid]  # site minus the body's CoM
         return f, np.cross(r, f)
+
+
+def turned_about_vertical(direction, heading_deg: float) -> tuple[float, float, float]:
+    """``direction`` (world axes) turned by ``heading_deg`` [deg] about the world z axis (positive: x towards y)."""
+    h = math.radians(heading_deg)
+    x, y, z = (float(c) for c in direction)
+    return (x * math.cos(h) - y * math.sin(h), x * math.sin(h) + y * math.cos(h), z)
