@@ -196,45 +196,50 @@ _ACTIVE_RTOL = 1e-7  # a limit within this (relative to 1 + |bound|) of its boun
 _KEEP_RTOL = 1e-9  # the exact point must keep every limit to this (relative to 1 + |bound|)
 
 
-def _lstsq_null(A: np.ndarray, b: np.ndarray, want_null: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+def _lstsq_null(A: np.ndarray, b: np.ndarray, want_null: bool = True,
+                floor: float = 0.0) -> tuple[np.ndarray, np.ndarray | None]:
     """Minimum-norm least-squares solution of ``A z = b`` and an orthonormal basis of ker A.
 
     LAPACK directly (numpy's wrappers cost more than the factorisations at these sizes, measured): a QR
     factorisation when A has full rank; a QR with column pivoting when it does not and its diagonal shows a
     clear rank gap (kept entries above _QR_RTOL, dropped ones below _GAP_RTOL of the largest: an SVD would
     decide the same), which costs a sixth of the SVD on Talos's rank-deficient level; an SVD with a relative
-    rank threshold otherwise. ``want_null=False``: the basis is not needed (the last level), None instead."""
+    rank threshold otherwise. ``want_null=False``: the basis is not needed (the last level), None instead.
+    ``floor``: an absolute threshold besides the relative ones — a diagonal entry or singular value at or below
+    it counts as zero. A level projected into what the levels above it leave can lose all of its rank: its
+    product with the kernel basis is then round-off, which relative tests alone would take as full rank."""
     r, n = A.shape
     if 0 < r <= n:  # wide: A^T = Q R, A z = b solved exactly, ker A = the last n - r columns of Q
         qr, tau, _, info = _lapack.dgeqrf(A.T)
-        if info == 0 and _well_ranked(qr):
+        if info == 0 and _well_ranked(qr, floor):
             return _wide_solve(qr, tau, b, r, n, want_null)
     elif r > n > 0:  # tall: A = Q R, least squares, ker A = {0}
         qr, tau, _, info = _lapack.dgeqrf(A)
-        if info == 0 and _well_ranked(qr):
+        if info == 0 and _well_ranked(qr, floor):
             Q, _, _ = _lapack.dorgqr(qr[:, :n], tau)
             z, _ = _lapack.dtrtrs(qr[:n], Q.T.dot(b), lower=0)
             return z, np.zeros((n, 0))
     if not (r and n):
         return np.zeros(n), (np.eye(n) if want_null else None)
-    out = _pivoted(A, b, want_null)
+    out = _pivoted(A, b, want_null, floor)
     if out is not None:
         return out
     U, s, Vt, info = _lapack.dgesdd(A)  # numpy's svd wrapper costs more than the factorisation here
     if info != 0:
         U, s, Vt = np.linalg.svd(A, full_matrices=True)
-    rank = int(np.count_nonzero(s > _RANK_RTOL * s[0])) if s.size and s[0] > 0 else 0
+    rank = int(np.count_nonzero(s > max(_RANK_RTOL * s[0], floor))) if s.size and s[0] > 0 else 0
     z = Vt[:rank].T @ ((U[:, :rank].T @ b) / s[:rank])
     return z, (Vt[rank:].T if want_null else None)
 
 
-def _well_ranked(qr: np.ndarray) -> bool:
-    """R's diagonal (in a QR factorisation's output) has no entry at or below _QR_RTOL of its largest, and no
-    NaN. As Python floats: at most a few dozen entries, where two numpy reductions cost more than the list."""
+def _well_ranked(qr: np.ndarray, floor: float = 0.0) -> bool:
+    """R's diagonal (in a QR factorisation's output) has no entry at or below _QR_RTOL of its largest or at or
+    below ``floor``, and no NaN. As Python floats: at most a few dozen entries, where two numpy reductions cost
+    more than the list."""
     d = np.abs(qr.diagonal()).tolist()
     if not math.isfinite(sum(d)):  # NaN or inf: what d.min() > tol * d.max() rejected
         return False
-    return min(d) > _QR_RTOL * max(d)
+    return min(d) > max(_QR_RTOL * max(d), floor)
 
 
 def _wide_solve(qr: np.ndarray, tau: np.ndarray, b: np.ndarray, r: int, n: int, want_null: bool):
@@ -249,7 +254,7 @@ def _wide_solve(qr: np.ndarray, tau: np.ndarray, b: np.ndarray, r: int, n: int, 
     return Q[:, :r].dot(y), Q[:, r:]
 
 
-def _pivoted(A: np.ndarray, b: np.ndarray, want_null: bool):
+def _pivoted(A: np.ndarray, b: np.ndarray, want_null: bool, floor: float = 0.0):
     """Rank-deficient A by a QR with column pivoting, ``A P = Q [R1; 0]``, when its diagonal has a clear gap:
     then A z = b in least squares is ``R1 P^T z = (Q^T b)[:rank]``, full row rank, solved as the wide case
     (same minimum-norm solution and kernel). None when the gap is not clear (the caller's SVD decides)."""
@@ -258,8 +263,11 @@ def _pivoted(A: np.ndarray, b: np.ndarray, want_null: bool):
     d = np.abs(qr.diagonal())
     if info != 0 or not d[0] > 0:
         return None
-    rank = int(np.count_nonzero(d > _QR_RTOL * d[0]))
-    if np.any(d[:rank] <= _QR_RTOL * d[0]) or (rank < d.size and d[rank:].max() > _GAP_RTOL * d[0]):
+    keep = max(_QR_RTOL * d[0], floor)
+    rank = int(np.count_nonzero(d > keep))
+    if not rank:  # every entry at or below the floor: A is round-off, nothing of it is left
+        return np.zeros(n), (np.eye(n) if want_null else None)
+    if np.any(d[:rank] <= keep) or (rank < d.size and d[rank:].max() > max(_GAP_RTOL * d[0], floor)):
         return None
     qtb, _, info2 = _lapack.dormqr("L", "T", qr[:, : tau.size], tau, b.reshape(-1, 1), max(1, 64 * n))
     if info2 != 0:
@@ -369,6 +377,12 @@ def _keeps_limits(x: np.ndarray, hard: HardConstraints, levels: list[Level], sca
     return True
 
 
+def _floor(A: np.ndarray) -> float:
+    """The absolute rank floor of a level's rows ``A`` once projected (:func:`_lstsq_null`): _RANK_RTOL of A's
+    largest entry, so a direction the levels above took away (left as round-off, ~eps |A|) is not kept."""
+    return _RANK_RTOL * float(np.abs(A).max())
+
+
 _Stage = tuple[np.ndarray, np.ndarray]  # (x_e, N): a particular solution and an orthonormal basis of what is left
 
 
@@ -392,7 +406,7 @@ def _exact(x: np.ndarray, hard: HardConstraints, levels: list[Level], at_hi: np.
     act = None if at_hi is None else at_hi | at_lo
     if act is not None and act.any() and N.shape[1]:
         Ca = hard.C[act]
-        z, K = _lstsq_null(Ca.dot(N), np.where(at_hi, hard.u, hard.l)[act] - Ca.dot(xe))
+        z, K = _lstsq_null(Ca.dot(N), np.where(at_hi, hard.u, hard.l)[act] - Ca.dot(xe), floor=_floor(Ca))
         xe, N = xe + N.dot(z), N.dot(K)
     stages = []
     for level in levels:
@@ -417,7 +431,7 @@ def _exact(x: np.ndarray, hard: HardConstraints, levels: list[Level], at_hi: np.
         if not N.shape[1]:
             break
         last = k == len(stages) - 1  # no lower level: its kernel is not needed
-        z, K = _lstsq_null(A.dot(N), b - A.dot(xe), want_null=not last)
+        z, K = _lstsq_null(A.dot(N), b - A.dot(xe), want_null=not last, floor=_floor(A))
         xe = xe + N.dot(z)
         if not last:
             N = N.dot(K)

@@ -27,7 +27,7 @@ from rnsqp.sim.disturbance import SitePush
 from rnsqp.sim.loop import settled_state as settled, simulate
 from rnsqp.sim.metrics import finite_or_none
 from rnsqp.sim.mujoco_reference import ReferenceCertificate
-from rnsqp.sim.mujoco_reference_contact import MujocoFootBalance, MujocoLiftedSoleBalance
+from rnsqp.sim.mujoco_reference_contact import MujocoDoubleSupportBalance, MujocoFootBalance, MujocoLiftedSoleBalance
 from rnsqp.sim.record import Run
 from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System
@@ -264,11 +264,12 @@ def build_push(plant: Plant, controller: str, push_N: float, abort: bool = False
     parts = make_controller(plant, controller, system, abort_deg=TILT_LIMIT_DEG if abort else None)
     push = SitePush(system, plant.push_body, plant.push_site, push_profile(push_N, plant.push_dir))
     mon = BoxSoleMonitor(system, plant, push, parts, CONTACT_MIN_N, COP_FILTER_S)
-    # the MuJoCo certificate (lift-leg: single support only, double support has no closed form); not in a bisection
+    # the MuJoCo certificate (lift-leg: each phase its cascade, the phase read from the Command); not in a bisection
     p, F = system.partition("foot-moment"), None if parts.balance is None else parts.balance.imposed_at
-    certificates = [] if F is None or abort else [ReferenceCertificate(MujocoLiftedSoleBalance(
+    certificates = [] if F is None or abort else [ReferenceCertificate({"single": MujocoLiftedSoleBalance(
         system, p, F, SS_POSTURE_KP, SS_POSTURE_KD, plant.soles[1].site, parts.switch.lift.value, LIFT_KP, LIFT_KD),
-        phases=("single",)) if plant.liftleg else ReferenceCertificate(MujocoFootBalance(system, p, F, POSTURE_KP, POSTURE_KD))]
+        "double": MujocoDoubleSupportBalance(system, p, F, POSTURE_KP, POSTURE_KD, [s.site for s in plant.soles], KD_DS)})
+        if plant.liftleg else ReferenceCertificate(MujocoFootBalance(system, p, F, POSTURE_KP, POSTURE_KD))]
     return Setup(system, parts.ctrl, settled_state(plant), [push], mon, context=mon,
                  signals=("tau", "residual", "timing"), certificates=certificates)
 

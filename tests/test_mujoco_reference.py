@@ -18,7 +18,7 @@ Physical facts checked:
   difference, F_ref being the tick's input.
 * S6 lift-leg (balance-frontal-liftleg): the single-support plans are the cascade F_ref / lifted-sole height /
   posture from MuJoCo's M, its central difference, the sole site's Jacobian and its rate; the double-support
-  ticks (a QP without closed form) are counted apart, as not compared.
+  plans the cascade both soles held / F_ref / posture, from the two sole sites' Jacobians and rates.
 * S4 (upper body on a flexible base): the plans are Eq. 30 with the task arm's hand law (and upper-body-torso's
   static balance inside ker M_bc) from MuJoCo's M, bias, the hand site's Jacobian and its rate, the CoM's.
 * S7 (cleaning, Eq. 37 for a free B): both controllers' plans, all 13 rows, are the acceleration that Eq. 37 with
@@ -43,7 +43,10 @@ level-2 rows are single rows (pseudoinverses exact to eps), the stacked 4 x 4 sy
 normalised) has cond 4.1-5.0, the sole row loses <= 2.6x of its norm inside ker M_fm, the plan's M has cond
 1.08e5 (cond * eps ~ 2.4e-11), dM/dt's central difference changes by 3e-9 relative from step 1e-5 to 1e-4 (the
 h^2 truncation: ~3e-11 at 1e-5): the bound is ~1e-10, 1e-8 is 100x above (measured 6.1e-13 qp, 6.9e-13
-closed-form); a 1 % wrong gain shows at 4e-3.
+closed-form); a 1 % wrong gain shows at 4e-3. Double support (the 597 ticks before the switch): the two soles' 6 rows
+and the foot-moment row decide all 7 coordinates, a square system of cond 62.6-62.7 (rows normalised), with the same
+M and central difference: 1e-8 is far above (measured 3.0e-13 relative, 3.8e-12 m/s² | rad/s² absolute, over the
+whole 1 s and 2 s runs 5.8e-13); a 1 % wrong F_ref or contact kd shows at 9.9e-3 and 1.8e-4.
 S4: cond M <= 1.1e5 (the plan's solve), the reference's own M_bb 1.02, J_r <= 3.6, M_bc <= 3.2, the balance rows
 over the RNS input <= 16 (measured over 3 s runs): cond * eps <= 2.4e-11, 1e-8 is 400x above (measured 2.3e-13 ..
 6.7e-13); a 1 % wrong gain shows at ~1e-4. S7: the reference's equilibrated 19 x 19 system has cond <= 135, M_Am
@@ -293,44 +296,55 @@ def test_balance_reference_tells_a_wrong_input_apart():
     assert min(gaps.values()) > 1e3 * AGREE, gaps
 
 
-# ---- single support with the lifted sole (S6 balance-frontal-liftleg) ------------------------------------------
+# ---- lift-leg's two phases (S6 balance-frontal-liftleg) ---------------------------------------------------------
 @pytest.mark.parametrize("controller,duration", [
     ("closed-form", 1.0), ("qp", 1.0), pytest.param("qp", 4.8, marks=pytest.mark.slow)])  # 4.8 s: the full run
-def test_liftleg_single_support_equals_the_mujoco_cascade(controller, duration):
-    """balance-frontal-liftleg's single-support plans are the cascade ``F_ref / sole height / posture`` from
-    MuJoCo's M, its central difference and the left sole site's Jacobian and rate, on every single-support tick of
-    the run (single support from 0.597 s; |ddθ| reaches 13 rad/s² in the first second, 46 over the full 4.8 s). Double support is a QP in both modes
-    (PhaseQP, no closed form): its ticks are counted as not compared, and they are exactly the ticks before the
-    switch hook's first switch (the phase is read from each Command). Tolerance: module doc (S6 lift-leg)."""
+def test_liftleg_plans_equal_the_mujoco_cascade_of_their_phase(controller, duration):
+    """balance-frontal-liftleg's plans are, on every tick, the MuJoCo cascade of the phase they were made in (read
+    from each Command): in double support (t < 0.597 s) both soles held / F_ref / posture from MuJoCo's sole
+    Jacobians and rates, M and its central difference; in single support F_ref / lifted-sole height / posture
+    (|ddθ| reaches 13 rad/s² in the first second, 46 over the full 4.8 s). Both phases occur in the run and no tick
+    is left out. Tolerance: module doc (S6 lift-leg)."""
     m = _run("balance-frontal-liftleg", controller, duration).metrics
-    assert m["phase_switches"][0][1] == "single"
-    double = round(m["phase_switches"][0][0] / 1e-3)  # the ticks at t < the switch's time (1 kHz, from t = 0)
-    assert m[f"{METRIC}_not_compared_ticks"] == double, (m[f"{METRIC}_not_compared_ticks"], m["phase_switches"])
-    assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] + double == m["ticks"] == round(duration * 1e3)
-    assert m[f"{METRIC}_ticks"] > 300 and m["mujoco_closed_form_ddq_norm_max"] > 1.0
+    assert m["phase_switches"][0][1] == "single" and m["phase_switches"][0][0] > 0.1  # double support first
+    assert m[f"{METRIC}_not_compared_ticks"] == 0
+    assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] == m["ticks"] == round(duration * 1e3)
+    assert m[f"{METRIC}_ticks"] > 900 and m["mujoco_closed_form_ddq_norm_max"] > 1.0
     assert m[f"{METRIC}_max"] <= AGREE
 
 
 def test_liftleg_reference_tells_a_wrong_gain_apart():
-    """Not vacuous: the single-support reference with the posture's kp, the sole row's kp or the imposed moment
-    1 % off disagrees with the plan far beyond the tolerance (measured 7.6e-3, 4.3e-3, 7.0e-3 over 403 ticks):
-    each level of the cascade is seen. And the phase matters: compared on every tick, double support's included
-    (the two-sole QP, not this law), the same reference is O(1) away (measured 1.32)."""
-    from rnsqp.sim.mujoco_reference_contact import MujocoLiftedSoleBalance
+    """Not vacuous: with the posture's kp, the sole row's kp or the imposed moment 1 % off, the single-support
+    reference disagrees with the plan far beyond the tolerance (measured 7.6e-3, 4.3e-3, 7.0e-3 over 403 ticks);
+    with the imposed moment or the soles' drift damping kd 1 % off, so does the double-support one (9.9e-3,
+    1.8e-4 over 597 ticks); each level of
+    both cascades is seen. The phase matters: the single-support law compared on every tick, double support's
+    included, is O(1) away (measured 1.32). And a physical fact of double support: the two soles (3 rows each in
+    the frontal plane) and the foot moment (1 row) decide all 7 coordinates, so the posture level has no motion
+    left and its gain cannot change the plan (1 % off reads 4.4e-13, round-off, as the plan itself)."""
+    from rnsqp.sim.mujoco_reference_contact import MujocoDoubleSupportBalance, MujocoLiftedSoleBalance
     from rnsqp.sims import balance as B
 
     setup = B.build_push(B.LIFTLEG, "qp", B.LIFTLEG.nominal_push_N)
     good = setup.certificates[0]
-    law = good.law
+    law, ds = good.laws["single"], good.laws["double"]
+    p = setup.system.partition("foot-moment")
 
-    def variant(kp=1.0, sole_kp=1.0, F=1.0, phases=("single",)):
+    def single(kp=1.0, sole_kp=1.0, F=1.0, phases=("single",)):
         return ReferenceCertificate(MujocoLiftedSoleBalance(
-            setup.system, setup.system.partition("foot-moment"), lambda t: F * law.imposed(t), kp * law.kp, law.kd,
+            setup.system, p, lambda t: F * law.imposed(t), kp * law.kp, law.kd,
             "l_sole_center", law.lift, sole_kp * law.sole_kp, law.sole_kd), phases=phases)
 
-    gaps = _gaps(setup, good, {"kp": variant(kp=1.01), "sole_kp": variant(sole_kp=1.01), "F_ref": variant(F=1.01),
-                               "every phase": variant(phases=None)})
-    assert good.metrics()[f"{METRIC}_ticks"] > 300
+    def double(kp=1.0, F=1.0, kd=1.0):
+        return ReferenceCertificate(MujocoDoubleSupportBalance(
+            setup.system, p, lambda t: F * ds.imposed(t), kp * ds.kp, ds.kd, ["sole_center", "l_sole_center"],
+            kd * ds.contact_kd), phases=("double",))
+
+    gaps = _gaps(setup, good, {"kp": single(kp=1.01), "sole_kp": single(sole_kp=1.01), "F_ref": single(F=1.01),
+                               "every phase": single(phases=None), "double F_ref": double(F=1.01),
+                               "double kd": double(kd=1.01), "double posture kp": double(kp=1.01)})
+    assert good.metrics()[f"{METRIC}_ticks"] > 900
+    assert gaps.pop("double posture kp") <= AGREE, gaps
     assert min(gaps.values()) > 1e3 * AGREE, gaps
 
 

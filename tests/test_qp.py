@@ -348,3 +348,24 @@ def test_one_binding_limit_is_solved_exactly_without_a_qp(rng):
     assert any(b.startswith(f"torque:{s.actuator_names[k]}") for b in cmd.binding) and abs(cmd.tau[k]) <= lim * (1 + 1e-9)
     assert cmd.residuals["reactionless"] < 1e-8 * (1 + np.abs(cmd.ddq).max())  # level 1 still met exactly
     assert _rel(cmd.ddq, ref.ddq) < 1e-8
+
+
+def test_a_level_the_levels_above_decide_changes_nothing():
+    # Strict priority: when the levels above leave a lower level's rows nothing to act on, that level cannot
+    # move the answer. Built so that its projection is round-off, not exact zeros: level 1 fixes two of the
+    # three coordinates along a random rotation R (rows R[:2]); level 2 asks R[0] x = 5, which level 1 already
+    # decides (R[0] x = 1), so R[0] N is ~1e-17, not 0. The answer must be level 1's minimum-norm solution
+    # R[:2]^T [1, 2] (to round-off); a rank test relative to the projected rows alone took the round-off as a
+    # full-rank row and answered |x| ~ 1e17 (the balance lift-leg's double support hit this: its posture level
+    # has no motion left once both soles and the foot moment are met).
+    from rnsqp.hqp import SequentialDAQP
+    from rnsqp.qp import HardConstraints
+    from rnsqp.task import TaskRows
+
+    R = np.linalg.qr(np.random.default_rng(3).normal(size=(3, 3)))[0]
+    hard = HardConstraints(np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), np.zeros(0), np.zeros(0), [])
+    levels = [[("fix", TaskRows(R[:2].copy(), np.array([1.0, 2.0])), 1.0)],
+              [("decided", TaskRows(R[:1].copy(), np.array([5.0])), 1.0)]]
+    assert 0.0 < np.abs(R[:1] @ R[2]).max() < 1e-14  # the projection is round-off, as on a real tick
+    x = SequentialDAQP().solve(hard, levels).x
+    assert np.allclose(x, R[:2].T @ np.array([1.0, 2.0]), rtol=0.0, atol=1e-12), x

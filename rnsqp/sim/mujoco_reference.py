@@ -290,19 +290,27 @@ class ReferenceCertificate:
 
     ``phases``: for a controller with phases, the names of those whose ticks the law covers (read from each
     tick's ``command.phase``, the phase the plan was made in); the other ticks are not compared and are counted
-    in ``METRIC + "_not_compared_ticks"`` (a key only then). None (default): every tick.
+    in ``METRIC + "_not_compared_ticks"`` (a key only then). None (default): every tick. ``law`` may also be a
+    mapping ``{phase: law}``: each tick is compared with its phase's law (``phases`` is then its keys).
 
     NaN in a compared tick propagates (a diverged run never reads as agreement). Under ``--model-error`` the
     controller plans with another model than MuJoCo's, so the metrics then measure that error, not the law.
     """
 
     def __init__(self, law: Any, phases: tuple[str, ...] | None = None):
+        if isinstance(law, dict):
+            if phases is not None and tuple(phases) != tuple(law):
+                raise ValueError(f"ReferenceCertificate: phases {phases} differ from the laws' phases {tuple(law)}")
+            self.laws, phases = dict(law), tuple(law)
+        else:
+            self.laws = {None: law} if phases is None else {ph: law for ph in phases}
         self.law = law
         self.phases = None if phases is None else tuple(phases)
         self.reset()
 
     def reset(self) -> None:
-        self.law.reset()
+        for law in {id(law): law for law in self.laws.values()}.values():
+            law.reset()
         self.gap = {False: None, True: None}
         self.count = {False: 0, True: 0}
         self.norm_max = 0.0
@@ -312,11 +320,12 @@ class ReferenceCertificate:
         plan = getattr(command, "ddq", None)
         if plan is None:
             return
-        if self.phases is not None and getattr(command, "phase", None) not in self.phases:
-            self.not_compared += 1  # a phase the law does not cover (e.g. a QP-only phase without closed form)
+        law = self.laws.get(None if self.phases is None else getattr(command, "phase", None))
+        if law is None:
+            self.not_compared += 1  # a phase no law covers (e.g. a QP-only phase without closed form)
             return
-        ref, plan = self.law.ddq(data), np.asarray(plan, dtype=float)
-        dofs = getattr(self.law, "dofs", None)  # a law that decides only some rows (e.g. the joints, not the foot)
+        ref, plan = law.ddq(data), np.asarray(plan, dtype=float)
+        dofs = getattr(law, "dofs", None)  # a law that decides only some rows (e.g. the joints, not the foot)
         if dofs is not None:
             ref, plan = ref[dofs], plan[dofs]
         gap = float(np.linalg.norm(plan - ref))

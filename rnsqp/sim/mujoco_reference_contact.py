@@ -11,20 +11,22 @@ Pinocchio, no :mod:`rnsqp.rns` or :mod:`rnsqp.endlink`, no task rows), compared 
   ``ddtheta = M_fm^+ (F_ref - dM_fm/dt dtheta) + P_fm a`` with the posture's PD ``a`` (joint rows only: the
   foot's motion is the floor contact's);
 * :class:`MujocoLiftedSoleBalance` — the lift-leg single support (S6): the same foot moment, the lifted sole's
-  height row inside ker M_fm, the posture in what is left (its phase only: ``ReferenceCertificate(phases=...)``).
+  height row inside ker M_fm, the posture in what is left;
+* :class:`MujocoDoubleSupportBalance` — the lift-leg double support (S6): both soles held, the foot moment in
+  what they leave, the posture below (each phase its law: ``ReferenceCertificate({phase: law})``).
 """
 
 from __future__ import annotations
 
 import warnings
-from typing import Callable
+from typing import Callable, Sequence
 
 import mujoco
 import numpy as np
 
 from .mujoco_reference import RANK_RTOL, full_mass, is_singular, mass_rate
 
-__all__ = ["MujocoEndLinkPoint", "MujocoFootBalance", "MujocoLiftedSoleBalance"]
+__all__ = ["MujocoEndLinkPoint", "MujocoFootBalance", "MujocoLiftedSoleBalance", "MujocoDoubleSupportBalance"]
 
 
 class MujocoEndLinkPoint:
@@ -160,7 +162,7 @@ class MujocoFootBalance:
             raise ValueError(f"MuJoCo reference: robot {system.name!r}, partition {partition.name!r}: the foot-balance "
                              "reference needs a base of hinge/slide joints and no eliminated rows")
         self.b = np.array(partition.base, dtype=int)
-        self.dofs = np.array(partition.active, dtype=int)  # what ReferenceCertificate compares
+        self.dofs = self._active = np.array(partition.active, dtype=int)  # dofs: what ReferenceCertificate compares
         self._qadr = self.model.jnt_qposadr[self.model.dof_jntid[self.dofs]]
         if home is None:  # MuJoCo's own "home" keyframe (the posture's target)
             home = self.model.key("home").qpos[self._qadr] - self.model.qpos0[self._qadr]
@@ -179,18 +181,24 @@ class MujocoFootBalance:
         """``(x1, Vt, a)``: ``x1 = M_fm^+ (F_ref - dM_fm/dt dθ)`` [rad/s²], ``Vt`` the right singular vectors of
         ``M_fm`` (all of them: its first ``len(b)`` rows span the row space, the rest ker M_fm) and the posture's
         PD ``a`` [rad/s²]; None (with a warning) where M_fm drops rank."""
-        M = full_mass(self.model, data)
-        Md = mass_rate(self.model, data, self._scratch)
-        b, m = self.b, self.dofs
-        U, S, Vt = np.linalg.svd(M[np.ix_(b, m)])
-        r = len(b)
+        M_fm, rhs, a = self._foot_terms(data)
+        U, S, Vt = np.linalg.svd(M_fm)
+        r = len(self.b)
         if is_singular(self.name, S, r):
             return None
+        x1 = (Vt[:r].T / S[:r]) @ (U[:, :r].T @ rhs)
+        return x1, Vt, a
+
+    def _foot_terms(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(M_fm, F_ref - dM_fm/dt dθ, a)``: the foot-moment rows over the active joints, their right-hand side
+        [N m] and the posture's PD ``a`` [rad/s²] (the active joints: ``self.dofs`` as built here)."""
+        M = full_mass(self.model, data)
+        Md = mass_rate(self.model, data, self._scratch)
+        b, m = self.b, self._active
         dth = data.qvel[m]
         F = np.atleast_1d(np.asarray(self.imposed(float(data.time)), dtype=float))
-        x1 = (Vt[:r].T / S[:r]) @ (U[:, :r].T @ (F - Md[np.ix_(b, m)] @ dth))
         th = data.qpos[self._qadr] - self.model.qpos0[self._qadr]
-        return x1, Vt, self.kp * (self.home - th) - self.kd * dth
+        return M[np.ix_(b, m)], F - Md[np.ix_(b, m)] @ dth, self.kp * (self.home - th) - self.kd * dth
 
     def ddq(self, data: mujoco.MjData) -> np.ndarray:
         """The law's acceleration (nv): the active joints' [rad/s²], NaN elsewhere (not compared)."""
@@ -258,3 +266,73 @@ class MujocoLiftedSoleBalance(MujocoFootBalance):
         x2 = x1 + N1 @ ((Vt2[:1].T / S2[:1]) @ (U2[:, :1].T @ np.array([bz - J[2, m] @ x1])))
         out[m] = x2 + N1 @ (N2 @ (N2.T @ (N1.T @ a)))
         return out
+
+
+class MujocoDoubleSupportBalance(MujocoFootBalance):
+    """Double support on two soles (S6 lift-leg before lift-off): the cascade ``soles held / F_ref / posture``.
+
+    The chain closes through the floor, so Eq. 41 alone has no meaning there; the law (a prioritised QP in both
+    modes) asks for the joint acceleration ``ddq`` (all nv coordinates: the stance foot's too) that
+
+    1. holds both soles (exact): ``J_s ddq = -dJ_s/dt v - kd J_s v`` for each sole site, ``J_s`` its 6 rows
+       ``[mj_jacSite linear; rotational]`` (world axes, at the site), ``dJ_s/dt v`` from ``mj_jacDot``, ``kd``
+       [1/s] the contacts' drift damping; rows that no coordinate moves (the plane's out-of-plane rows, found
+       from MuJoCo's Jacobians at the "home" key) are left out;
+    2. imposes the foot moment in the least-squares sense inside what the soles leave:
+       ``M_fm ddθ = F_ref - dM_fm/dt dθ`` (active columns, as :class:`MujocoFootBalance`);
+    3. meets the posture's PD ``a`` on the active joints in the least-squares sense in what is left.
+
+    The contact forces appear only in the free (base) rows of the equations of motion, which they satisfy for
+    any ``ddq`` (two soles give the base rows more force directions than rows), so they do not move ``ddq`` on a
+    tick where no friction, centre-of-pressure or torque limit binds. Solved by a null-space cascade with numpy's
+    SVD (rank threshold :data:`RANK_RTOL`); where the three levels leave a direction free the law is not unique
+    and the tick's reference is NaN, with a warning. Compared on every coordinate (``dofs``).
+    """
+
+    def __init__(self, system, partition, imposed: Callable[[float], float], kp: float, kd: float,
+                 sites: Sequence[str], contact_kd: float, home: np.ndarray | None = None):
+        super().__init__(system, partition, imposed, kp, kd, home)
+        self.dofs = np.arange(self.nv)
+        self.sites = [self.model.site(s).id for s in sites]  # KeyError names a missing site
+        self.contact_kd = float(contact_kd)
+        d = mujoco.MjData(self.model)
+        d.qpos[:] = self.model.key("home").qpos
+        mujoco.mj_forward(self.model, d)
+        self.live = [np.abs(self._sole(d, s)[0]).max(axis=1) > 1e-12 for s in self.sites]
+        self.name += f", soles {list(sites)}"
+
+    def _sole(self, data: mujoco.MjData, site: int) -> tuple[np.ndarray, np.ndarray]:
+        """(J, dJ/dt v) of a sole site: 6 rows [linear; angular], world axes at the site."""
+        m, nv = self.model, self.nv
+        jp, jr, dp, dr = (np.zeros((3, nv)) for _ in range(4))
+        mujoco.mj_jacSite(m, data, jp, jr, site)
+        mujoco.mj_jacDot(m, data, dp, dr, data.site_xpos[site].copy(), int(m.site_bodyid[site]))
+        return np.vstack([jp, jr]), np.concatenate([dp @ data.qvel, dr @ data.qvel])
+
+    def ddq(self, data: mujoco.MjData) -> np.ndarray:
+        """The law's acceleration (nv) [rad/s², m/s²]; NaN where it is not unique."""
+        nv, m, v = self.nv, self._active, data.qvel
+        rows = []
+        for site, live in zip(self.sites, self.live):
+            J, drift = self._sole(data, site)
+            rows.append((J[live], -drift[live] - self.contact_kd * (J[live] @ v)))
+        M_fm, rhs, a = self._foot_terms(data)
+        A1 = np.zeros((len(self.b), nv))
+        A1[:, m] = M_fm
+        A2 = np.zeros((len(m), nv))
+        A2[np.arange(len(m)), m] = 1.0
+        levels = [(np.vstack([A for A, _ in rows]), np.concatenate([b for _, b in rows])),
+                  (A1, rhs), (A2, a)]
+        x, N = np.zeros(nv), np.eye(nv)  # x: the solution so far, N: an orthonormal basis of what is left
+        for A, b in levels:
+            if N.shape[1] == 0:
+                break
+            U, sv, Wt = np.linalg.svd(A @ N, full_matrices=True)
+            r = int(np.sum(sv > RANK_RTOL * sv[0])) if sv.size and sv[0] > 0.0 else 0
+            x = x + N @ (Wt[:r].T @ ((U[:, :r].T @ (b - A @ x)) / sv[:r]))
+            N = N @ Wt[r:].T
+        if N.shape[1]:
+            warnings.warn(f"MuJoCo reference ({self.name}): soles, foot moment and posture leave {N.shape[1]} "
+                          "direction(s) free: the law is not unique; this tick's reference is NaN", stacklevel=2)
+            return np.full(nv, np.nan)
+        return x
