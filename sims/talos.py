@@ -24,12 +24,12 @@ from rnsqp.sim.bisection import PushTrials
 from rnsqp.sim.disturbance import Disturbance, turned_about_vertical
 from rnsqp.sim.loop import settled_state as settled, simulate
 from rnsqp.sim.metrics import finite_or_none
+from rnsqp.sim.mujoco_reference_talos import support_certificates
 from rnsqp.sim.probes import contact_friction, flat_sole_rectangle
 from rnsqp.sim.record import Run
 from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System
-from rnsqp.tasks import CenterOfMass, EndLinkMotion, PlanarContact, Posture
-from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
+from rnsqp.tasks import CenterOfMass, EndLinkMotion, ImposedForceFeedback, PlanarContact, Posture
 
 from .balance import GIVE_UP_DEG, PUSH_DURATION, PUSH_RAMP, PUSH_T0, SETTLE_S, TILT_LIMIT_DEG, full_duration, push_profile
 from .balance_monitors import MeshFootMonitor
@@ -176,8 +176,8 @@ def push_direction(heading_deg: float) -> tuple[float, float, float]:
 
 def build_push(controller: str, push_N: float, abort: bool = False, heading_deg: float = 0.0) -> Setup:
     """A run with a push of ``push_N`` [N] on the torso from the settled stance, along :func:`push_direction`;
-    ``abort``: raise Fell beyond the tilt limit. ``context``: the :class:`MeshFootMonitor`; ``metrics``: the push's
-    description."""
+    ``abort``: raise Fell beyond the tilt limit (a bisection trial: no certificate). ``context``: the
+    :class:`MeshFootMonitor`; ``metrics``: the push's description; ``certificates``: MuJoCo's reference (qp)."""
     system = load_talos()
     length, width = sole_rectangle(system)
     parts = make_controller(controller, system, (length, width))
@@ -189,6 +189,7 @@ def build_push(controller: str, push_N: float, abort: bool = False, heading_deg:
                  "push_heading_deg": heading_deg, "push_t0_s": PUSH_T0, "push_duration_s": PUSH_DURATION,
                  "push_ramp_s": PUSH_RAMP, "sole_rectangle_m": [length, width]}
     return Setup(system, parts.ctrl, settled_state(), [dist], mon, metrics=described, context=mon,
+                 certificates=[] if abort else support_certificates(parts.ctrl, parts.balance),
                  signals=("tau", "residual", "timing", "sole_tilt_deg", "cop_margin_m"))
 
 
