@@ -148,8 +148,8 @@ class MujocoSupportBalance:
         return J, Jd @ data.qvel
 
     def _stacked(self, d: mujoco.MjData, at_com: bool) -> tuple[np.ndarray, np.ndarray]:
-        """Each body's (J, dJ/dt) at its centre of mass, world axes: two (n_bodies, 6, nv) arrays, linear rows first;
-        ``at_com`` False: dJ/dt only (J zero)."""
+        """Each body's (J, dJ/dt) at its centre of mass, world axes: two (n_bodies, 6, nv) arrays (this object's
+        scratch, overwritten by the next call), linear rows first; ``at_com`` False: only dJ/dt is computed."""
         J, Jd = self._J, self._Jd
         for k, i in enumerate(self.bodies):
             if at_com:
