@@ -14,13 +14,16 @@ Physical facts checked:
   gripper's joint limit binds are counted apart (the limit moves the plan by O(1) there);
 * the reference with a 1 % wrong CoM kp, hand kp, posture kp, contact kd or F_ref is told apart.
 
-Tolerances. The reference's own round-off: the cascade's SVDs of levels of <= 32 rows (the smallest singular
-value of a level relative to the largest >= 0.033, measured over the runs below) on Talos's M (cond ~1e5 in the plan's solve:
-~2e-11 relative); 1e-8 (tests/test_mujoco_reference.py's AGREE) is ~500x above that bound, measured 2.3e-14 ..
-2.8e-14. A modelling difference (a wrong frame of the free joint, a wrong inertia convention, a missed drift term)
-would show at 1e-4 or more, as the 1 % variants do (measured 1.3e-4 .. 6.4e-3). Static checks: the two sums of
-MuJoCo's matrices agree to round-off (measured 4e-16 .. 9e-16, asserted 1e-12); the central difference (joint
-motion 1e-5 each side) carries h² truncation ~1e-10 (measured 1e-10, asserted 1e-8).
+Tolerances. The reference's own round-off: the cascade's SVDs of levels of <= 32 rows, each level's smallest
+singular value (inside the freedom left by the levels above) >= 0.033 of its largest (measured over the runs
+below): cond <= 30 a level, ~30 eps ~ 7e-15 relative each; the plan solves the same rows (Pinocchio's
+coordinates, no solve with M: the EoM rows are free) with its own round-off of that order. Measured 2.4e-14 ..
+2.8e-14. 1e-8 (tests/test_mujoco_reference.py's AGREE) is far above round-off and far below what a modelling
+difference (a wrong frame of the free joint, a wrong inertia convention, a missed drift term) or a 1 % wrong
+gain shows (measured 1.3e-4 .. 6.4e-3). Static checks (three random states): the two sums of MuJoCo's matrices
+agree to round-off (measured 4e-16 .. 7e-16, Pinocchio's M_bm and rate 7e-16 and 8e-16 .. 3e-15; asserted 1e-12);
+the central difference (joint motion 1e-5 each side) carries h² truncation ~1e-10 (measured 4e-11 .. 2e-10,
+asserted 1e-8).
 """
 
 from __future__ import annotations
@@ -154,8 +157,9 @@ def _variant(setup, **change) -> ReferenceCertificate:
 
 def test_talos_reference_tells_a_wrong_gain_apart():
     """Not vacuous: 1 % off in the CoM kp, the hand kp, the posture kp, the soles' kd or F_ref shows far beyond the
-    tolerance over 1 s of talos-balance (measured over 1 s of talos-standing 1.3e-4, 5.5e-3, 2.0e-3, 6.7e-4,
-    2.5e-4; over 2 s of talos-balance 6.3e-4, 6.4e-3, 3.0e-3, 5.7e-4, 3.2e-4)."""
+    tolerance over 1 s of talos-balance (measured 7.5e-4, 5.4e-3, 2.0e-3, 6.7e-4, 2.4e-4; over 1 s of
+    talos-standing 1.3e-4, 5.5e-3, 2.0e-3, 6.7e-4, 2.5e-4; over 2 s of talos-balance 6.3e-4, 6.4e-3, 3.0e-3, 5.7e-4,
+    3.2e-4)."""
     setup = talos.build_push("qp", talos.NOMINAL_PUSH_N)
     good = setup.certificates[0]
     bad = {"com kp": _variant(setup, com=dict(kp=1.01 * talos.COM_KP)),

@@ -10,10 +10,10 @@ The plan of those scenarios is the lexicographic least-squares solution (strict 
 plus the free-flyer rows of the equation of motion ``M_u dv + h_u = J_c,u^T λ`` and inequalities (friction,
 CoP, torque and joint limits). Where no inequality binds, the EoM rows constrain nothing: the contact wrenches
 λ (12) enter only them and only through ``J_c,u^T`` (6 x 12), which has full row rank 6 (the sole Jacobians'
-free-joint columns are rigid transports), so every dv has a λ that meets them. The plan's dv is then the
-lexicographic solution of levels 0-4 over the acceleration alone — what :class:`MujocoSupportBalance`
-computes, from MuJoCo's own quantities only (after the loop's ``mj_forward``; no Pinocchio, no
-:mod:`rnsqp.rns`, :mod:`rnsqp.partition` math or task rows):
+free-joint columns are rigid transports; cond 2.7 at the settled stance), so every dv has a λ that meets them.
+The plan's dv is then the lexicographic solution of levels 0-4 over the acceleration alone — what
+:class:`MujocoSupportBalance` computes, from MuJoCo's own quantities only (after the loop's ``mj_forward``; no
+Pinocchio, no :mod:`rnsqp.rns`, :mod:`rnsqp.partition` math or task rows):
 
 * level 0, each sole body s: ``J_s qacc = -dJ_s/dt qvel - kd J_s qvel`` with ``J_s`` MuJoCo's ``mj_jacBody``
   (world axes, linear at the body origin first) and ``dJ_s/dt`` its ``mj_jacDot`` at that origin;
