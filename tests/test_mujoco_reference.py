@@ -154,13 +154,46 @@ def test_damping_injection_equals_the_mujoco_law(name):
 
 
 def test_space_attitude_binding_ticks_measured_apart():
-    """Eq. 18 with the attitude PD: equal where nothing binds; where j3's limit binds the QP departs from the law."""
+    """Eq. 18 with the attitude PD: equal where nothing binds; where j3's limit binds the QP departs from the law
+    (the limit takes a finite share of the motion: measured 0.69), and is the law with j3 held at the plan's
+    acceleration (the limit's value), M_bm's rows and the null-space input below it, on every one of those ticks
+    (measured 2.3e-15 over 968 ticks: the same round-off as the free ticks)."""
     m = _run("space-attitude", "qp", 4.0).metrics
     assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] == m["ticks"]
     assert m[f"{METRIC}_binding_ticks"] == m["binding_ticks"]["joint_limit:j3:lower"] > 0
     assert m[f"{METRIC}_max"] <= AGREE
-    # the limit takes a finite share of the motion: far above round-off (measured 0.69)
     assert m[f"{METRIC}_binding_max"] > 1e-2
+    assert m[f"{METRIC}_held_ticks"] == m[f"{METRIC}_binding_ticks"] and m[f"{METRIC}_held_skipped_ticks"] == 0
+    assert m[f"{METRIC}_held_max"] <= AGREE
+
+
+def test_held_comparison_tells_a_wrong_held_value_apart():
+    """Not vacuous: holding j3 1 % away from the plan's acceleration on space-attitude's binding ticks moves the
+    reference far beyond the tolerance (the lower levels fill what j3 leaves: measured 2.6e-3 over its 968 ticks)."""
+    from rnsqp.sims import space
+
+    setup = space.build_attitude("qp")
+    good = setup.certificates[0]
+    law = good.law
+
+    class OffHeld:
+        model, dofs = law.model, getattr(law, "dofs", None)
+
+        def reset(self):
+            law.reset()
+
+        def ddq(self, data):
+            return law.ddq(data)
+
+        def ddq_held(self, data, held):
+            return law.ddq(data, {d: 1.01 * a for d, a in held.items()})
+
+    bad = ReferenceCertificate(OffHeld())
+    setup.certificates = [good, bad]
+    setup.simulate("qp", 4.0)  # j3 binds from 3.03 s on
+    g, b = good.metrics(), bad.metrics()
+    assert g[f"{METRIC}_held_ticks"] == b[f"{METRIC}_held_ticks"] > 100
+    assert g[f"{METRIC}_held_max"] <= AGREE < 1e-3 * b[f"{METRIC}_held_max"], (g, b)
 
 
 def test_a_wrong_gain_is_told_apart():

@@ -137,6 +137,9 @@ def test_talos_plan_equals_the_mujoco_support_balance(name):
     assert m["mujoco_closed_form_ddq_norm_max"] > 1.0  # the stance settles: not a comparison of zeros
     assert m[f"{METRIC}_max"] <= AGREE
     assert m[f"{METRIC}_binding_max"] > 1e-2
+    # where the gripper's limit binds, the plan is the cascade with that joint held at the plan's acceleration
+    # (the limit's value) together with the soles (measured 2.9e-14 over 585 ticks, talos-standing)
+    assert m[f"{METRIC}_held_ticks"] == m[f"{METRIC}_binding_ticks"] and m[f"{METRIC}_held_max"] <= AGREE
     assert spy.largest > 0.0 and spy.worst <= 1e-10 * spy.largest
 
 

@@ -56,7 +56,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 __all__ = ["MujocoReactionless", "MujocoBaseAcceleration", "MujocoDampingInjection", "mass_rate",
-           "ReferenceCertificate", "METRIC"]
+           "ReferenceCertificate", "METRIC", "cascade"]
 
 METRIC = "qp_vs_mujoco_closed_form"  # key prefix of the certificate's metrics
 RANK_RTOL = 1e-9  # relative singular-value threshold of the reference's own rank decisions
@@ -70,6 +70,23 @@ def is_singular(what: str, s: np.ndarray, rank: int) -> bool:
                   "an algorithmic singularity, the closed form is undefined; this tick's reference is NaN", stacklevel=3)
     return True
 
+
+
+def cascade(levels: list[tuple[np.ndarray, np.ndarray]], n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The lexicographic least-squares solution of ``levels`` [(A, b), highest first] over n unknowns, minimum
+    norm last, and an orthonormal basis of what the levels leave free (n x 0 when they decide everything): each
+    level's least-squares step in the null space of those above, by numpy's SVD (rank threshold
+    :data:`RANK_RTOL` of the level's own largest entry before projection, so that a level the ones above decide
+    entirely, round-off once projected, moves nothing)."""
+    x, N = np.zeros(n), np.eye(n)
+    for A, b in levels:
+        if not N.shape[1] or not A.shape[0]:
+            continue
+        U, sv, Wt = np.linalg.svd(A @ N, full_matrices=True)
+        r = int(np.count_nonzero(sv > RANK_RTOL * np.abs(A).max())) if sv.size else 0
+        x = x + N @ (Wt[:r].T @ ((U[:, :r].T @ (b - A @ x)) / sv[:r]))
+        N = N @ Wt[r:].T
+    return x, N
 
 
 FD_STEP = 1e-5  # joint motion of each side of mass_rate's difference: truncation ~1e-10, round-off ~eps/1e-5 ~ 2e-11
@@ -198,8 +215,9 @@ class _ReactionlessBase:
     def _rhs(self, data: mujoco.MjData, M: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
-    def qacc(self, data: mujoco.MjData) -> np.ndarray:
-        """The law's acceleration at ``data``'s state, MuJoCo coordinates (nv) [rad/s² | m/s²]."""
+    def qacc(self, data: mujoco.MjData, held: dict[int, float] | None = None) -> np.ndarray:
+        """The law's acceleration at ``data``'s state, MuJoCo coordinates (nv) [rad/s² | m/s²]. ``held``: {active
+        dof: acceleration} joints held first (a binding limit's value), the law's two levels in what they leave."""
         M = self._mass(data)
         A, _ = self._reduce(M, np.zeros(self.nv), self.m)
         U, s, Vt = np.linalg.svd(A)  # full: the kernel basis is Vt's last rows
@@ -210,14 +228,24 @@ class _ReactionlessBase:
         n = self._direction(K)
         th = data.qvel[self.m]
         ddtheta_a = self.kv * (self.profile(float(data.time)) * n - th)
-        ddtheta = Ainv @ self._rhs(data, M) + K @ (K.T @ ddtheta_a)
+        if not held:
+            ddtheta = Ainv @ self._rhs(data, M) + K @ (K.T @ ddtheta_a)
+        else:  # the same two levels below the held rows: M_bm's rows, then ddtheta_a, each least squares
+            col = {int(d): k for k, d in enumerate(self.m)}
+            S = np.zeros((len(held), len(self.m)))
+            S[np.arange(len(held)), [col[d] for d in held]] = 1.0
+            ddtheta = cascade([(S, np.array(list(held.values()), dtype=float)), (A, self._rhs(data, M)),
+                               (np.eye(len(self.m)), ddtheta_a)], len(self.m))[0]
         return self._complete(data, M, ddtheta)
 
-    def ddq(self, data: mujoco.MjData) -> np.ndarray:
-        """The law's acceleration in Pinocchio's coordinates (nv), for comparison with a plan."""
+    def ddq(self, data: mujoco.MjData, held: dict[int, float] | None = None) -> np.ndarray:
+        """The law's acceleration in Pinocchio's coordinates (nv), for comparison with a plan (``held``: as
+        :meth:`qacc`'s)."""
         q = self.bridge.q_from_qpos(data.qpos)
         v = self.bridge.v_from_qvel(q, data.qvel)
-        return self.bridge.a_from_qacc(q, v, self.qacc(data))
+        return self.bridge.a_from_qacc(q, v, self.qacc(data, held))
+
+    ddq_held = ddq
 
 
 class MujocoReactionless(_ReactionlessBase):
@@ -286,7 +314,11 @@ class ReferenceCertificate:
       ``mujoco_closed_form_ddq_norm_max`` too; Pinocchio coordinates), as ``qp_vs_closed_form_max``;
     * ``METRIC + "_binding_max"``: the same over the binding ticks (how far the limits moved the plan);
     * ``METRIC + "_abs_max"`` [rad/s² | m/s²] (non-binding numerator), ``mujoco_closed_form_ddq_norm_max``
-      (the denominator), ``METRIC + "_ticks"`` / ``_binding_ticks`` (ticks compared).
+      (the denominator), ``METRIC + "_ticks"`` / ``_binding_ticks`` (ticks compared);
+    * for a law with ``ddq_held(data, held)`` (the law with some joints held first): ``METRIC + "_held_max"``,
+      on the binding ticks where only joint limits bind, the gap to the law with those joints held at the
+      plan's accelerations (the bound's value is the plan's; the levels below it are checked), relative as
+      above; ``_held_ticks``, and ``_held_skipped_ticks`` (binding ticks where another row binds).
 
     ``phases``: for a controller with phases, the names of those whose ticks the law covers (read from each
     tick's ``command.phase``, the phase the plan was made in); the other ticks are not compared and are counted
@@ -315,6 +347,7 @@ class ReferenceCertificate:
         self.count = {False: 0, True: 0}
         self.norm_max = 0.0
         self.not_compared = 0
+        self.held_gap, self.held_count, self.held_skipped = None, 0, 0
 
     def on_tick(self, t: float, state: Any, command: Any, data: mujoco.MjData) -> None:
         plan = getattr(command, "ddq", None)
@@ -330,11 +363,20 @@ class ReferenceCertificate:
             ref, plan = ref[dofs], plan[dofs]
         gap = float(np.linalg.norm(plan - ref))
         binding = bool(getattr(command, "binding", None))
-        g = self.gap[binding]
-        self.gap[binding] = gap if g is None or math.isnan(gap) or (not math.isnan(g) and gap > g) else g
+        self.gap[binding] = _worse(self.gap[binding], gap)
         self.count[binding] += 1
         n = float(np.linalg.norm(ref))
         self.norm_max = n if math.isnan(n) or n > self.norm_max else self.norm_max
+        if binding and hasattr(law, "ddq_held"):
+            held = _held_joints(law.model, command.binding, command.ddq)
+            if held is None:  # a binding row other than a joint limit (torque, contact force): not compared
+                self.held_skipped += 1
+                return
+            ref_h = law.ddq_held(data, held)
+            if dofs is not None:
+                ref_h = ref_h[dofs]
+            self.held_gap = _worse(self.held_gap, float(np.linalg.norm(plan - ref_h)))
+            self.held_count += 1
 
     def metrics(self) -> dict:
         def rel(g):
@@ -347,7 +389,33 @@ class ReferenceCertificate:
                f"{METRIC}_ticks": self.count[False], f"{METRIC}_binding_ticks": self.count[True]}
         if self.phases is not None:
             out[f"{METRIC}_not_compared_ticks"] = self.not_compared
+        if any(hasattr(law, "ddq_held") for law in self.laws.values()):
+            out.update({f"{METRIC}_held_max": rel(self.held_gap), f"{METRIC}_held_ticks": self.held_count,
+                        f"{METRIC}_held_skipped_ticks": self.held_skipped})
         return out
+
+
+def _worse(g: float | None, gap: float) -> float:
+    """The larger of a running maximum ``g`` (None: none yet) and ``gap``; NaN, once seen, stays."""
+    return gap if g is None or math.isnan(gap) or (not math.isnan(g) and gap > g) else g
+
+
+def _held_joints(model: mujoco.MjModel, binding: list[str], plan: np.ndarray) -> dict[int, float] | None:
+    """{MuJoCo dof: the plan's acceleration} of the joints whose limits bind (labels ``joint_limit:NAME:lower`` /
+    ``:upper``), or None when another row binds or a limit is violated. Hinge and slide joints only: their dof
+    is the same coordinate, at the same index, in MuJoCo and in Pinocchio (the bridge checks the order)."""
+    held = {}
+    for label in binding:
+        kind, _, rest = label.partition(":")
+        name, _, side = rest.rpartition(":")
+        if kind != "joint_limit" or side not in ("lower", "upper"):
+            return None
+        j = model.joint(name).id  # KeyError names a joint MuJoCo lacks
+        if int(model.jnt_type[j]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
+            return None
+        dof = int(model.jnt_dofadr[j])
+        held[dof] = float(plan[dof])
+    return held
 
 
 class MujocoDampingInjection:

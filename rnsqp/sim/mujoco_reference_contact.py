@@ -24,7 +24,7 @@ from typing import Callable, Sequence
 import mujoco
 import numpy as np
 
-from .mujoco_reference import RANK_RTOL, full_mass, is_singular, mass_rate
+from .mujoco_reference import RANK_RTOL, cascade, full_mass, is_singular, mass_rate
 
 __all__ = ["MujocoEndLinkPoint", "MujocoFootBalance", "MujocoLiftedSoleBalance", "MujocoDoubleSupportBalance"]
 
@@ -284,8 +284,8 @@ class MujocoDoubleSupportBalance(MujocoFootBalance):
 
     The contact forces appear only in the free (base) rows of the equations of motion, which they satisfy for
     any ``ddq`` (two soles give the base rows more force directions than rows), so they do not move ``ddq`` on a
-    tick where no friction, centre-of-pressure or torque limit binds. Solved by a null-space cascade with numpy's
-    SVD (rank threshold :data:`RANK_RTOL`); where the three levels leave a direction free the law is not unique
+    tick where no friction, centre-of-pressure or torque limit binds. Solved by
+    :func:`~rnsqp.sim.mujoco_reference.cascade` (numpy's SVDs); where the three levels leave a direction free the law is not unique
     and the tick's reference is NaN, with a warning. Compared on every coordinate (``dofs``).
     """
 
@@ -323,14 +323,7 @@ class MujocoDoubleSupportBalance(MujocoFootBalance):
         A2[np.arange(len(m)), m] = 1.0
         levels = [(np.vstack([A for A, _ in rows]), np.concatenate([b for _, b in rows])),
                   (A1, rhs), (A2, a)]
-        x, N = np.zeros(nv), np.eye(nv)  # x: the solution so far, N: an orthonormal basis of what is left
-        for A, b in levels:
-            if N.shape[1] == 0:
-                break
-            U, sv, Wt = np.linalg.svd(A @ N, full_matrices=True)
-            r = int(np.sum(sv > RANK_RTOL * sv[0])) if sv.size and sv[0] > 0.0 else 0
-            x = x + N @ (Wt[:r].T @ ((U[:, :r].T @ (b - A @ x)) / sv[:r]))
-            N = N @ Wt[r:].T
+        x, N = cascade(levels, nv)
         if N.shape[1]:
             warnings.warn(f"MuJoCo reference ({self.name}): soles, foot moment and posture leave {N.shape[1]} "
                           "direction(s) free: the law is not unique; this tick's reference is NaN", stacklevel=2)

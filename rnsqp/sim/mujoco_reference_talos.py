@@ -191,12 +191,17 @@ class MujocoSupportBalance:
         drift = self.model.body_mass[self.bodies] @ (Jd[:, :3] @ data.qvel)
         return data.subtree_com[0].copy(), Jc, drift / self.mass
 
-    def levels(self, data: mujoco.MjData) -> list[tuple[np.ndarray, np.ndarray]]:
-        """The five levels ``(A, b)`` over qacc (MuJoCo's coordinates), in priority order (module doc)."""
+    def levels(self, data: mujoco.MjData, held: dict[int, float] | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The five levels ``(A, b)`` over qacc (MuJoCo's coordinates), in priority order (module doc); ``held``:
+        {dof: acceleration} joints held with the soles (a binding limit's value)."""
         t, v, nv = float(data.time), data.qvel, self.nv
         sole = [self._body(data, b) for b, _ in self.soles]
         L0 = (np.vstack([J for J, _ in sole]),
               np.concatenate([-dr - kd * (J @ v) for (J, dr), (_, kd) in zip(sole, self.soles)]))
+        if held:
+            S = np.zeros((len(held), nv))
+            S[np.arange(len(held)), list(held)] = 1.0
+            L0 = (np.vstack([L0[0], S]), np.concatenate([L0[1], list(held.values())]))
         A1, rate = self.support_rows(data)
         F = np.asarray(self.imposed(t), dtype=float).reshape(3)
         c, Jc, dc = self.com_rows(data)
@@ -216,12 +221,12 @@ class MujocoSupportBalance:
         L4 = (S, pd.kp * (pd.target - theta) - pd.kd * v[self._pdof])
         return [L0, (A1, F - rate), L2, L3, L4]
 
-    def qacc(self, data: mujoco.MjData) -> np.ndarray:
+    def qacc(self, data: mujoco.MjData, held: dict[int, float] | None = None) -> np.ndarray:
         """The plan's acceleration at ``data``'s state, MuJoCo coordinates (nv) [m/s² | rad/s²]: the strict
         cascade of :meth:`levels`, each level's least-squares minimum-norm step in the null space of those above."""
         x, N = np.zeros(self.nv), np.eye(self.nv)
         ratio = np.inf
-        lv = self.levels(data)
+        lv = self.levels(data, held)
         for k, (A, b) in enumerate(lv):
             AN = A @ N
             U, s, Vt = np.linalg.svd(AN)
@@ -243,11 +248,14 @@ class MujocoSupportBalance:
         self.last_sigma_ratio = ratio
         return x
 
-    def ddq(self, data: mujoco.MjData) -> np.ndarray:
-        """The plan's acceleration in Pinocchio's coordinates (nv), for comparison with ``command.ddq``."""
+    def ddq(self, data: mujoco.MjData, held: dict[int, float] | None = None) -> np.ndarray:
+        """The plan's acceleration in Pinocchio's coordinates (nv), for comparison with ``command.ddq``
+        (``held``: as :meth:`levels`')."""
         q = self.bridge.q_from_qpos(data.qpos)
         v = self.bridge.v_from_qvel(q, data.qvel)
-        return self.bridge.a_from_qacc(q, v, self.qacc(data))
+        return self.bridge.a_from_qacc(q, v, self.qacc(data, held))
+
+    ddq_held = ddq
 
 
 def support_certificates(ctrl, balance) -> list[ReferenceCertificate]:
