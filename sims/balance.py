@@ -20,7 +20,8 @@ import rnsqp
 from rnsqp.controller import Controller, Phase
 from rnsqp.hooks import JointImpedance
 from rnsqp.laws.balance import GRAVITY as G
-from rnsqp.laws.balance import Eq41Balance, FallGuard, FootBalance, LiftLegSwitch, SingleSupportCascade, total_mass
+from rnsqp.laws.balance import (Eq41Balance, FallGuard, FootBalance, LiftLegSwitch, SingleSupportCascade, support_edges,
+                                total_mass)
 from rnsqp.laws.phase_qp import PhaseQP
 from rnsqp.sim.bisection import PushTrials
 from rnsqp.sim.disturbance import SitePush
@@ -32,7 +33,9 @@ from rnsqp.sim.record import Run
 from rnsqp.sim.scenario import Scenario, Setup
 from rnsqp.system import State, System
 from rnsqp.trajectory import ForcePulse, SmoothstepMove
-from rnsqp.tasks import EndLinkMotion, PlanarContact, Posture
+from rnsqp.tasks import PlanarContact, Posture
+from rnsqp.tasks.force import ContactForce
+from rnsqp.tasks.sole_hold import SoleHold
 from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
 
 from .balance_figures import plot_snapshots, plot_timeseries
@@ -64,9 +67,11 @@ LIFT_HEIGHT = 0.006  # m, left sole lifted this much (no knee, no left ankle: li
 LIFT_S = 0.25  # s, duration of a lift or a lowering (smoothstep)
 LOWER_TO = -0.005  # m: lowered 5 mm into the floor (the touch-down is sure)
 LIFT_ROWS, LIFT_KP, LIFT_KD = (2,), 100.0, 20.0  # left sole height only (with its roll too the trunk rolls ~20 deg: measured)
+HOLD_ROWS, HOLD_KP, HOLD_KD, HOLD_KI = (1, 2, 3), 400.0, 40.0, 2000.0  # hold: the unloaded left sole kept on the floor (y, z, roll)
 SS_POSTURE_KP, SS_POSTURE_KD = 200.0, 28.0  # single support: a stiffer trunk (kp = 50 yields to the push: measured)
 SHIFT_S = 0.8  # s: after a switch the CoM's rest place moves over the new support in this time (smoothstep)
-SWITCH_SHIFT = 0.025  # m: lift off once the measured CoP of both soles has moved this far towards the push
+UNLOAD_N, PERSIST_S, LIFT_REACH = 3.0, 0.6, 0.8  # hold below 3 N on the left; lift after 0.6 s within 0.8 of one sole's reach
+DS_INSET = 0.3  # the double support's edges pulled in by 0.3 x the soles' distance (the left sole stays loaded)
 KD_DS = 20.0  # 1/s, damping of the soles' drift in the double-support model (PlanarContact kd)
 MU_GONE, QUIET_S = 0.2, 0.3  # N m, s: |mu_hat| below MU_GONE for QUIET_S = the push is gone, lower the left foot
 CONTACT_MIN_N = 1.0  # N: a sole carrying less is not in the support polygon
@@ -139,30 +144,6 @@ def sole_contacts(soles, kd: float = 0.0) -> list[PlanarContact]:
             for s in soles]
 
 
-class _LiftedSole(EndLinkMotion):
-    """Left sole height above its home height (``lift``, m): row z of EndLinkMotion."""
-
-    def __init__(self, home_pose, lift: SmoothstepMove):
-        super().__init__("l_sole_center", target=home_pose, kp=LIFT_KP, kd=LIFT_KD, rows=LIFT_ROWS, name="left_sole")
-        self.home_z = float(home_pose.translation[2])
-        self.lift = lift
-
-    def compute_error(self, ctx):
-        e, v, a = super().compute_error(ctx)
-        e = e.copy()
-        e[0] = ctx.dyn.frame_placement(self.frame).translation[2] - (self.home_z + self.lift.value(ctx.t))
-        return e, v, a
-
-
-def double_support_edges(plant: Plant, system: System) -> dict[str, tuple[float, float]]:
-    """FootBalance's support edges along u [m] per phase: ``single`` the stance sole, ``double`` both soles' span."""
-    dyn = system.dynamics(system.keyframe().q, system.keyframe().v)
-    at = [plant.sign * (dyn.frame_placement(s.site).translation - dyn.frame_placement(plant.soles[0].site).translation)[plant.axis]
-          for s in plant.soles]
-    half = [0.5 * (s.length if plant.axis == 0 else s.width) for s in plant.soles]
-    return {"single": (-plant.half, plant.half), "double": (float(min(map(np.subtract, at, half))), float(max(map(np.add, at, half))))}
-
-
 def make_controller(plant: Plant, controller: str, system: System | None = None,
                     abort_deg: float | None = None) -> Parts:
     """The controller of a scenario (``qp``, ``closed-form`` or ``none``), see docs/systems/S6-balance.md."""
@@ -181,7 +162,8 @@ def make_controller(plant: Plant, controller: str, system: System | None = None,
                           contacts=sole_contacts(plant.soles, kd=KD_DS if two else 0.0), hooks=hooks + [guard])
         return Parts(ctrl, guard.bind(ctrl))
     p = system.partition("foot-moment")
-    supports = double_support_edges(plant, system) if plant.liftleg else None
+    supports = support_edges(system, [o.site for o in plant.soles], [o.length if plant.axis == 0 else o.width
+                                                                     for o in plant.soles], plant.axis, plant.sign, DS_INSET) if plant.liftleg else None
     balance = FootBalance(system, p, plant.soles[0].site, plant.axis, plant.sign, plant.half, kp_com=KP_COM,
                           kd_l=KD_L, k_o=K_O, cop_margin=COP_MARGIN, lean_margin=LEAN_MARGIN, shift_s=SHIFT_S,
                           support=None if supports is None else supports["double"])
@@ -191,22 +173,25 @@ def make_controller(plant: Plant, controller: str, system: System | None = None,
                           contacts=sole_contacts(plant.soles), closed_form=Eq41Balance(p, balance, posture),
                           mode=controller, hooks=[guard, balance])
         return Parts(ctrl, guard.bind(ctrl), balance)
-    # lift-leg: double support (locked by the two soles; Eq. 41 has no meaning there, so the QP runs it in
-    # both modes: PhaseQP in closed-form mode), single support on the right foot (the left sole lifted at level 2)
-    ds_stack = ImposedForceFeedback(p, balance, name="foot_moment") / Posture(kp=POSTURE_KP, kd=POSTURE_KD, name="posture")
+    # lift-leg: double support (locked by the two soles; Eq. 41 has no meaning there, so the QP runs it in both modes:
+    # PhaseQP in closed-form mode; its soles' moments kept least at the last level), single support on the right foot
+    # (the left sole lifted at level 2) and hold (the unloaded left sole held on the floor at level 2, not planned)
     ds_contacts = sole_contacts(plant.soles, kd=KD_DS)
-    lift = SmoothstepMove(LIFT_S)
-    st = system.keyframe()
-    foot = _LiftedSole(system.dynamics(st.q, st.v).frame_placement("l_sole_center"), lift)
-    posture_ss = Posture(kp=SS_POSTURE_KP, kd=SS_POSTURE_KD, name="posture")
-    phases = {
-        "double": Phase(ds_stack, ds_contacts, PhaseQP(ds_stack, ds_contacts) if controller == "closed-form" else None),
-        "single": Phase(ImposedForceFeedback(p, balance, name="foot_moment") / foot / posture_ss,
-                        sole_contacts(plant.soles[:1]), SingleSupportCascade(p, balance, foot, posture_ss)),
-    }
-    switch = LiftLegSwitch(balance, lift, plant.push_dir, total_mass(system) * G, switch_shift=SWITCH_SHIFT,
+    mom = [ContactForce(c.name, np.zeros(1), rows=(3,), name=f"moment:{c.name}") for c in ds_contacts]
+    ds_stack = ImposedForceFeedback(p, balance, name="foot_moment") / Posture(kp=POSTURE_KP, kd=POSTURE_KD, name="posture") / (mom[0] + mom[1])
+    lift, home = SmoothstepMove(LIFT_S), system.dynamics(system.keyframe().q, system.keyframe().v).frame_placement("l_sole_center")
+    foot = SoleHold("l_sole_center", home, LIFT_KP, LIFT_KD, LIFT_ROWS, lift=lift, name="left_sole")
+    hold = SoleHold("l_sole_center", home, HOLD_KP, HOLD_KD, HOLD_ROWS, ki=HOLD_KI, name="left_sole_hold")
+    phases = {"double": Phase(ds_stack, ds_contacts, PhaseQP(ds_stack, ds_contacts) if controller == "closed-form" else None)}
+    for name, sole in (("single", foot), ("hold", hold)):
+        post = Posture(kp=SS_POSTURE_KP, kd=SS_POSTURE_KD, name="posture")
+        phases[name] = Phase(ImposedForceFeedback(p, balance, name="foot_moment") / sole / post,
+                             sole_contacts(plant.soles[:1]), SingleSupportCascade(p, balance, sole, post))
+    mg = total_mass(system) * G
+    switch = LiftLegSwitch(balance, lift, mg, supports=supports, hold_task=hold, unload_n=UNLOAD_N, persist_s=PERSIST_S,
+                           mu_lift=LIFT_REACH * mg * (2 * plant.half - LEAN_MARGIN - COP_MARGIN),
                            touchdown_fraction=TOUCHDOWN_FRACTION, lift_height=LIFT_HEIGHT, lower_to=LOWER_TO,
-                           mu_gone=MU_GONE, quiet_s=QUIET_S, min_single_s=SS_MIN_S, supports=supports)
+                           mu_gone=MU_GONE, quiet_s=QUIET_S, min_single_s=SS_MIN_S)
     ctrl = Controller(system, phases=phases, mode=controller, hooks=[guard, balance, switch])
     return Parts(ctrl, guard.bind(ctrl), balance, switch)
 
@@ -266,9 +251,11 @@ def build_push(plant: Plant, controller: str, push_N: float, abort: bool = False
     mon = BoxSoleMonitor(system, plant, push, parts, CONTACT_MIN_N, COP_FILTER_S)
     # the MuJoCo certificate (lift-leg: each phase its cascade, the phase read from the Command); not in a bisection
     p, F = system.partition("foot-moment"), None if parts.balance is None else parts.balance.imposed_at
-    certificates = [] if F is None or abort else [ReferenceCertificate({"single": MujocoLiftedSoleBalance(
-        system, p, F, SS_POSTURE_KP, SS_POSTURE_KD, plant.soles[1].site, parts.switch.lift.value, LIFT_KP, LIFT_KD),
-        "double": MujocoDoubleSupportBalance(system, p, F, POSTURE_KP, POSTURE_KD, [s.site for s in plant.soles], KD_DS)})
+    free = partial(MujocoLiftedSoleBalance, system, p, F, SS_POSTURE_KP, SS_POSTURE_KD, plant.soles[-1].site)
+    certificates = [] if F is None or abort else [ReferenceCertificate({
+        "single": free(parts.switch.lift.value, LIFT_KP, LIFT_KD), "double": MujocoDoubleSupportBalance(
+            system, p, F, POSTURE_KP, POSTURE_KD, [s.site for s in plant.soles], KD_DS),
+        "hold": free(None, HOLD_KP, HOLD_KD, rows=HOLD_ROWS, offset=parts.switch.hold_task.offset)})
         if plant.liftleg else ReferenceCertificate(MujocoFootBalance(system, p, F, POSTURE_KP, POSTURE_KD))]
     return Setup(system, parts.ctrl, settled_state(plant), [push], mon, context=mon,
                  signals=("tau", "residual", "timing"), certificates=certificates)
@@ -320,11 +307,12 @@ def metrics(run: Run, setup: Setup) -> dict:
         m["F_ref_clipped_ticks"] = int(np.nansum(run.log["F_clipped"]))
     if plant.liftleg:
         m["phase_switches"] = [[float(a), b] for a, b in oc.switches]
-        m["switching_rule"] = (f"single support when MuJoCo's CoP of both soles has moved {SWITCH_SHIFT * 1e3:.0f} mm from "
-                               f"the settled stance's towards the push (CoM then shifted over the right sole in "
-                               f"{SHIFT_S} s); left sole lifted {LIFT_HEIGHT * 1e3:.0f} mm once it carries < "
-                               f"{TOUCHDOWN_FRACTION:.0%} of the weight; lowered when |mu_hat| < {MU_GONE} N m for 0.3 s; "
-                               f"double support again at touch-down (> {TOUCHDOWN_FRACTION:.0%} of the weight)")
+        m["switching_rule"] = (f"hold (the left sole not planned, held on the floor) once it carries < {UNLOAD_N} N, double "
+                               f"again above {TOUCHDOWN_FRACTION:.0%} of the weight or when the CoP is asked beyond the right "
+                               f"sole; lift-leg only after |mu_hat| stayed within {LIFT_REACH} of one sole's reach for "
+                               f"{PERSIST_S} s: CoM over the right sole in {SHIFT_S} s, single support and a "
+                               f"{LIFT_HEIGHT * 1e3:.0f} mm lift below {TOUCHDOWN_FRACTION:.0%} of the weight; lowered when "
+                               f"|mu_hat| < {MU_GONE} N m for {QUIET_S} s; double support again at touch-down")
     if not setup.full_length:
         m["max_push_survived_N"] = None  # bisection: full-length runs only (rnsqp run without --duration)
         return m

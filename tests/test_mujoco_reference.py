@@ -331,13 +331,12 @@ def test_balance_reference_tells_a_wrong_input_apart():
 
 # ---- lift-leg's two phases (S6 balance-frontal-liftleg) ---------------------------------------------------------
 @pytest.mark.parametrize("controller,duration", [
-    ("closed-form", 1.0), ("qp", 1.0), pytest.param("qp", 4.8, marks=pytest.mark.slow)])  # 4.8 s: the full run
+    ("closed-form", 2.0), ("qp", 2.0), pytest.param("qp", 4.8, marks=pytest.mark.slow)])  # 4.8 s: the full run
 def test_liftleg_plans_equal_the_mujoco_cascade_of_their_phase(controller, duration):
     """balance-frontal-liftleg's plans are, on every tick, the MuJoCo cascade of the phase they were made in (read
-    from each Command): in double support (t < 0.597 s) both soles held / F_ref / posture from MuJoCo's sole
-    Jacobians and rates, M and its central difference; in single support F_ref / lifted-sole height / posture
-    (|ddθ| reaches 13 rad/s² in the first second, 46 over the full 4.8 s). Both phases occur in the run and no tick
-    is left out. Tolerance: module doc (S6 lift-leg)."""
+    from each Command): in double support (until ~1.4 s at the nominal 6 N) both soles held / F_ref / posture from
+    MuJoCo's sole Jacobians and rates, M and its central difference; in single support F_ref / lifted-sole height /
+    posture. Both phases occur in the run and no tick is left out. Tolerance: module doc (S6 lift-leg)."""
     m = _run("balance-frontal-liftleg", controller, duration).metrics
     assert m["phase_switches"][0][1] == "single" and m["phase_switches"][0][0] > 0.1  # double support first
     assert m[f"{METRIC}_not_compared_ticks"] == 0
@@ -348,13 +347,12 @@ def test_liftleg_plans_equal_the_mujoco_cascade_of_their_phase(controller, durat
 
 def test_liftleg_reference_tells_a_wrong_gain_apart():
     """Not vacuous: with the posture's kp, the sole row's kp or the imposed moment 1 % off, the single-support
-    reference disagrees with the plan far beyond the tolerance (measured 7.6e-3, 4.3e-3, 7.0e-3 over 403 ticks);
-    with the imposed moment or the soles' drift damping kd 1 % off, so does the double-support one (9.9e-3,
-    1.8e-4 over 597 ticks); each level of
-    both cascades is seen. The phase matters: the single-support law compared on every tick, double support's
-    included, is O(1) away (measured 1.32). And a physical fact of double support: the two soles (3 rows each in
+    reference disagrees with the plan far beyond the tolerance; with the imposed moment or the soles' drift damping
+    kd 1 % off, so does the double-support one; each level of both cascades is seen (2 s at the nominal push: double
+    support, then single from ~1.4 s). The phase matters: the single-support law compared on every tick, double
+    support's included, is O(1) away. And a physical fact of double support: the two soles (3 rows each in
     the frontal plane) and the foot moment (1 row) decide all 7 coordinates, so the posture level has no motion
-    left and its gain cannot change the plan (1 % off reads 4.4e-13, round-off, as the plan itself)."""
+    left and its gain cannot change the plan (1 % off reads round-off, as the plan itself)."""
     from rnsqp.sim.mujoco_reference_contact import MujocoDoubleSupportBalance, MujocoLiftedSoleBalance
     from rnsqp.sims import balance as B
 
@@ -375,9 +373,34 @@ def test_liftleg_reference_tells_a_wrong_gain_apart():
 
     gaps = _gaps(setup, good, {"kp": single(kp=1.01), "sole_kp": single(sole_kp=1.01), "F_ref": single(F=1.01),
                                "every phase": single(phases=None), "double F_ref": double(F=1.01),
-                               "double kd": double(kd=1.01), "double posture kp": double(kp=1.01)})
+                               "double kd": double(kd=1.01), "double posture kp": double(kp=1.01)}, duration=2.0)
     assert good.metrics()[f"{METRIC}_ticks"] > 900
     assert gaps.pop("double posture kp") <= AGREE, gaps
+    assert min(gaps.values()) > 1e3 * AGREE, gaps
+
+
+def test_liftleg_hold_plans_equal_the_mujoco_cascade():
+    """A push beyond one sole's reach (12 N): after double support the plans are the hold cascade F_ref / the
+    unloaded left sole's y, z and roll rows held on the floor (with the task's integral share, read as its
+    reference) / posture, from MuJoCo's site Jacobians, rates and pose; agreement within the tolerance on the
+    hold ticks, and the same reference with the sole rows' kp or the integral share 1 % off is far away."""
+    from rnsqp.sim.mujoco_reference_contact import MujocoLiftedSoleBalance
+    from rnsqp.sims import balance as B
+
+    setup = B.build_push(B.LIFTLEG, "qp", 12.0)
+    good = setup.certificates[0]
+    hold = good.laws["hold"]
+
+    def held(sole_kp=1.0, off=1.0):
+        return ReferenceCertificate(MujocoLiftedSoleBalance(
+            setup.system, setup.system.partition("foot-moment"), hold.imposed, hold.kp, hold.kd, "l_sole_center",
+            None, sole_kp * hold.sole_kp, hold.sole_kd, rows=tuple(hold.rows),
+            offset=lambda t: off * hold.offset(t)), phases=("hold",))
+
+    mine = held()
+    gaps = _gaps(setup, good, {"mine": mine, "sole_kp": held(sole_kp=1.01), "offset": held(off=1.01)})
+    assert mine.metrics()[f"{METRIC}_ticks"] > 300 and mine.metrics()[f"{METRIC}_max"] <= AGREE
+    gaps.pop("mine")
     assert min(gaps.values()) > 1e3 * AGREE, gaps
 
 

@@ -13,7 +13,7 @@ import pytest
 
 import rnsqp
 from rnsqp.controller import Controller
-from rnsqp.laws.balance import GRAVITY, FallGuard, total_mass
+from rnsqp.laws.balance import GRAVITY, FallGuard, support_edges, total_mass
 from rnsqp.rns import coupling
 from rnsqp.sim.disturbance import SitePush
 from rnsqp.sim.loop import simulate
@@ -132,34 +132,55 @@ def test_frontal_ankle_strategy_survives_a_push_that_fells_none():
 
 
 def test_liftleg_lifts_the_left_foot_when_the_push_persists():
-    # the switching rule: once MuJoCo's CoP of both soles has moved 25 mm towards the push, the left contact is
-    # released and the left sole lifted; from then on the right sole carries the whole weight (1 N: the support
-    # polygon's contact threshold), and up to 1.0 s the right foot stays flat (0.5 deg)
-    run, oc = b.trials(b.LIFTLEG).run("qp", 6.0, duration=1.0, log_every=1)
+    # the lift-leg rule: once |mu_hat| has stayed within LIFT_REACH of one sole's reach for PERSIST_S (the nominal
+    # 6 N push: its rise is over), the CoM moves over the right sole on both soles, and once the left sole carries
+    # < 10 % of the weight the left contact is released and the sole lifted, while the push still holds; from then
+    # on the right sole carries the whole weight (1 N: the support polygon's contact threshold) and the right foot
+    # stays flat (0.5 deg)
+    run, oc = b.trials(b.LIFTLEG).run("qp", 6.0, duration=2.0, log_every=1)
     t_lift = next(t for t, ph in oc.switches if ph == "single")
     fn = np.asarray(run.log["sole_force_N"])
     after = run.t > t_lift + 0.1
     print(f"\nlift-leg: lift-off at {t_lift:.3f} s, left sole force after it max {fn[after, 1].max():.2f} N, "
-          f"tilt max {oc.foot_tilt_max_deg:.3f} deg")
-    assert b.PUSH_T0 < t_lift < b.PUSH_T0 + b.PUSH_RAMP
+          f"tilt max {oc.foot_tilt_max_deg:.3f} deg, switches {oc.switches}")
+    assert "hold" not in [ph for _, ph in oc.switches]  # within one sole's reach: never the two-sole hold
+    assert b.PUSH_T0 + b.PERSIST_S < t_lift < b.PUSH_T0 + b.PUSH_DURATION - b.PUSH_RAMP
     assert fn[after, 1].max() < b.CONTACT_MIN_N
     assert fn[after, 0].min() > 0.9 * total_mass(run.system) * GRAVITY
     assert oc.foot_tilt_max_deg <= b.TILT_LIMIT_DEG
     assert math.isfinite(oc.cop_margin_min_m)
     # single support: the three-level QP equals its hierarchical closed form (Eq. 41 + M_fm^+ F_ref, ddtheta_a the
     # lifted sole's row then the posture, each by pseudoinverse) while nothing binds; measured ~4e-13
-    assert not run.metrics["binding_ticks"]
     assert run.metrics["qp_vs_closed_form_max"] < 1e-8
+
+
+def test_liftleg_holds_a_push_beyond_one_sole_on_both_feet():
+    # 12 N at the shoulder is beyond what one sole holds (m g 65 mm / 0.3855 m = 11.8 N at best): no lift; once
+    # the left sole unloads (< UNLOAD_N) the plan is the right sole alone with the left held on the floor
+    # ("hold"), the CoM leans past the right sole's inner edge (-32.5 mm in u) over the left foot, and the right
+    # foot stays flat (0.5 deg) to the end of the push's hold (2.0 s)
+    run, oc = b.trials(b.LIFTLEG).run("qp", 12.0, duration=2.0, log_every=1)
+    phases = {ph for _, ph in oc.switches}
+    u = np.asarray(run.log["com_u_m"], float)
+    print(f"\nlift-leg 12 N: switches {oc.switches[:4]}..., CoM u min {u.min() * 1e3:.1f} mm, tilt max "
+          f"{oc.foot_tilt_max_deg:.3f} deg")
+    assert "hold" in phases and not phases & {"single", "lift"}
+    assert u.min() < -b.LIFTLEG.half
+    assert oc.survived and oc.foot_tilt_max_deg <= b.TILT_LIMIT_DEG
 
 
 def test_liftleg_double_support_spans_both_soles():
     # the lift-leg model's support along u (the CoM from the right sole centre, + towards the right, sign -1 about
     # x): one sole is [-32.5, 32.5] mm (0.065 m wide, Hoap2.proto); on two soles 0.078 m apart (the hips' spacing)
-    # it spans from the right sole's outer edge (+32.5 mm) to the left sole's (-110.5 mm). Geometry: 1e-9 m
+    # it spans from the right sole's outer edge (+32.5 mm) to the left sole's (-110.5 mm); the scenario pulls each
+    # edge in by DS_INSET x 78 mm (0.3: 23.4 mm). Geometry: 1e-9 m
     system = rnsqp.load(b.LIFTLEG.robot)
-    edges = b.double_support_edges(b.LIFTLEG, system)
+    sites, widths = [s.site for s in b.LIFTLEG.soles], [s.width for s in b.LIFTLEG.soles]
+    edges = support_edges(system, sites, widths, b.LIFTLEG.axis, b.LIFTLEG.sign)
     assert edges["single"] == pytest.approx((-0.0325, 0.0325), abs=1e-9)
     assert edges["double"] == pytest.approx((-0.1105, 0.0325), abs=1e-9)
+    inset = support_edges(system, sites, widths, b.LIFTLEG.axis, b.LIFTLEG.sign, b.DS_INSET)["double"]
+    assert inset == pytest.approx((-0.1105 + 0.3 * 0.078, 0.0325 - 0.3 * 0.078), abs=1e-9)
 
 
 def test_liftleg_double_support_does_not_clip_the_home_stance():

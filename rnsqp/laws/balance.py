@@ -35,6 +35,20 @@ from .cascade import pseudoinverse_cascade
 GRAVITY = 9.81  # m/s^2, the models' gravity
 
 
+def support_edges(system: System, sites: Sequence[str], extents: Sequence[float], axis: int, sign: float,
+                  inset: float = 0.0) -> dict[str, tuple[float, float]]:
+    """:class:`FootBalance`'s support edges along u [m] (u = sign * (x - stance sole centre)[axis], at the home
+    keyframe) per phase: ``single`` the stance sole (``sites[0]``), ``double`` the span of all soles (``extents``
+    [m] their lengths along the axis), each edge pulled in by ``inset`` x the distance between the outermost sole
+    centres (with the soles' own moments kept least, the sole at the far side then still carries about that share)."""
+    dyn = system.dynamics(system.keyframe().q, system.keyframe().v)
+    o = dyn.frame_placement(sites[0]).translation
+    at = [sign * (dyn.frame_placement(s).translation - o)[axis] for s in sites]
+    lo, hi = min(a - 0.5 * e for a, e in zip(at, extents)), max(a + 0.5 * e for a, e in zip(at, extents))
+    d = inset * (max(at) - min(at))
+    return {"single": (-0.5 * extents[0], 0.5 * extents[0]), "double": (float(lo + d), float(hi - d))}
+
+
 def total_mass(system: System) -> float:
     """The robot's mass [kg] (every Pinocchio body)."""
     return float(sum(system.model.inertias[i].mass for i in range(1, system.model.njoints)))
@@ -127,13 +141,15 @@ class FootBalance:
             self._initial = (self.cop_lo, self.cop_hi, self.lean_lo, self.lean_hi)
         self.reset()
 
-    def set_support(self, lo: float, hi: float) -> None:
+    def set_support(self, lo: float, hi: float, cop: tuple[float, float] | None = None) -> None:
         """The support's edges along u [m] from the next evaluation: the model CoP is kept ``cop_margin`` and the
-        lean ``lean_margin`` inside them."""
-        if not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo <= 2 * max(self.cop_margin, self.lean_margin):
-            raise ValueError(f"FootBalance: support edges ({lo}, {hi}) m leave no room inside the margins "
-                             f"(cop {self.cop_margin} m, lean {self.lean_margin} m)")
-        self.cop_lo, self.cop_hi = lo + self.cop_margin, hi - self.cop_margin
+        lean ``lean_margin`` inside them (``cop``: other edges (lo, hi) for the CoP)."""
+        clo, chi = (lo, hi) if cop is None else cop
+        for a, b in ((lo, hi), (clo, chi)):
+            if not (math.isfinite(a) and math.isfinite(b)) or b - a <= 2 * max(self.cop_margin, self.lean_margin):
+                raise ValueError(f"FootBalance: support edges ({a}, {b}) m leave no room inside the margins "
+                                 f"(cop {self.cop_margin} m, lean {self.lean_margin} m)")
+        self.cop_lo, self.cop_hi = clo + self.cop_margin, chi - self.cop_margin
         self.lean_lo, self.lean_hi = lo + self.lean_margin, hi - self.lean_margin
 
     def coordinate(self, dyn) -> tuple[float, float]:
@@ -414,34 +430,45 @@ class FallGuard:
 
 
 class LiftLegSwitch:
-    """Hook and rule of the lift-leg phases (Fig. 12 d-h) of a Controller with phases ``double`` and ``single``.
+    """Hook and rule of the lift-leg phases (Fig. 12 d-h) of a Controller with phases ``double``, ``single``, ``hold``.
 
     From the soles' measured loads (:meth:`observe`, once per tick, e.g. from MuJoCo's contact forces as the
-    robot's foot force sensors would give them):
+    robot's foot force sensors would give them) and the balance's push observer ``mu_hat``:
 
-    * double support, once the CoP of both soles has moved ``switch_shift`` [m] from the first tick's along
-      ``push_dir``: single support (the lifted sole's contact released); the balance's rest place moves over the
-      stance sole centre (``balance.shift_rest(0)``) and its lean is off (the other foot's reaction is no push);
-    * single support, once the other sole carries < ``touchdown_fraction`` of the weight: lift it to
-      ``lift_height`` [m] (``lift.go``), lean on again;
-    * lifted, once |mu_hat| < ``mu_gone`` [N m] for ``quiet_s`` (and ``quiet_s`` after the switch): lower it to
+    * double support (both soles planned), the ankle strategy over both soles;
+    * ``hold`` (the push is beyond what both soles hold with the other sole loaded): once the other sole carries
+      < ``unload_n`` [N], only the stance sole is planned, the other is held on the floor by ``hold_task`` (its
+      integral restarted), the model CoP is kept on the stance sole and the lean over both soles' span (the CoM
+      leans over the other foot, which catches it); back to double support once that sole carries >
+      ``touchdown_fraction`` of the weight, or as soon as the balance asks for a CoP beyond the stance sole towards
+      it (its clip binds on that side);
+    * lift-leg, only while one sole holds the push: once ``|mu_hat|`` has stayed within (``mu_gone``, ``mu_lift``]
+      [N m] for ``persist_s`` in double support (and the run never needed ``hold``), the rest place moves over the
+      stance sole (``balance.shift_rest(0)``, lean off: the other foot's reaction is no push) while both soles
+      stay planned; once the other sole carries < ``touchdown_fraction`` of the weight: single support and lift
+      it to ``lift_height`` [m] (``lift.go``), lean on;
+    * lifted, once |mu_hat| < ``mu_gone`` for ``quiet_s`` (and ``quiet_s`` after the switch): lower it to
       ``lower_to`` [m] (below the floor: the touch-down is sure);
     * lowering, once that sole carries > ``touchdown_fraction`` of the weight after ``min_single_s``: double
-      support again, rest place back home.
+      support again, rest place back home. One lift a run.
 
     A switch asked on one tick acts from the next (``ctrl.switch``). ``switches``: (t [s], "single" | "double" |
-    "lift") as they happen. ``supports`` (optional): the balance's support edges along u [m] per phase,
-    ``{"single": (lo, hi), "double": (lo, hi)}``, set on each switch (:meth:`FootBalance.set_support`).
+    "hold" | "lift") as they happen. ``supports``: the balance's support edges along u [m] per phase,
+    ``{"single": (lo, hi), "double": (lo, hi)}`` (:meth:`FootBalance.set_support`; ``hold``: the CoP single's, the
+    lean double's).
     """
 
-    def __init__(self, balance: FootBalance, lift: SmoothstepMove, push_dir, weight: float, *, switch_shift: float,
-                 touchdown_fraction: float, lift_height: float, lower_to: float, mu_gone: float, quiet_s: float,
-                 min_single_s: float, supports: dict[str, tuple[float, float]] | None = None):
-        if supports is not None and set(supports) != {"single", "double"}:
+    def __init__(self, balance: FootBalance, lift: SmoothstepMove, weight: float, *, supports: dict[str, tuple[float, float]],
+                 hold_task, unload_n: float, persist_s: float, mu_lift: float, touchdown_fraction: float,
+                 lift_height: float, lower_to: float, mu_gone: float, quiet_s: float, min_single_s: float):
+        if set(supports) != {"single", "double"}:
             raise ValueError(f"LiftLegSwitch: supports must name the phases 'single' and 'double', got {sorted(supports)}")
-        self.supports = supports
-        self.balance, self.lift, self.push_dir, self.weight = balance, lift, push_dir, weight
-        self.switch_shift, self.touchdown, self.lift_height, self.lower_to = switch_shift, touchdown_fraction, lift_height, lower_to
+        if not 0 <= mu_gone < mu_lift:
+            raise ValueError(f"LiftLegSwitch: needs 0 <= mu_gone < mu_lift [N m], got {mu_gone}, {mu_lift}")
+        self.supports, self.hold_task = supports, hold_task
+        self.balance, self.lift, self.weight = balance, lift, weight
+        self.unload_n, self.persist_s, self.mu_lift = unload_n, persist_s, mu_lift
+        self.touchdown, self.lift_height, self.lower_to = touchdown_fraction, lift_height, lower_to
         self.mu_gone, self.quiet_s, self.min_single_s = mu_gone, quiet_s, min_single_s
         self.reset()
 
@@ -450,8 +477,8 @@ class LiftLegSwitch:
         self.pending: str | None = None
         self.phase_since = 0.0
         self.mu_quiet_since: float | None = None
-        self.lowering = self.lifted = False
-        self.cop_rest: np.ndarray | None = None
+        self.within_since: float | None = None
+        self.lowering = self.lifted = self.preparing = self.done = False
 
     def _request(self, ctrl, phase: str) -> None:
         if phase == ctrl.phase:
@@ -459,34 +486,46 @@ class LiftLegSwitch:
         ctrl.switch(phase)
         self.pending = phase
         b = self.balance
-        if self.supports is not None:
+        if phase == "hold":
+            b.set_support(*self.supports["double"], cop=self.supports["single"])
+            self.hold_task.restart()
+            self.done = True  # a push beyond one sole's reach: no lift in this run
+        else:
             b.set_support(*self.supports[phase])
         if phase == "single":
-            self.lift.reset()  # the sole stays down until it is unloaded
-            self.lifted = self.lowering = False
-            b.lean = 0.0
-            b.shift_rest(0.0)  # the CoM's rest place over the stance sole centre
-        else:
+            self.lift.reset()
+        elif phase == "double" and self.lifted:  # touch-down
             b.shift_rest(b.u_home)
             b.lean = 1.0
 
-    def observe(self, ctrl, t: float, lifted_sole_N: float, cop: np.ndarray) -> None:
-        """The rule at time t [s]: the lifted sole's normal load [N], the CoP of all sole contacts [m, world]."""
+    def observe(self, ctrl, t: float, other_sole_N: float, cop: np.ndarray | None = None) -> None:
+        """The rule at time t [s]: the other (liftable) sole's normal load [N] (``cop`` is not used)."""
         if ctrl.halted:
             return
-        if ctrl.phase == "double":
-            shift = float(np.dot(cop - self.cop_rest, self.push_dir)) if self.cop_rest is not None else 0.0
-            if self.cop_rest is None and np.all(np.isfinite(cop)):
-                self.cop_rest = cop.copy()  # the settled stance's CoP (first tick)
-            if shift >= self.switch_shift:
+        b = self.balance
+        if ctrl.phase == "hold":
+            wants_other = b.clipped and b.F_raw > b.F[0]  # the CoP asked beyond the stance sole, towards the other
+            if other_sole_N > self.touchdown * self.weight or wants_other:
+                self._request(ctrl, "double")
+        elif ctrl.phase == "double":
+            mu = abs(b.mu)
+            within = self.mu_gone < mu <= self.mu_lift and not self.done
+            self.within_since = (self.within_since if self.within_since is not None else t) if within else None
+            if self.preparing and other_sole_N < self.touchdown * self.weight:
+                self.preparing, self.done = False, True
                 self._request(ctrl, "single")
+            elif not self.preparing and other_sole_N < self.unload_n:
+                self._request(ctrl, "hold")
+            elif not self.preparing and self.within_since is not None and t - self.within_since >= self.persist_s:
+                self.preparing = True  # the CoM over the stance sole, still on both soles
+                b.shift_rest(0.0)
+                b.lean = 0.0
         elif not self.lifted and not self.lowering:
-            if lifted_sole_N < self.touchdown * self.weight:
-                self.lift.go(t, self.lift_height)
-                self.lifted = True
-                self.balance.lean = 1.0
-                self.switches.append((t, "lift"))
-        elif self.lowering and lifted_sole_N > self.touchdown * self.weight and t - self.phase_since > self.min_single_s:
+            self.lift.go(t, self.lift_height)
+            self.lifted = True
+            b.lean = 1.0
+            self.switches.append((t, "lift"))
+        elif self.lowering and other_sole_N > self.touchdown * self.weight and t - self.phase_since > self.min_single_s:
             self._request(ctrl, "double")
 
     def after_step(self, state: State, cmd) -> None:

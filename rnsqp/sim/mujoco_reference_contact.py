@@ -213,57 +213,76 @@ class MujocoFootBalance:
 
 
 class MujocoLiftedSoleBalance(MujocoFootBalance):
-    """Single support with a lifted sole (S6 lift-leg): the cascade ``F_ref / sole height / posture`` from MuJoCo.
+    """Single support with a free sole (S6 lift-leg): the cascade ``F_ref / sole rows / posture`` from MuJoCo.
 
     The joint acceleration ``ddθ`` (active joints) the law defines is the one that
 
     1. imposes the foot moment: ``M_fm ddθ = F_ref - dM_fm/dt dθ`` (Eq. 41 + M_fm^+ F_ref, as
        :class:`MujocoFootBalance`; ``M_fm`` one row here, exact);
-    2. inside ``ker M_fm``, meets the lifted sole's height row in the least-squares sense:
-       ``J_z ddθ = -kp (z - z_home - lift(t)) - kd J_z v - dJ_z/dt v`` with ``z`` [m] MuJoCo's ``site_xpos`` of
-       ``site`` (world z), ``J_z`` the z row of ``mj_jacSite`` (active columns act: the stance foot does not
-       accelerate; ``J_z v`` and ``dJ_z/dt v`` from ``mj_jacDot`` over the whole velocity, the foot's included),
-       ``z_home`` the site's height at MuJoCo's "home" keyframe, ``lift(t)`` [m] the scenario's lift reference;
-    3. in what is left, ``ker M_fm ∩ ker J_z``, equals the posture's PD ``a`` (gains the single-support ones).
+    2. inside ``ker M_fm``, meets the free sole's rows ``rows`` (among world x, y, z, roll, pitch, yaw at the site)
+       in the least-squares sense: ``J_s ddθ = -kp (e + offset(t)) - kd J_s v - dJ_s/dt v``, ``J_s`` those rows of
+       ``[mj_jacSite linear; rotational]`` (active columns act: the stance foot does not accelerate; ``J_s v`` and
+       ``dJ_s/dt v`` from ``mj_jacDot`` over the whole velocity, the foot's included), ``e`` the site's pose error to
+       its pose at MuJoCo's "home" keyframe (position from ``site_xpos`` minus ``lift(t)`` [m] on z, the scenario's
+       lift reference; orientation ``R0 w``, w the rotation vector of ``R0^T R`` from ``site_xmat`` by
+       ``mju_mat2Quat``/``mju_quat2Vel``), ``offset(t)`` the task's integral share of the tick (a reference, as
+       F_ref; None: zero);
+    3. in what is left, ``ker M_fm ∩ ker J_s``, equals the posture's PD ``a`` (gains the single-support ones).
 
     Solved here with two SVDs (numpy): ``N1`` an orthonormal basis of ker M_fm, ``N2`` of the kernel of
-    ``J_z N1`` inside it; ``ddθ = x1 + N1 (J_z N1)^+ (b_z - J_z x1) + N1 N2 N2^T N1^T a`` with
+    ``J_s N1`` inside it; ``ddθ = x1 + N1 (J_s N1)^+ (b_s - J_s x1) + N1 N2 N2^T N1^T a`` with
     ``x1 = M_fm^+ (F_ref - dM_fm/dt dθ)``. Gains: ``kp``, ``kd`` [1/s², 1/s] the posture's; ``sole_kp``,
-    ``sole_kd`` [1/s², 1/s] the sole row's. Only the active joints are compared (``dofs``).
+    ``sole_kd`` [1/s², 1/s] the sole rows'. Only the active joints are compared (``dofs``).
     """
 
     def __init__(self, system, partition, imposed: Callable[[float], float], kp: float, kd: float, site: str,
-                 lift: Callable[[float], float], sole_kp: float, sole_kd: float, home: np.ndarray | None = None):
+                 lift: Callable[[float], float] | None, sole_kp: float, sole_kd: float, home: np.ndarray | None = None,
+                 rows: Sequence[int] = (2,), offset: Callable[[float], np.ndarray] | None = None):
         super().__init__(system, partition, imposed, kp, kd, home)
         self.site = self.model.site(site).id  # KeyError names a missing site
         self.site_body = int(self.model.site_bodyid[self.site])
-        self.lift, self.sole_kp, self.sole_kd = lift, sole_kp, sole_kd
+        self.lift, self.sole_kp, self.sole_kd, self.offset = lift, sole_kp, sole_kd, offset
+        self.rows = np.array(rows, dtype=int)
         d = mujoco.MjData(self.model)
         d.qpos[:] = self.model.key("home").qpos
         mujoco.mj_kinematics(self.model, d)
-        self.z_home = float(d.site_xpos[self.site][2])
-        self.name += f", lifted site {site!r}"
+        self.p_home, self.R_home = d.site_xpos[self.site].copy(), d.site_xmat[self.site].reshape(3, 3).copy()
+        self.name += f", free site {site!r} rows {tuple(rows)}"
+
+    def _error(self, data: mujoco.MjData, t: float) -> np.ndarray:
+        """The site's pose error [m, rad] (world axes) to its home pose, the lift taken off z."""
+        e = np.zeros(6)
+        e[:3] = data.site_xpos[self.site] - self.p_home
+        if self.lift is not None:
+            e[2] -= float(self.lift(t))
+        quat, w = np.zeros(4), np.zeros(3)
+        mujoco.mju_mat2Quat(quat, (self.R_home.T @ data.site_xmat[self.site].reshape(3, 3)).ravel())
+        mujoco.mju_quat2Vel(w, quat, 1.0)
+        e[3:] = self.R_home @ w
+        return e
 
     def ddq(self, data: mujoco.MjData) -> np.ndarray:
         """The law's acceleration (nv): the active joints' [rad/s²], NaN elsewhere (not compared)."""
-        m_, nv, t, m = self.model, self.nv, float(data.time), self.dofs
+        m_, nv, t, m, k = self.model, self.nv, float(data.time), self.dofs, self.rows
         out = np.full(nv, np.nan)
         level = self._foot_moment(data)
         if level is None:
             return out
         x1, Vt, a = level
         N1 = Vt[len(self.b):].T  # ker M_fm
-        J, Jd = np.zeros((3, nv)), np.zeros((3, nv))
-        mujoco.mj_jacSite(m_, data, J, None, self.site)
-        mujoco.mj_jacDot(m_, data, Jd, None, data.site_xpos[self.site].copy(), self.site_body)
-        z = float(data.site_xpos[self.site][2])
-        bz = -self.sole_kp * (z - self.z_home - float(self.lift(t))) - self.sole_kd * (J[2] @ data.qvel) - Jd[2] @ data.qvel
-        B = J[2, m][None, :] @ N1
+        jp, jr, dp, dr = (np.zeros((3, nv)) for _ in range(4))
+        mujoco.mj_jacSite(m_, data, jp, jr, self.site)
+        mujoco.mj_jacDot(m_, data, dp, dr, data.site_xpos[self.site].copy(), self.site_body)
+        J, Jd = np.vstack([jp, jr])[k], np.vstack([dp, dr])[k]
+        e = self._error(data, t)[k] + (0.0 if self.offset is None else np.asarray(self.offset(t), dtype=float))
+        bs = -self.sole_kp * e - self.sole_kd * (J @ data.qvel) - Jd @ data.qvel
+        B = J[:, m] @ N1
         U2, S2, Vt2 = np.linalg.svd(B)
-        if is_singular(self.name + " (sole row in ker M_fm)", S2, 1):
+        r = len(k)
+        if is_singular(self.name + " (sole rows in ker M_fm)", S2, r):
             return out
-        N2 = Vt2[1:].T
-        x2 = x1 + N1 @ ((Vt2[:1].T / S2[:1]) @ (U2[:, :1].T @ np.array([bz - J[2, m] @ x1])))
+        N2 = Vt2[r:].T
+        x2 = x1 + N1 @ ((Vt2[:r].T / S2[:r]) @ (U2[:, :r].T @ (bs - J[:, m] @ x1)))
         out[m] = x2 + N1 @ (N2 @ (N2.T @ (N1.T @ a)))
         return out
 
