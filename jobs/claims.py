@@ -313,8 +313,8 @@ CLAIMS: dict[str, Claim] = {c.scenario: c for c in (
           "Sect. 4, Eq. 41; Fig. 12 d-h",
           (Target("survived", "qp", "==", True), Target("foot_tilt_max_deg", "qp", "<=", 0.5, unit="deg"),
            Target("max_push_survived_N", "qp", ">=", of="none", factor=1.2, full_only=True,
-                  note="missed: one sole holds at most 11.8 N at the shoulder (8.65 N inside the law's margins), "
-                       "a stiff posture on both soles 10.125 N (docs/systems/S6-balance.md)")),
+                  note="on both soles (ankle strategy, the hold phase) beyond one sole's reach; lift-leg within it "
+                       "(docs/systems/S6-balance.md)")),
           _BALANCE_PLOTS, _BALANCE_BETTER, _BALANCE_FLOOR, camera=(0.0, -5.0)),
     Claim("cleaning",
           "A small humanoid wipes a wall: the hand follows a 30 mm line down at 5 N with end-link RNS "

@@ -304,12 +304,7 @@ def _push_ratio(full, name: str) -> tuple[float, float]:
 @pytest.mark.parametrize("name", [
     "balance-sagittal",
     "balance-frontal",
-    pytest.param("balance-frontal-liftleg", marks=pytest.mark.xfail(
-        strict=True, reason="measured 0.81x (qp survived 8.25 N, none 10.125 N, fell at 10.5 N) against target "
-                            "1.2x (qp >= 12.6 N): with the left ankle the lift-leg model is the paper's, but one sole "
-                            "holds at most m g (2 x 32.5 mm) / 0.3855 m = 11.8 N at the shoulder (8.65 N inside the "
-                            "law's 12.5 + 5 mm margins), less than a stiff posture on both soles (tips at ~13 N): "
-                            "docs/systems/S6-balance.md, issue 10")),
+    "balance-frontal-liftleg",  # issue 10: measured 18.0 N against none 10.125 N (fell at 10.5 N): 1.71x its fallen
 ])
 def test_balance_survives_1_2x_the_push_none_survives(full, name):
     """The RNS balance controller (Eq. 41 with the imposed foot moment) survives a 2 s push >= 1.2x as
@@ -390,9 +385,6 @@ def test_qp_equals_the_closed_form_over_the_full_run(full, name):
 from rnsqp.jobs.claims import CLAIMS, evaluate  # noqa: E402
 
 KNOWN_MISSES = {  # (scenario, metric, controller) -> the measured miss; strict xfail: a fix shows up as XPASS
-    ("balance-frontal-liftleg", "max_push_survived_N", "qp"):
-        "measured 0.81x none's largest survived push (8.25 / 10.125 N; 0.79x its smallest fallen, 10.5 N): see the "
-        "balance test above",
     ("space-attitude", "base_attitude_final_deg", "closed-form"):
         "measured 0.367 deg at 4 s: the closed form (Eq. 18) ignores joint limits, drives j3 past its lower limit "
         "(968 ticks reported violated) and MuJoCo's limit force, which the law does not know, leaves the attitude "
