@@ -13,12 +13,13 @@ import pytest
 
 import rnsqp
 from rnsqp.controller import Controller
-from rnsqp.laws.balance import FallGuard, Fell, MomentumObserver
+from rnsqp.laws.balance import FallGuard, Fell, LiftLegSwitch, MomentumObserver
 from rnsqp.laws.phase_qp import PhaseQP
 from rnsqp.trajectory import ForcePulse, SmoothstepMove, smoothstep
 from rnsqp.sims import balance as b
 from rnsqp.tasks import Posture
 from rnsqp.tasks.imposed_force_feedback import ImposedForceFeedback
+from rnsqp.tasks.sole_hold import SoleHold
 
 
 @pytest.mark.parametrize("dim", [None, 3])
@@ -125,3 +126,93 @@ def test_fall_guard_halts_at_the_give_up_tilt_and_aborts_beyond_its_limit():
     assert guard.abort_tilt_deg == pytest.approx(3.0)
     with pytest.raises(KeyError, match="no hinge joint 'nope'"):
         FallGuard(system, "nope", 2.0)
+
+
+class _Ctrl:
+    """The Controller's face LiftLegSwitch uses: phase, switch, halted."""
+
+    def __init__(self):
+        self.phase, self.halted = "double", False
+
+    def switch(self, phase):
+        self.phase = phase
+
+
+def test_liftleg_switch_holds_beyond_one_sole_and_lifts_only_within_its_reach():
+    # the rule on its own, with a FootBalance stand-in: a push beyond one sole's reach (|mu| 4 N m > mu_lift 2.67)
+    # never lifts; the left sole unloading (< 3 N) gives hold, with the CoP on the stance sole and the lean over
+    # both soles, and the left sole reloading (> 10 % of 70 N) gives double again. A push within reach (2 N m)
+    # persisting 0.6 s moves the rest place over the stance sole (lean off), then lifts once the left sole < 7 N
+    class Balance:
+        mu, clipped, F_raw, F, u_home, lean, lean_margin, cop_margin = 4.0, False, 0.0, np.zeros(1), -0.039, 1.0, 0.0125, 0.005
+        rest, support = None, None
+
+        def shift_rest(self, goal):
+            self.rest = goal
+
+        def set_support(self, lo, hi, cop=None):
+            self.support = ((lo, hi), cop)
+
+    class Task:
+        restarts = 0
+
+        def restart(self):
+            self.restarts += 1
+
+    def make(mu):
+        bal, task, lift = Balance(), Task(), SmoothstepMove(0.25)
+        bal.mu = mu
+        sw = LiftLegSwitch(bal, lift, 70.0, supports={"single": (-0.0325, 0.0325), "double": (-0.087, 0.009)},
+                           hold_task=task, unload_n=3.0, persist_s=0.6, mu_lift=2.67, touchdown_fraction=0.1,
+                           lift_height=0.006, lower_to=-0.005, mu_gone=0.2, quiet_s=0.3, min_single_s=0.2)
+        return sw, bal, task, _Ctrl()
+
+    sw, bal, task, ctrl = make(4.0)
+    for k in range(1000):  # 1 s at 30 N on the left sole: no lift, no hold
+        sw.observe(ctrl, k * 1e-3, 30.0)
+    assert ctrl.phase == "double" and bal.rest is None
+    sw.observe(ctrl, 1.0, 2.0)
+    assert ctrl.phase == "hold" and task.restarts == 1
+    assert bal.support == ((-0.087, 0.009), (-0.0325, 0.0325))
+    sw.observe(ctrl, 1.001, 6.0)
+    assert ctrl.phase == "hold"
+    sw.observe(ctrl, 1.002, 8.0)
+    assert ctrl.phase == "double" and bal.support == ((-0.087, 0.009), None)
+    bal.mu = 2.0  # within reach now, but the run needed hold: no lift
+    for k in range(1000):
+        sw.observe(ctrl, 1.003 + k * 1e-3, 30.0)
+    assert ctrl.phase == "double" and bal.rest is None
+
+    sw, bal, task, ctrl = make(2.0)
+    for k in range(599):
+        sw.observe(ctrl, k * 1e-3, 30.0)
+    assert bal.rest is None
+    sw.observe(ctrl, 0.6, 30.0)
+    assert bal.rest == 0.0 and bal.lean == 0.0 and ctrl.phase == "double"
+    sw.observe(ctrl, 0.601, 6.0)
+    assert ctrl.phase == "single"
+    sw.observe(ctrl, 0.602, 6.0)
+    assert sw.lifted and bal.lean == 1.0 and sw.lift.goal == pytest.approx(0.006)
+
+
+def test_sole_hold_integral_is_ki_over_kp_times_the_integrated_error():
+    # SoleHold's rows' error is e + (ki/kp) integral of e dt: a sole held 1 mm above its home height for 100 ticks
+    # of 1 ms (the first tick starts the integral) gives (ki/kp) 1e-3 m x 0.099 s on the z row; restart() zeroes it
+    system = rnsqp.load(b.LIFTLEG.robot)
+    home = system.dynamics(system.keyframe().q, system.keyframe().v).frame_placement("l_sole_center")
+    hold = SoleHold("l_sole_center", home, kp=400.0, kd=40.0, rows=(1, 2, 3), ki=2000.0, name="hold")
+    hold.bind(system)
+    st = system.keyframe()
+    q = st.q.copy()
+    q[1] += 1e-3  # foot_z: the whole robot 1 mm up
+    ctrl = Controller(system, hold, contacts=[])
+    for k in range(100):
+        ctx = ctrl.context(rnsqp.State(q, st.v, t=k * 1e-3))
+        e, _, _ = hold.compute_error(ctx)
+    assert hold.offset(0.099) == pytest.approx([0.0, 2000.0 / 400.0 * 1e-3 * 0.099, 0.0], abs=1e-12)
+    assert e[1] == pytest.approx(1e-3 + 2000.0 / 400.0 * 1e-3 * 0.099, rel=1e-9)
+    with pytest.raises(ValueError, match="last evaluated"):
+        hold.offset(0.05)
+    hold.restart()
+    e, _, _ = hold.compute_error(ctrl.context(rnsqp.State(q, st.v, t=0.2)))
+    assert e[1] == pytest.approx(1e-3, rel=1e-9)
