@@ -315,6 +315,28 @@ def test_balance_survives_1_2x_the_push_none_survives(full, name):
     assert lo_qp >= 1.2 * hi_none
 
 
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured: qp falls at 8.25 N (tilt 0.501 deg: hold and double support alternate "
+                                      "tick by tick from 1.004 s) while it survives every other push of the grid up to "
+                                      "15.375 N; it also falls at 15.75-17.25 N and survives 17.625 and 18.0 N, the "
+                                      "bisection's bracket (docs/systems/S6-balance.md)")
+def test_liftleg_survives_every_push_up_to_the_claim():
+    """The bisection's bracket is a claim about every smaller push only if survival is monotone in the push. For
+    lift-leg (three strategies: lift-leg, hold, double support, chosen from the observed push) it is checked on a
+    grid: every push of 0.375 N steps up to 1.2 x none's smallest fallen push (12.6 N) must keep the stance sole
+    flat (the same trial and fall rule as the bisection). ``none`` is monotone on the same grid (measured: every
+    push up to 10.125 N survives, 10.5 and 10.875 N fall)."""
+    from rnsqp.sims import balance as B
+
+    trials, fallen = B.trials(B.LIFTLEG), []
+    for k in range(1, 34):  # 0.375 .. 12.375 N
+        push = 0.375 * k
+        if not trials.run("qp", push, log_every=1000, abort=True)[1].survived:
+            fallen.append(push)
+    print(f"balance-frontal-liftleg qp: fell at {fallen} N of the grid up to 12.375 N")
+    assert not fallen, fallen
+
+
 @pytest.mark.parametrize("name", ["balance-sagittal", "balance-frontal", "balance-frontal-liftleg"])
 def test_balance_survives_the_nominal_push(full, name):
     """At the scenario's nominal push (its logged run) the RNS controller keeps the stance foot flat
