@@ -267,7 +267,9 @@ def _pivoted(A: np.ndarray, b: np.ndarray, want_null: bool, floor: float = 0.0):
     rank = int(np.count_nonzero(d > keep))
     if not rank:  # every entry at or below the floor: A is round-off, nothing of it is left
         return np.zeros(n), (np.eye(n) if want_null else None)
-    if np.any(d[:rank] <= keep) or (rank < d.size and d[rank:].max() > max(_GAP_RTOL * d[0], floor)):
+    # the dropped entries a clear gap below the kept ones: _GAP_RTOL of the largest, or 1e-4 of the floor when the
+    # floor decides (the same 1e4 gap as _QR_RTOL / _GAP_RTOL); otherwise the SVD decides
+    if np.any(d[:rank] <= keep) or (rank < d.size and d[rank:].max() > max(_GAP_RTOL * d[0], 1e-4 * floor)):
         return None
     qtb, _, info2 = _lapack.dormqr("L", "T", qr[:, : tau.size], tau, b.reshape(-1, 1), max(1, 64 * n))
     if info2 != 0:
@@ -351,7 +353,8 @@ def _one_limit(x: np.ndarray, hard: HardConstraints, levels: list[Level], physic
     Then that limit is active at the constrained optimum (were it slack there, the segment towards x would
     improve some level or the norm while keeping every limit: convexity), so the exact hierarchy with it
     held at its bound is the answer if it keeps the other limits. Measured: a joint-limit row binding on
-    82 % of the benchmark's space-arm7 ticks; each such tick was a DAQP sequence plus an exact step.
+    97 % of the benchmark's 2,000 space-arm7 ticks; before this path each such tick was a DAQP sequence plus an
+    exact step.
     Returns (the answer, ``hard.C`` times it) or None; ``cx``: ``hard.C @ x`` if already computed."""
     if not hard.C.shape[0] or any(r.kind != "eq" for lvl in levels for _, r, _ in lvl):
         return None

@@ -17,8 +17,9 @@ Physical facts checked:
 * S6 (planar balance): the plans' joint rows are Eq. 41 + M_fm^+ F_ref from MuJoCo's M and its central
   difference, F_ref being the tick's input.
 * S6 lift-leg (balance-frontal-liftleg): the single-support plans are the cascade F_ref / lifted-sole height /
-  posture from MuJoCo's M, its central difference, the sole site's Jacobian and its rate; the double-support
-  plans the cascade both soles held / F_ref / posture, from the two sole sites' Jacobians and rates.
+  posture from MuJoCo's M, its central difference, the sole site's Jacobian and its rate; the hold plans the same
+  with the unloaded sole's y, z, roll rows held on the floor; the double-support plans the cascade both soles held
+  / F_ref / posture, from the two sole sites' Jacobians and rates.
 * S4 (upper body on a flexible base): the plans are Eq. 30 with the task arm's hand law (and upper-body-torso's
   static balance inside ker M_bc) from MuJoCo's M, bias, the hand site's Jacobian and its rate, the CoM's.
 * S7 (cleaning, Eq. 37 for a free B): both controllers' plans, all 13 rows, are the acceleration that Eq. 37 with
@@ -38,15 +39,19 @@ difference (step 1e-5 of joint motion: truncation and round-off each ~1e-11; mea
 4x4 system has cond 1.7e4-2.2e4 on both paths (round-off ~5e-12), and the law's own least-squares solve for
 (α, F_B) is worse conditioned (measured 1e-11 for qp, 7e-11 for closed-form): 1e-8 is 100x above. S6: M_fm is
 one row (its pseudoinverse exact to eps), dM_fm/dt a central difference as above (measured 4e-13 .. 1.4e-12).
-S6 lift-leg, single support (measured over the 403 ticks of the first second): the reference's level-1 and
+S6 lift-leg, single support (measured with the former switch rule, lift at 0.597 s, over the 403 ticks of the
+first second): the reference's level-1 and
 level-2 rows are single rows (pseudoinverses exact to eps), the stacked 4 x 4 system of its three levels (rows
 normalised) has cond 4.1-5.0, the sole row loses <= 2.6x of its norm inside ker M_fm, the plan's M has cond
 1.08e5 (cond * eps ~ 2.4e-11), dM/dt's central difference changes by 3e-9 relative from step 1e-5 to 1e-4 (the
 h^2 truncation: ~3e-11 at 1e-5): the bound is ~1e-10, 1e-8 is 100x above (measured 6.1e-13 qp, 6.9e-13
-closed-form); a 1 % wrong gain shows at 4e-3. Double support (the 597 ticks before the switch): the two soles' 6 rows
-and the foot-moment row decide all 7 coordinates, a square system of cond 62.6-62.7 (rows normalised), with the same
-M and central difference: 1e-8 is far above (measured 3.0e-13 relative, 3.8e-12 m/s² | rad/s² absolute, over the
-whole 1 s and 2 s runs 5.8e-13); a 1 % wrong F_ref or contact kd shows at 9.9e-3 and 1.8e-4.
+closed-form); a 1 % wrong gain shows at 4e-3. Double support (then the 597 ticks before the switch): the two soles'
+6 rows and the foot-moment row decide all 7 coordinates, a square system of cond 62.6-62.7 (rows normalised), with
+the same M and central difference: 1e-8 is far above (measured 3.0e-13 relative, 3.8e-12 m/s² | rad/s² absolute);
+a 1 % wrong F_ref or contact kd shows at 9.9e-3 and 1.8e-4. With the two-sole design (hold, lift only within one
+sole's reach; nominal 6 N over 2 s, lift at 1.405 s): 1.1e-12 relative over 1,984 ticks, double support 1.7e-11 and
+single support 1.4e-11 absolute of |ddq| <= 15.6; the hold phase (12 N) 1.5e-12 relative over 1,475 ticks, its
+three sole rows inside ker M_fm with sigma_min >= 0.021 sigma_max (cond <= 50): 1e-8 is far above all of them.
 S4: cond M <= 1.1e5 (the plan's solve), the reference's own M_bb 1.02, J_r <= 3.6, M_bc <= 3.2, the balance rows
 over the RNS input <= 16 (measured over 3 s runs): cond * eps <= 2.4e-11, 1e-8 is 400x above (measured 2.3e-13 ..
 6.7e-13); a 1 % wrong gain shows at ~1e-4. S7: the reference's equilibrated 19 x 19 system has cond <= 135, M_Am

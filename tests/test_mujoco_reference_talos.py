@@ -11,7 +11,8 @@ Physical facts checked:
   angular momentum about the CoM (``mj_subtreeVel``) in base axes;
 * in closed loop, on talos-standing and talos-balance, the plan equals the lexicographic cascade soles / coupling
   moment / CoM / hand / posture computed from MuJoCo on every tick where nothing binds; the ticks where a
-  gripper's joint limit binds are counted apart (the limit moves the plan by O(1) there);
+  gripper's joint limit binds are counted apart (the limit moves the plan by O(1) there) and compared again with
+  that joint held at the plan's acceleration beside the soles (the cascade is the plan there too);
 * the reference with a 1 % wrong CoM kp, hand kp, posture kp, contact kd or F_ref is told apart.
 
 Tolerances. The reference's own round-off: the cascade's SVDs of levels of <= 32 rows, each level's smallest

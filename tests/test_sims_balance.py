@@ -152,6 +152,9 @@ def test_liftleg_lifts_the_left_foot_when_the_push_persists():
     # single support: the three-level QP equals its hierarchical closed form (Eq. 41 + M_fm^+ F_ref, ddtheta_a the
     # lifted sole's row then the posture, each by pseudoinverse) while nothing binds; measured ~4e-13
     assert run.metrics["qp_vs_closed_form_max"] < 1e-8
+    # what binds (13-16 ticks at the start of the CoM shift, in double support) are the soles' force rows only: no
+    # joint or torque limit shapes the motion
+    assert all(k.startswith("contact:") for k in run.metrics["binding_ticks"]), run.metrics["binding_ticks"]
 
 
 def test_liftleg_holds_a_push_beyond_one_sole_on_both_feet():

@@ -316,10 +316,6 @@ def test_balance_survives_1_2x_the_push_none_survives(full, name):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: qp falls at 8.25 N (tilt 0.501 deg: hold and double support alternate "
-                                      "tick by tick from 1.004 s) while it survives every other push of the grid up to "
-                                      "15.375 N; it also falls at 15.75-17.25 N and survives 17.625 and 18.0 N, the "
-                                      "bisection's bracket (docs/systems/S6-balance.md)")
 def test_liftleg_survives_every_push_up_to_the_claim():
     """The bisection's bracket is a claim about every smaller push only if survival is monotone in the push. For
     lift-leg (three strategies: lift-leg, hold, double support, chosen from the observed push) it is checked on a
@@ -334,6 +330,10 @@ def test_liftleg_survives_every_push_up_to_the_claim():
         if not trials.run("qp", push, log_every=1000, abort=True)[1].survived:
             fallen.append(push)
     print(f"balance-frontal-liftleg qp: fell at {fallen} N of the grid up to 12.375 N")
+    if fallen == [8.25]:  # the known miss, exactly; any other fall is a regression and fails below
+        pytest.xfail("measured: qp falls at 8.25 N (tilt 0.501 deg: hold and double support alternate tick by tick "
+                     "from 1.004 s) while it survives every other push of the grid up to 15.375 N; it also falls at "
+                     "15.75-17.25 N and survives 17.625 and 18.0 N, the bisection's bracket (docs/systems/S6-balance.md)")
     assert not fallen, fallen
 
 

@@ -32,8 +32,10 @@ Laws (active joints of the partition: ``theta``; ``n`` the unit kernel vector of
   moving equilibrium E, centering PD ``a_c``; tasks/centered_damping.py) and a joint PD ``a`` as the lower
   level; here ``dM/dt`` is a central difference of ``mj_fullM`` along the tick's velocity (:func:`mass_rate`; M
   depends on the base coordinates too, so the free-floating identity above does not apply);
-* the laws with contacts, Eq. 37 on a surface (S5) and Eq. 41 on the floor (S6, with lift-leg's single support):
-  :mod:`rnsqp.sim.mujoco_reference_contact`.
+* the laws with contacts, Eq. 37 on a surface (S5) and Eq. 41 on the floor (S6, with every phase of lift-leg:
+  double support, hold, single support): :mod:`rnsqp.sim.mujoco_reference_contact`;
+* Talos's support balance (the cascade soles / centroidal coupling moment / CoM / hand / posture):
+  :mod:`rnsqp.sim.mujoco_reference_talos`.
 * Eq. 30, the compensating subsystem on a flexible base (S4) with the task arm's hand law and the optional
   static balance: :mod:`rnsqp.sim.mujoco_reference_upper`.
 * Eq. 37 for a free B held by a foot contact (S7, cleaning and cleaning-balance):
@@ -42,7 +44,8 @@ Laws (active joints of the partition: ``theta``; ``n`` the unit kernel vector of
 The references (speed profile ``b(t)`` [rad/s], gains, the attitude target, the sign of ``n`` at t = 0) are
 the scenario's own parameters. :class:`ReferenceCertificate` accumulates the per-run metrics on *every*
 tick, with ticks where a constraint binds in the plan reported apart (there the gap is how far the limit
-moved the plan from the unconstrained law, not an error).
+moved the plan from the unconstrained law, not an error) and, for a law that can hold joints first, compared
+again with the binding joints held at the plan's accelerations (``_held_max``).
 """
 
 from __future__ import annotations
@@ -62,9 +65,11 @@ METRIC = "qp_vs_mujoco_closed_form"  # key prefix of the certificate's metrics
 RANK_RTOL = 1e-9  # relative singular-value threshold of the reference's own rank decisions
 
 
-def is_singular(what: str, s: np.ndarray, rank: int) -> bool:
-    """True (and a warning naming ``what``) when fewer than ``rank`` singular values pass the threshold."""
-    if s.size >= rank and s[rank - 1] > RANK_RTOL * s[0]:
+def is_singular(what: str, s: np.ndarray, rank: int, scale: float = 0.0) -> bool:
+    """True (and a warning naming ``what``) when fewer than ``rank`` singular values pass the threshold:
+    ``RANK_RTOL`` of the largest, or of ``scale`` (the rows' own size before a projection, whose product with a
+    kernel basis can be round-off only) when that is larger."""
+    if s.size >= rank and s[rank - 1] > RANK_RTOL * max(s[0], scale):
         return False
     warnings.warn(f"MuJoCo reference ({what}): the coupling inertia has rank < {rank} (singular values {s}): "
                   "an algorithmic singularity, the closed form is undefined; this tick's reference is NaN", stacklevel=3)
@@ -232,6 +237,8 @@ class _ReactionlessBase:
             ddtheta = Ainv @ self._rhs(data, M) + K @ (K.T @ ddtheta_a)
         else:  # the same two levels below the held rows: M_bm's rows, then ddtheta_a, each least squares
             col = {int(d): k for k, d in enumerate(self.m)}
+            if any(d not in col for d in held):
+                return None  # a held joint outside the active ones: not this law's (the certificate skips the tick)
             S = np.zeros((len(held), len(self.m)))
             S[np.arange(len(held)), [col[d] for d in held]] = 1.0
             ddtheta = cascade([(S, np.array(list(held.values()), dtype=float)), (A, self._rhs(data, M)),
@@ -243,7 +250,8 @@ class _ReactionlessBase:
         :meth:`qacc`'s)."""
         q = self.bridge.q_from_qpos(data.qpos)
         v = self.bridge.v_from_qvel(q, data.qvel)
-        return self.bridge.a_from_qacc(q, v, self.qacc(data, held))
+        qacc = self.qacc(data, held)
+        return None if qacc is None else self.bridge.a_from_qacc(q, v, qacc)
 
     ddq_held = ddq
 
@@ -318,7 +326,8 @@ class ReferenceCertificate:
     * for a law with ``ddq_held(data, held)`` (the law with some joints held first): ``METRIC + "_held_max"``,
       on the binding ticks where only joint limits bind, the gap to the law with those joints held at the
       plan's accelerations (the bound's value is the plan's; the levels below it are checked), relative as
-      above; ``_held_ticks``, and ``_held_skipped_ticks`` (binding ticks where another row binds).
+      above; ``_held_ticks``, and ``_held_skipped_ticks`` (binding ticks where another row binds, a limit is
+      violated, or the law cannot hold a binding joint).
 
     ``phases``: for a controller with phases, the names of those whose ticks the law covers (read from each
     tick's ``command.phase``, the phase the plan was made in); the other ticks are not compared and are counted
@@ -373,6 +382,9 @@ class ReferenceCertificate:
                 self.held_skipped += 1
                 return
             ref_h = law.ddq_held(data, held)
+            if ref_h is None:  # a joint the law cannot hold (e.g. outside its partition's active joints)
+                self.held_skipped += 1
+                return
             if dofs is not None:
                 ref_h = ref_h[dofs]
             self.held_gap = _worse(self.held_gap, float(np.linalg.norm(plan - ref_h)))
@@ -403,7 +415,9 @@ def _worse(g: float | None, gap: float) -> float:
 def _held_joints(model: mujoco.MjModel, binding: list[str], plan: np.ndarray) -> dict[int, float] | None:
     """{MuJoCo dof: the plan's acceleration} of the joints whose limits bind (labels ``joint_limit:NAME:lower`` /
     ``:upper``), or None when another row binds or a limit is violated. Hinge and slide joints only: their dof
-    is the same coordinate, at the same index, in MuJoCo and in Pinocchio (the bridge checks the order)."""
+    is the same coordinate in MuJoCo and in Pinocchio, and ``plan[dof]`` assumes the two velocity orders agree
+    (as for every robot here: ``System`` names its dofs by MuJoCo's ``jnt_dofadr``, its URDF import checks the
+    order against Pinocchio's, rnsqp/urdf.py; a law that cannot hold a dof returns None from ``ddq_held``)."""
     held = {}
     for label in binding:
         kind, _, rest = label.partition(":")

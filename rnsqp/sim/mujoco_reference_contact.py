@@ -279,7 +279,7 @@ class MujocoLiftedSoleBalance(MujocoFootBalance):
         B = J[:, m] @ N1
         U2, S2, Vt2 = np.linalg.svd(B)
         r = len(k)
-        if is_singular(self.name + " (sole rows in ker M_fm)", S2, r):
+        if is_singular(self.name + " (sole rows in ker M_fm)", S2, r, float(np.abs(J[:, m]).max())):
             return out
         N2 = Vt2[r:].T
         x2 = x1 + N1 @ ((Vt2[:r].T / S2[:r]) @ (U2[:, :r].T @ (bs - J[:, m] @ x1)))
@@ -343,6 +343,11 @@ class MujocoDoubleSupportBalance(MujocoFootBalance):
         levels = [(np.vstack([A for A, _ in rows]), np.concatenate([b for _, b in rows])),
                   (A1, rhs), (A2, a)]
         x, N = cascade(levels, nv)
+        A0, b0 = levels[0]
+        if np.abs(A0 @ x - b0).max() > 1e-9 * (1.0 + np.abs(b0).max()):  # the soles' rows are exact, or no law
+            warnings.warn(f"MuJoCo reference ({self.name}): the soles' rows cannot all be held (rank-deficient "
+                          "or inconsistent); this tick's reference is NaN", stacklevel=2)
+            return np.full(nv, np.nan)
         if N.shape[1]:
             warnings.warn(f"MuJoCo reference ({self.name}): soles, foot moment and posture leave {N.shape[1]} "
                           "direction(s) free: the law is not unique; this tick's reference is NaN", stacklevel=2)

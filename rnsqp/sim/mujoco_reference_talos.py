@@ -231,7 +231,7 @@ class MujocoSupportBalance:
             AN = A @ N
             U, s, Vt = np.linalg.svd(AN)
             want = min(A.shape[0], N.shape[1])  # levels 0-3: their rows; level 4: what is left
-            if is_singular(f"{self.name}, level {k}", s, want):
+            if is_singular(f"{self.name}, level {k}", s, want, float(np.abs(A).max())):
                 return np.full(self.nv, np.nan)
             ratio = min(ratio, s[want - 1] / s[0])
             x = x + N @ (Vt[:want].T @ ((U[:, :want].T @ (b - A @ x)) / s[:want]))
