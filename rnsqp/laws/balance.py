@@ -353,6 +353,12 @@ class SupportBalance:
         self._points = {s: dyn.frame_placement(s).translation.copy() for s in self.soles}
         return self.F
 
+    def imposed_at(self, t: float) -> np.ndarray:
+        """The F_ref [N m, base axes] this object gave the tick at time ``t`` [s] (its last evaluation)."""
+        if self._t != t:
+            raise ValueError(f"SupportBalance: F_ref was last evaluated at t={self._t} s, not at t={t} s")
+        return self.F
+
     def _gravity_moment(self) -> np.ndarray:
         return np.cross(self._com - self.O, np.array([0.0, 0.0, -self.mass * self.g]))
 
@@ -465,6 +471,9 @@ class LiftLegSwitch:
             raise ValueError(f"LiftLegSwitch: supports must name the phases 'single' and 'double', got {sorted(supports)}")
         if not 0 <= mu_gone < mu_lift:
             raise ValueError(f"LiftLegSwitch: needs 0 <= mu_gone < mu_lift [N m], got {mu_gone}, {mu_lift}")
+        if not supports["double"][0] < supports["single"][0]:  # the hold's way back reads F_raw > F as "towards it"
+            raise ValueError(f"LiftLegSwitch: the other sole must lie at lower u than the stance sole (supports "
+                             f"{supports}); the hold rule is written for that side")
         self.supports, self.hold_task = supports, hold_task
         self.balance, self.lift, self.weight = balance, lift, weight
         self.unload_n, self.persist_s, self.mu_lift = unload_n, persist_s, mu_lift

@@ -262,7 +262,7 @@ def support_certificates(ctrl, balance) -> list[ReferenceCertificate]:
     """``[ReferenceCertificate(MujocoSupportBalance(...))]`` for a support-balance Controller (Talos ``qp``), reading
     only the parameters of its contacts (``frame``, ``kd``) and of its four levels' tasks (the support moment's
     ``partition``; the CoM's ``target``, ``kp``, ``kd``, ``sel``; the hand's ``frame``, ``target`` (an SE3),
-    ``kp``, ``kd``; the posture's ``joints``, ``target``, ``kp``, ``kd``) and F_ref of the tick as ``balance.F``;
+    ``kp``, ``kd``; the posture's ``joints``, ``target``, ``kp``, ``kd``) and F_ref of the tick as ``balance.imposed_at(t)`` (it refuses a stale value);
     ``[]`` when ``balance`` is None (a controller without the support moment)."""
     if balance is None:
         return []
@@ -276,7 +276,7 @@ def support_certificates(ctrl, balance) -> list[ReferenceCertificate]:
     m = system.mj_model
     joints = posture.joints or [m.joint(m.actuator_trnid[a, 0]).name for a in range(m.nu)]  # actuator order
     law = MujocoSupportBalance(
-        system, [(c.frame, c.kd) for c in ctrl.contacts], support.partition, lambda t: balance.F,
+        system, [(c.frame, c.kd) for c in ctrl.contacts], support.partition, balance.imposed_at,
         ComPD(com.target, float(com.kp), float(com.kd), tuple(int(i) for i in com.sel)),
         PosePD(hand.frame, np.array(hand.target.translation), np.array(hand.target.rotation), float(hand.kp),
                float(hand.kd)),
