@@ -97,6 +97,15 @@ def cascade(levels: list[tuple[np.ndarray, np.ndarray]], n: int) -> tuple[np.nda
 FD_STEP = 1e-5  # joint motion of each side of mass_rate's difference: truncation ~1e-10, round-off ~eps/1e-5 ~ 2e-11
 
 
+def require_free_joint_first(model: mujoco.MjModel, what: str) -> int:
+    """The free joint's id; raises naming ``what`` unless the model has one free joint, first (dofs 0-5), and
+    hinge/slide joints after it."""
+    free = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+    if len(free) != 1 or model.jnt_dofadr[free[0]] != 0 or model.nq != model.nv + 1:
+        raise ValueError(f"{what}: needs one free joint (first) and hinge/slide joints after it")
+    return int(free[0])
+
+
 def full_mass(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     """MuJoCo's joint-space inertia ``M`` (nv x nv, dense, from ``mj_fullM``) at ``data``'s positions."""
     M = np.zeros((model.nv, model.nv))

@@ -54,7 +54,7 @@ from typing import Any, Sequence
 import mujoco
 import numpy as np
 
-from .mujoco_reference import RANK_RTOL, ReferenceCertificate, full_mass, is_singular
+from .mujoco_reference import RANK_RTOL, ReferenceCertificate, full_mass, is_singular, require_free_joint_first
 
 __all__ = ["HandRows", "CopRow", "MujocoEndLinkFreeBase", "free_base_certificates"]
 
@@ -112,10 +112,7 @@ class MujocoEndLinkFreeBase:
         m = self.model = system.mj_model
         self.bridge, self.nv = system.bridge, m.nv
         self.name = f"robot {system.name!r}, end-link {hand.link!r}"
-        free = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
-        if len(free) != 1 or m.jnt_dofadr[free[0]] != 0 or m.nq != m.nv + 1:
-            raise ValueError(f"MuJoCo end-link reference ({self.name}): Eq. 37 for a free B needs one free joint "
-                             "(the foot, first) and hinge/slide joints after it")
+        free = [require_free_joint_first(m, f"MuJoCo end-link reference ({self.name}), Eq. 37 for a free B (the foot)")]
         if (null_damping is None) == (balance is None):
             raise ValueError(f"MuJoCo end-link reference ({self.name}): give exactly one of null_damping= (K_N) "
                              "and balance= (the CoP row)")

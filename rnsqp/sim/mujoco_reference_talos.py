@@ -60,7 +60,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .mujoco_reference import RANK_RTOL, ReferenceCertificate, is_singular
+from .mujoco_reference import RANK_RTOL, ReferenceCertificate, is_singular, require_free_joint_first
 from .mujoco_reference_upper import JointPD
 
 __all__ = ["ComPD", "PosePD", "MujocoSupportBalance", "support_certificates"]
@@ -108,10 +108,7 @@ class MujocoSupportBalance:
         m = self.model = system.mj_model
         self.bridge, self.nv = system.bridge, m.nv
         self.name = f"robot {system.name!r}, partition {partition.name!r}"
-        free = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
-        if len(free) != 1 or m.jnt_dofadr[free[0]] != 0 or m.nq != m.nv + 1:
-            raise ValueError(f"MuJoCo support reference ({self.name}): needs one free joint (first) and hinge/slide "
-                             "joints after it")
+        free = [require_free_joint_first(m, f"MuJoCo support reference ({self.name})")]
         self.th = np.arange(6, m.nv)
         if (tuple(partition.base), tuple(partition.eliminate), tuple(sorted(partition.active))) != (
                 (3, 4, 5), (0, 1, 2), tuple(self.th)):
