@@ -63,6 +63,7 @@ __all__ = ["MujocoReactionless", "MujocoBaseAcceleration", "MujocoDampingInjecti
 
 METRIC = "qp_vs_mujoco_closed_form"  # key prefix of the certificate's metrics
 RANK_RTOL = 1e-9  # relative singular-value threshold of the reference's own rank decisions
+ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))  # joints of one coordinate
 
 
 def is_singular(what: str, s: np.ndarray, rank: int, scale: float = 0.0) -> bool:
@@ -104,6 +105,23 @@ def require_free_joint_first(model: mujoco.MjModel, what: str) -> int:
     if len(free) != 1 or model.jnt_dofadr[free[0]] != 0 or model.nq != model.nv + 1:
         raise ValueError(f"{what}: needs one free joint (first) and hinge/slide joints after it")
     return int(free[0])
+
+
+def point_jacobians(model: mujoco.MjModel, data: mujoco.MjData, *, site: int | None = None,
+                    body: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(J, dJ/dt) of a site, or of a body's origin (exactly one of them), 6 x nv each: world axes, the linear rows
+    (of that point) first, from ``mj_jacSite``/``mj_jacBody`` and ``mj_jacDot``."""
+    if (site is None) == (body is None):
+        raise ValueError("point_jacobians: give exactly one of site= and body=")
+    J, Jd = np.zeros((6, model.nv)), np.zeros((6, model.nv))
+    if site is not None:
+        mujoco.mj_jacSite(model, data, J[:3], J[3:], site)
+        point, body = data.site_xpos[site], int(model.site_bodyid[site])
+    else:
+        mujoco.mj_jacBody(model, data, J[:3], J[3:], body)
+        point = data.xpos[body]
+    mujoco.mj_jacDot(model, data, Jd[:3], Jd[3:], point, body)
+    return J, Jd
 
 
 def full_mass(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
@@ -248,8 +266,7 @@ class _ReactionlessBase:
             col = {int(d): k for k, d in enumerate(self.m)}
             if any(d not in col for d in held):
                 return None  # a held joint outside the active ones: not this law's (the certificate skips the tick)
-            S = np.zeros((len(held), len(self.m)))
-            S[np.arange(len(held)), [col[d] for d in held]] = 1.0
+            S = np.eye(len(self.m))[[col[d] for d in held]]
             ddtheta = cascade([(S, np.array(list(held.values()), dtype=float)), (A, self._rhs(data, M)),
                                (np.eye(len(self.m)), ddtheta_a)], len(self.m))[0]
         return self._complete(data, M, ddtheta)
@@ -434,7 +451,7 @@ def _held_joints(model: mujoco.MjModel, binding: list[str], plan: np.ndarray) ->
         if kind != "joint_limit" or side not in ("lower", "upper"):
             return None
         j = model.joint(name).id  # KeyError names a joint MuJoCo lacks
-        if int(model.jnt_type[j]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
+        if int(model.jnt_type[j]) not in ONE_DOF:
             return None
         dof = int(model.jnt_dofadr[j])
         held[dof] = float(plan[dof])

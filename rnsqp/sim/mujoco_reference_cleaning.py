@@ -54,7 +54,8 @@ from typing import Any, Sequence
 import mujoco
 import numpy as np
 
-from .mujoco_reference import RANK_RTOL, ReferenceCertificate, full_mass, is_singular, require_free_joint_first
+from .mujoco_reference import (RANK_RTOL, ReferenceCertificate, full_mass, is_singular, point_jacobians,
+                               require_free_joint_first)
 
 __all__ = ["HandRows", "CopRow", "MujocoEndLinkFreeBase", "free_base_certificates"]
 
@@ -112,7 +113,7 @@ class MujocoEndLinkFreeBase:
         m = self.model = system.mj_model
         self.bridge, self.nv = system.bridge, m.nv
         self.name = f"robot {system.name!r}, end-link {hand.link!r}"
-        free = [require_free_joint_first(m, f"MuJoCo end-link reference ({self.name}), Eq. 37 for a free B (the foot)")]
+        free = require_free_joint_first(m, f"MuJoCo end-link reference ({self.name}), Eq. 37 for a free B (the foot)")
         if (null_damping is None) == (balance is None):
             raise ValueError(f"MuJoCo end-link reference ({self.name}): give exactly one of null_damping= (K_N) "
                              "and balance= (the CoP row)")
@@ -123,10 +124,9 @@ class MujocoEndLinkFreeBase:
                              "the free joint")
         self.foot, self.kd_foot = m.site(foot).id, float(kd_foot)  # KeyError names a missing site
         self.foot_body = int(m.site_bodyid[self.foot])
-        if self.foot_body != int(m.jnt_bodyid[free[0]]):
+        if self.foot_body != int(m.jnt_bodyid[free]):
             raise ValueError(f"MuJoCo end-link reference ({self.name}): site {foot!r} is not on the free body")
         self.point = m.site(hand.point).id
-        self.point_body = int(m.site_bodyid[self.point])
         self.link = m.body(hand.link).id
         self.hand, self.force = hand, force
         self.n = np.asarray(hand.plane_normal, float) / np.linalg.norm(hand.plane_normal)
@@ -143,14 +143,6 @@ class MujocoEndLinkFreeBase:
         pass
 
     # ---- MuJoCo's Jacobians -----------------------------------------------------------------------
-    def _site(self, data, site: int, body: int) -> tuple[np.ndarray, np.ndarray]:
-        """(J, dJ/dt) of a site, 6 x nv each, world axes, linear (at the site) first."""
-        nv = self.nv
-        J, Jd = np.zeros((6, nv)), np.zeros((6, nv))
-        mujoco.mj_jacSite(self.model, data, J[:3], J[3:], site)
-        mujoco.mj_jacDot(self.model, data, Jd[:3], Jd[3:], data.site_xpos[site], body)
-        return J, Jd
-
     def coupling_inertia(self, data: mujoco.MjData, M: np.ndarray) -> np.ndarray:
         """M_Am (6 x n_θ; rows force and moment at A's origin, world axes) from MuJoCo's M and A's body
         Jacobian: ``J_Ab^-T (M_bθ - M_bb J_Ab^-1 J_Aθ)`` (module doc)."""
@@ -186,8 +178,8 @@ class MujocoEndLinkFreeBase:
         k = self.kernel(data, M)
         if k is None:
             return np.full(nv, np.nan)
-        Jf, Jfd = self._site(data, self.foot, self.foot_body)
-        Jp, Jpd = self._site(data, self.point, self.point_body)
+        Jf, Jfd = point_jacobians(self.model, data, site=self.foot)
+        Jp, Jpd = point_jacobians(self.model, data, site=self.point)
         Jp, Jpd = Jp[:3], Jpd[:3]
         JA, JAd = self._angular(data)
         p, v, n = data.site_xpos[self.point].copy(), Jp @ qv, self.n

@@ -24,7 +24,7 @@ from typing import Callable, Sequence
 import mujoco
 import numpy as np
 
-from .mujoco_reference import RANK_RTOL, cascade, full_mass, is_singular, mass_rate
+from .mujoco_reference import RANK_RTOL, cascade, full_mass, is_singular, mass_rate, point_jacobians
 
 __all__ = ["MujocoEndLinkPoint", "MujocoFootBalance", "MujocoLiftedSoleBalance", "MujocoDoubleSupportBalance"]
 
@@ -240,7 +240,6 @@ class MujocoLiftedSoleBalance(MujocoFootBalance):
                  rows: Sequence[int] = (2,), offset: Callable[[float], np.ndarray] | None = None):
         super().__init__(system, partition, imposed, kp, kd, home)
         self.site = self.model.site(site).id  # KeyError names a missing site
-        self.site_body = int(self.model.site_bodyid[self.site])
         self.lift, self.sole_kp, self.sole_kd, self.offset = lift, sole_kp, sole_kd, offset
         self.rows = np.array(rows, dtype=int)
         d = mujoco.MjData(self.model)
@@ -270,10 +269,7 @@ class MujocoLiftedSoleBalance(MujocoFootBalance):
             return out
         x1, Vt, a = level
         N1 = Vt[len(self.b):].T  # ker M_fm
-        jp, jr, dp, dr = (np.zeros((3, nv)) for _ in range(4))
-        mujoco.mj_jacSite(m_, data, jp, jr, self.site)
-        mujoco.mj_jacDot(m_, data, dp, dr, data.site_xpos[self.site].copy(), self.site_body)
-        J, Jd = np.vstack([jp, jr])[k], np.vstack([dp, dr])[k]
+        J, Jd = (X[k] for X in point_jacobians(m_, data, site=self.site))
         e = self._error(data, t)[k] + (0.0 if self.offset is None else np.asarray(self.offset(t), dtype=float))
         bs = -self.sole_kp * e - self.sole_kd * (J @ data.qvel) - Jd @ data.qvel
         B = J[:, m] @ N1
@@ -322,11 +318,8 @@ class MujocoDoubleSupportBalance(MujocoFootBalance):
 
     def _sole(self, data: mujoco.MjData, site: int) -> tuple[np.ndarray, np.ndarray]:
         """(J, dJ/dt v) of a sole site: 6 rows [linear; angular], world axes at the site."""
-        m, nv = self.model, self.nv
-        jp, jr, dp, dr = (np.zeros((3, nv)) for _ in range(4))
-        mujoco.mj_jacSite(m, data, jp, jr, site)
-        mujoco.mj_jacDot(m, data, dp, dr, data.site_xpos[site].copy(), int(m.site_bodyid[site]))
-        return np.vstack([jp, jr]), np.concatenate([dp @ data.qvel, dr @ data.qvel])
+        J, Jd = point_jacobians(self.model, data, site=site)
+        return J, Jd @ data.qvel
 
     def ddq(self, data: mujoco.MjData) -> np.ndarray:
         """The law's acceleration (nv) [rad/s², m/s²]; NaN where it is not unique."""
@@ -338,8 +331,7 @@ class MujocoDoubleSupportBalance(MujocoFootBalance):
         M_fm, rhs, a = self._foot_terms(data)
         A1 = np.zeros((len(self.b), nv))
         A1[:, m] = M_fm
-        A2 = np.zeros((len(m), nv))
-        A2[np.arange(len(m)), m] = 1.0
+        A2 = np.eye(nv)[m]
         levels = [(np.vstack([A for A, _ in rows]), np.concatenate([b for _, b in rows])),
                   (A1, rhs), (A2, a)]
         x, N = cascade(levels, nv)

@@ -60,7 +60,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .mujoco_reference import RANK_RTOL, ReferenceCertificate, is_singular, require_free_joint_first
+from .mujoco_reference import RANK_RTOL, ReferenceCertificate, is_singular, point_jacobians, require_free_joint_first
 from .mujoco_reference_upper import JointPD
 
 __all__ = ["ComPD", "PosePD", "MujocoSupportBalance", "support_certificates"]
@@ -108,13 +108,13 @@ class MujocoSupportBalance:
         m = self.model = system.mj_model
         self.bridge, self.nv = system.bridge, m.nv
         self.name = f"robot {system.name!r}, partition {partition.name!r}"
-        free = [require_free_joint_first(m, f"MuJoCo support reference ({self.name})")]
+        free = require_free_joint_first(m, f"MuJoCo support reference ({self.name})")
         self.th = np.arange(6, m.nv)
         if (tuple(partition.base), tuple(partition.eliminate), tuple(sorted(partition.active))) != (
                 (3, 4, 5), (0, 1, 2), tuple(self.th)):
             raise ValueError(f"MuJoCo support reference ({self.name}): the partition must be base = the free joint's "
                              "angular rows, eliminate = its linear rows, active = every joint (the centroidal rows)")
-        self.base = int(m.jnt_bodyid[free[0]])
+        self.base = int(m.jnt_bodyid[free])
         self.soles = [(m.body(b).id, float(kd)) for b, kd in soles]  # KeyError names a missing body
         self.imposed, self.com = imposed, com
         self.hand, self.hand_body = hand, m.body(hand.body).id
@@ -139,9 +139,7 @@ class MujocoSupportBalance:
     # ---- the rows, MuJoCo's coordinates ------------------------------------------------------------------
     def _body(self, data: mujoco.MjData, body: int) -> tuple[np.ndarray, np.ndarray]:
         """(J, dJ/dt qvel) of a body's origin: 6 x nv and 6, world axes, linear first."""
-        J, Jd = np.zeros((6, self.nv)), np.zeros((6, self.nv))
-        mujoco.mj_jacBody(self.model, data, J[:3], J[3:], body)
-        mujoco.mj_jacDot(self.model, data, Jd[:3], Jd[3:], data.xpos[body], body)
+        J, Jd = point_jacobians(self.model, data, body=body)
         return J, Jd @ data.qvel
 
     def _stacked(self, d: mujoco.MjData, at_com: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -196,8 +194,7 @@ class MujocoSupportBalance:
         L0 = (np.vstack([J for J, _ in sole]),
               np.concatenate([-dr - kd * (J @ v) for (J, dr), (_, kd) in zip(sole, self.soles)]))
         if held:
-            S = np.zeros((len(held), nv))
-            S[np.arange(len(held)), list(held)] = 1.0
+            S = np.eye(nv)[list(held)]
             L0 = (np.vstack([L0[0], S]), np.concatenate([L0[1], list(held.values())]))
         A1, rate = self.support_rows(data)
         F = np.asarray(self.imposed(t), dtype=float).reshape(3)
@@ -213,8 +210,7 @@ class MujocoSupportBalance:
         L3 = (Jh, -self.hand.kd * (Jh @ v) - self.hand.kp * e - dh)
         pd = self.posture
         theta = data.qpos[self._pqadr] - self.model.qpos0[self._pqadr]
-        S = np.zeros((len(self._pdof), nv))
-        S[np.arange(len(self._pdof)), self._pdof] = 1.0
+        S = np.eye(nv)[self._pdof]
         L4 = (S, pd.kp * (pd.target - theta) - pd.kd * v[self._pdof])
         return [L0, (A1, F - rate), L2, L3, L4]
 

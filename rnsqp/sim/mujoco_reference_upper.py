@@ -47,9 +47,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from .mujoco_reference import ReferenceCertificate, full_mass, is_singular
-
-_ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+from .mujoco_reference import ONE_DOF, ReferenceCertificate, full_mass, is_singular
 
 __all__ = ["JointPD", "StaticLoad", "MujocoCompensation", "compensation_certificates"]
 
@@ -145,7 +143,7 @@ class MujocoCompensation:
         out = []
         for j in joints:
             jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, j)
-            if jid < 0 or int(self.model.jnt_type[jid]) not in _ONE_DOF:
+            if jid < 0 or int(self.model.jnt_type[jid]) not in ONE_DOF:
                 raise ValueError(f"MuJoCo reference ({self.name}): no hinge or slide joint named {j!r}")
             out.append(int(self.model.jnt_dofadr[jid]))
         return np.array(out, dtype=int)
