@@ -73,7 +73,7 @@ class BoxSoleMonitor:
         if self.plant.liftleg:
             out["single_support"] = float(self.parts.ctrl.phase == "single")
             if self.parts.switch is not None:
-                self.parts.switch.observe(self.parts.ctrl, t, fn[1], cop)
+                self.parts.switch.observe(self.parts.ctrl, t, fn[1])
         return out
 
 

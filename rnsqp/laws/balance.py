@@ -507,8 +507,8 @@ class LiftLegSwitch:
             b.shift_rest(b.u_home)
             b.lean = 1.0
 
-    def observe(self, ctrl, t: float, other_sole_N: float, cop: np.ndarray | None = None) -> None:
-        """The rule at time t [s]: the other (liftable) sole's normal load [N] (``cop`` is not used)."""
+    def observe(self, ctrl, t: float, other_sole_N: float) -> None:
+        """The rule at time t [s]: the other (liftable) sole's normal load [N]."""
         if ctrl.halted:
             return
         b = self.balance
