@@ -314,7 +314,7 @@ CLAIMS: dict[str, Claim] = {c.scenario: c for c in (
           (Target("survived", "qp", "==", True), Target("foot_tilt_max_deg", "qp", "<=", 0.5, unit="deg"),
            Target("max_push_survived_N", "qp", ">=", of="none", factor=1.2, full_only=True,
                   note="on both soles (ankle strategy, the hold phase) beyond one sole's reach; lift-leg within it; "
-                       "met by the bisection, not for every smaller push: the 0.375 N grid falls at 8.25 N "
+                       "every push of the 0.375 N grid up to the bisection's bracket survives "
                        "(docs/systems/S6-balance.md)")),
           _BALANCE_PLOTS, _BALANCE_BETTER, _BALANCE_FLOOR, camera=(0.0, -5.0)),
     Claim("cleaning",

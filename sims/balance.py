@@ -71,6 +71,10 @@ HOLD_ROWS, HOLD_KP, HOLD_KD, HOLD_KI = (1, 2, 3), 400.0, 40.0, 2000.0  # hold: t
 SS_POSTURE_KP, SS_POSTURE_KD = 200.0, 28.0  # single support: a stiffer trunk (kp = 50 yields to the push: measured)
 SHIFT_S = 0.8  # s: after a switch the CoM's rest place moves over the new support in this time (smoothstep)
 UNLOAD_N, PERSIST_S, LIFT_REACH = 3.0, 0.6, 0.8  # hold below 3 N on the left; lift after 0.6 s within 0.8 of one sole's reach
+# hold: the CoM's rest place at the stance sole's inner edge (lean margin inside) within 0.1 s. Measured on the push
+# grid: rest at home (between the soles) fell at 8.25 N (the hold ended under the full push); at the sole centre
+# 8.25-8.625 N fell; a 0.25 s shift still fell at 8.25 N
+HOLD_SHIFT_S = 0.1
 DS_INSET = 0.3  # the double support's edges pulled in by 0.3 x the soles' distance (the left sole stays loaded)
 KD_DS = 20.0  # 1/s, damping of the soles' drift in the double-support model (PlanarContact kd)
 MU_GONE, QUIET_S = 0.2, 0.3  # N m, s: |mu_hat| below MU_GONE for QUIET_S = the push is gone, lower the left foot
@@ -191,7 +195,8 @@ def make_controller(plant: Plant, controller: str, system: System | None = None,
     switch = LiftLegSwitch(balance, lift, mg, supports=supports, hold_task=hold, unload_n=UNLOAD_N, persist_s=PERSIST_S,
                            mu_lift=LIFT_REACH * mg * (2 * plant.half - LEAN_MARGIN - COP_MARGIN),
                            touchdown_fraction=TOUCHDOWN_FRACTION, lift_height=LIFT_HEIGHT, lower_to=LOWER_TO,
-                           mu_gone=MU_GONE, quiet_s=QUIET_S, min_single_s=SS_MIN_S)
+                           mu_gone=MU_GONE, quiet_s=QUIET_S, min_single_s=SS_MIN_S,
+                           hold_rest=supports["single"][0] + LEAN_MARGIN, hold_shift_s=HOLD_SHIFT_S)
     ctrl = Controller(system, phases=phases, mode=controller, hooks=[guard, balance, switch])
     return Parts(ctrl, guard.bind(ctrl), balance, switch)
 
@@ -307,7 +312,8 @@ def metrics(run: Run, setup: Setup) -> dict:
         m["F_ref_clipped_ticks"] = int(np.nansum(run.log["F_clipped"]))
     if plant.liftleg:
         m["phase_switches"] = [[float(a), b] for a, b in oc.switches]
-        m["switching_rule"] = (f"hold (the left sole not planned, held on the floor) once it carries < {UNLOAD_N} N, double "
+        m["switching_rule"] = (f"hold (the left sole not planned, held on the floor; the CoM's rest place on the right sole's "
+                               f"inner edge in {HOLD_SHIFT_S} s) once it carries < {UNLOAD_N} N, double "
                                f"again above {TOUCHDOWN_FRACTION:.0%} of the weight or when the CoP is asked beyond the right "
                                f"sole; lift-leg only after |mu_hat| stayed within {LIFT_REACH} of one sole's reach for "
                                f"{PERSIST_S} s: CoM over the right sole in {SHIFT_S} s, single support and a "

@@ -141,14 +141,16 @@ class _Ctrl:
 def test_liftleg_switch_holds_beyond_one_sole_and_lifts_only_within_its_reach():
     # the rule on its own, with a FootBalance stand-in: a push beyond one sole's reach (|mu| 4 N m > mu_lift 2.67)
     # never lifts; the left sole unloading (< 3 N) gives hold, with the CoP on the stance sole and the lean over
-    # both soles, and the left sole reloading (> 10 % of 70 N) gives double again. A push within reach (2 N m)
+    # both soles and the CoM's rest place on the stance sole (hold_rest, in hold_shift_s: the lean's equilibrium
+    # CoP is the rest place), and the left sole reloading (> 10 % of 70 N) gives double again, rest place home.
+    # A push within reach (2 N m)
     # persisting 0.6 s moves the rest place over the stance sole (lean off), then lifts once the left sole < 7 N
     class Balance:
         mu, clipped, F_raw, F, u_home, lean, lean_margin, cop_margin = 4.0, False, 0.0, np.zeros(1), -0.039, 1.0, 0.0125, 0.005
-        rest, support = None, None
+        rest, rest_s, support = None, None, None
 
-        def shift_rest(self, goal):
-            self.rest = goal
+        def shift_rest(self, goal, duration=None):
+            self.rest, self.rest_s = goal, duration
 
         def set_support(self, lo, hi, cop=None):
             self.support = ((lo, hi), cop)
@@ -164,7 +166,8 @@ def test_liftleg_switch_holds_beyond_one_sole_and_lifts_only_within_its_reach():
         bal.mu = mu
         sw = LiftLegSwitch(bal, lift, 70.0, supports={"single": (-0.0325, 0.0325), "double": (-0.087, 0.009)},
                            hold_task=task, unload_n=3.0, persist_s=0.6, mu_lift=2.67, touchdown_fraction=0.1,
-                           lift_height=0.006, lower_to=-0.005, mu_gone=0.2, quiet_s=0.3, min_single_s=0.2)
+                           lift_height=0.006, lower_to=-0.005, mu_gone=0.2, quiet_s=0.3, min_single_s=0.2,
+                           hold_rest=-0.02, hold_shift_s=0.1)
         return sw, bal, task, _Ctrl()
 
     sw, bal, task, ctrl = make(4.0)
@@ -173,11 +176,13 @@ def test_liftleg_switch_holds_beyond_one_sole_and_lifts_only_within_its_reach():
     assert ctrl.phase == "double" and bal.rest is None
     sw.observe(ctrl, 1.0, 2.0)
     assert ctrl.phase == "hold" and task.restarts == 1
-    assert bal.support == ((-0.087, 0.009), (-0.0325, 0.0325))
+    assert bal.support == ((-0.087, 0.009), (-0.0325, 0.0325)) and (bal.rest, bal.rest_s) == (-0.02, 0.1)
     sw.observe(ctrl, 1.001, 6.0)
     assert ctrl.phase == "hold"
     sw.observe(ctrl, 1.002, 8.0)
     assert ctrl.phase == "double" and bal.support == ((-0.087, 0.009), None)
+    assert (bal.rest, bal.rest_s) == (bal.u_home, None)  # home again, over the balance's own shift_s
+    bal.rest = None
     bal.mu = 2.0  # within reach now, but the run needed hold: no lift
     for k in range(1000):
         sw.observe(ctrl, 1.003 + k * 1e-3, 30.0)
@@ -193,6 +198,16 @@ def test_liftleg_switch_holds_beyond_one_sole_and_lifts_only_within_its_reach():
     assert ctrl.phase == "single"
     sw.observe(ctrl, 0.602, 6.0)
     assert sw.lifted and bal.lean == 1.0 and sw.lift.goal == pytest.approx(0.006)
+
+
+def test_liftleg_switch_refuses_a_hold_rest_off_the_stance_sole():
+    kw = dict(supports={"single": (-0.0325, 0.0325), "double": (-0.087, 0.009)}, hold_task=None, unload_n=3.0,
+              persist_s=0.6, mu_lift=2.67, touchdown_fraction=0.1, lift_height=0.006, lower_to=-0.005, mu_gone=0.2,
+              quiet_s=0.3, min_single_s=0.2)
+    with pytest.raises(ValueError, match="hold_rest -0.04 m must lie on the stance sole"):
+        LiftLegSwitch(None, SmoothstepMove(0.25), 70.0, hold_rest=-0.04, hold_shift_s=0.1, **kw)
+    with pytest.raises(ValueError, match="hold_shift_s must be positive"):
+        LiftLegSwitch(None, SmoothstepMove(0.25), 70.0, hold_rest=-0.02, hold_shift_s=0.0, **kw)
 
 
 def test_sole_hold_integral_is_ki_over_kp_times_the_integrated_error():

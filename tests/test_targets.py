@@ -304,7 +304,7 @@ def _push_ratio(full, name: str) -> tuple[float, float]:
 @pytest.mark.parametrize("name", [
     "balance-sagittal",
     "balance-frontal",
-    "balance-frontal-liftleg",  # issue 10: measured 18.0 N against none 10.125 N (fell at 10.5 N): 1.71x its fallen
+    "balance-frontal-liftleg",  # issue 10: measured 15.375 N against none 10.125 N (fell at 10.5 N): 1.46x its fallen
 ])
 def test_balance_survives_1_2x_the_push_none_survives(full, name):
     """The RNS balance controller (Eq. 41 with the imposed foot moment) survives a 2 s push >= 1.2x as
@@ -316,24 +316,23 @@ def test_balance_survives_1_2x_the_push_none_survives(full, name):
 
 
 @pytest.mark.slow
-def test_liftleg_survives_every_push_up_to_the_claim():
+def test_liftleg_survives_every_push_up_to_the_bisections_bracket(full):
     """The bisection's bracket is a claim about every smaller push only if survival is monotone in the push. For
     lift-leg (three strategies: lift-leg, hold, double support, chosen from the observed push) it is checked on a
-    grid: every push of 0.375 N steps up to 1.2 x none's smallest fallen push (12.6 N) must keep the stance sole
-    flat (the same trial and fall rule as the bisection). ``none`` is monotone on the same grid (measured: every
-    push up to 10.125 N survives, 10.5 and 10.875 N fall)."""
+    grid: every push of 0.375 N steps up to the full run's largest survived push (the bisection's, >= 1.2 x none's
+    smallest fallen push by the test above) keeps the stance sole flat and loaded (the same trial and fall rule as
+    the bisection). Measured: every push from 0.375 to 15.375 N survives, 15.75 N falls (the bisection's bracket
+    [15.375, 15.75] N); ``none`` is monotone on the same grid (every push up to 10.125 N survives, 10.5 and
+    10.875 N fall)."""
     from rnsqp.sims import balance as B
 
+    top = full("balance-frontal-liftleg", "qp")["max_push_survived_N"]
     trials, fallen = B.trials(B.LIFTLEG), []
-    for k in range(1, 34):  # 0.375 .. 12.375 N
+    for k in range(1, int(round(top / 0.375)) + 1):
         push = 0.375 * k
         if not trials.run("qp", push, log_every=1000, abort=True)[1].survived:
             fallen.append(push)
-    print(f"balance-frontal-liftleg qp: fell at {fallen} N of the grid up to 12.375 N")
-    if fallen == [8.25]:  # the known miss, exactly; any other fall is a regression and fails below
-        pytest.xfail("measured: qp falls at 8.25 N (tilt 0.501 deg: hold and double support alternate tick by tick "
-                     "from 1.004 s) while it survives every other push of the grid up to 15.375 N; it also falls at "
-                     "15.75-17.25 N and survives 17.625 and 18.0 N, the bisection's bracket (docs/systems/S6-balance.md)")
+    print(f"balance-frontal-liftleg qp: fell at {fallen} N of the grid up to {top} N (the bisection's survived)")
     assert not fallen, fallen
 
 

@@ -172,12 +172,16 @@ class FootBalance:
         self.clipped = False
         self._c = None
         self.u_rest = self.u_home  # the CoM's place without push
-        self.shift: tuple[float | None, float, float] | None = None  # (t0, from, to)
+        self.shift: tuple[float | None, float, float, float] | None = None  # (t0 [s], from [m], to [m], duration [s])
         self.lean = 1.0  # the share of the observed moment the lean answers (0: a weight shift, not a push)
 
-    def shift_rest(self, goal: float) -> None:
-        """Move the CoM's rest place ``u_rest`` to ``goal`` [m] by a smoothstep over ``shift_s``, from the next tick."""
-        self.shift = (None, self.u_rest, goal)
+    def shift_rest(self, goal: float, duration: float | None = None) -> None:
+        """Move the CoM's rest place ``u_rest`` to ``goal`` [m] by a smoothstep over ``duration`` [s] (default
+        ``shift_s``), from the next tick."""
+        duration = self.shift_s if duration is None else float(duration)
+        if not duration > 0:
+            raise ValueError(f"FootBalance.shift_rest: duration must be positive [s], got {duration}")
+        self.shift = (None, self.u_rest, goal, duration)
 
     def __call__(self, ctx) -> np.ndarray:
         if self._t == ctx.t and self._c is not None:
@@ -190,11 +194,11 @@ class FootBalance:
         u, z = self.coordinate(ctx.dyn)
         mg = self.mass * self.g
         if self.shift is not None:
-            t0, a, b = self.shift
+            t0, a, b, d = self.shift
             if t0 is None:
                 t0 = ctx.t
-                self.shift = (t0, a, b)
-            self.u_rest = a + smoothstep((ctx.t - t0) / self.shift_s, b - a)
+                self.shift = (t0, a, b, d)
+            self.u_rest = a + smoothstep((ctx.t - t0) / d, b - a)
         u_ref = min(max(self.u_rest - self.lean * mu / mg, self.lean_lo), self.lean_hi)
         F = -mu - self.mass * z * self.kp_com * (u - u_ref) - self.kd_l * L
         lo, hi = mg * (u - self.cop_hi), mg * (u - self.cop_lo)  # model CoP u - F/(m g) inside [cop_lo, cop_hi]
@@ -445,7 +449,10 @@ class LiftLegSwitch:
     * ``hold`` (the push is beyond what both soles hold with the other sole loaded): once the other sole carries
       < ``unload_n`` [N], only the stance sole is planned, the other is held on the floor by ``hold_task`` (its
       integral restarted), the model CoP is kept on the stance sole and the lean over both soles' span (the CoM
-      leans over the other foot, which catches it); back to double support once that sole carries >
+      leans over the other foot, which catches it); the CoM's rest place moves to ``hold_rest`` [m] on the stance
+      sole in ``hold_shift_s`` [s] (the lean's equilibrium CoP is the rest place, so it must lie on the sole
+      planned; left at home, between the soles, the balance asks for a CoP beyond the stance sole at pushes the
+      stance sole holds); back to double support, rest place home again, once that sole carries >
       ``touchdown_fraction`` of the weight, or as soon as the balance asks for a CoP beyond the stance sole towards
       it (its clip binds on that side);
     * lift-leg, only while one sole holds the push: once ``|mu_hat|`` has stayed within (``mu_gone``, ``mu_lift``]
@@ -466,7 +473,8 @@ class LiftLegSwitch:
 
     def __init__(self, balance: FootBalance, lift: SmoothstepMove, weight: float, *, supports: dict[str, tuple[float, float]],
                  hold_task, unload_n: float, persist_s: float, mu_lift: float, touchdown_fraction: float,
-                 lift_height: float, lower_to: float, mu_gone: float, quiet_s: float, min_single_s: float):
+                 lift_height: float, lower_to: float, mu_gone: float, quiet_s: float, min_single_s: float,
+                 hold_rest: float, hold_shift_s: float):
         if set(supports) != {"single", "double"}:
             raise ValueError(f"LiftLegSwitch: supports must name the phases 'single' and 'double', got {sorted(supports)}")
         if not 0 <= mu_gone < mu_lift:
@@ -474,7 +482,12 @@ class LiftLegSwitch:
         if not supports["double"][0] < supports["single"][0]:  # the hold's way back reads F_raw > F as "towards it"
             raise ValueError(f"LiftLegSwitch: the other sole must lie at lower u than the stance sole (supports "
                              f"{supports}); the hold rule is written for that side")
+        if not supports["single"][0] <= hold_rest <= supports["single"][1]:
+            raise ValueError(f"LiftLegSwitch: hold_rest {hold_rest} m must lie on the stance sole {supports['single']}")
+        if not hold_shift_s > 0:
+            raise ValueError(f"LiftLegSwitch: hold_shift_s must be positive [s], got {hold_shift_s}")
         self.supports, self.hold_task = supports, hold_task
+        self.hold_rest, self.hold_shift_s = float(hold_rest), float(hold_shift_s)
         self.balance, self.lift, self.weight = balance, lift, weight
         self.unload_n, self.persist_s, self.mu_lift = unload_n, persist_s, mu_lift
         self.touchdown, self.lift_height, self.lower_to = touchdown_fraction, lift_height, lower_to
@@ -492,15 +505,19 @@ class LiftLegSwitch:
     def _request(self, ctrl, phase: str) -> None:
         if phase == ctrl.phase:
             return
+        leaving = ctrl.phase
         ctrl.switch(phase)
         self.pending = phase
         b = self.balance
         if phase == "hold":
             b.set_support(*self.supports["double"], cop=self.supports["single"])
             self.hold_task.restart()
+            b.shift_rest(self.hold_rest, self.hold_shift_s)
             self.done = True  # a push beyond one sole's reach: no lift in this run
         else:
             b.set_support(*self.supports[phase])
+        if phase == "double" and leaving == "hold":
+            b.shift_rest(b.u_home)
         if phase == "single":
             self.lift.reset()
         elif phase == "double" and self.lifted:  # touch-down
