@@ -71,10 +71,7 @@ HOLD_ROWS, HOLD_KP, HOLD_KD, HOLD_KI = (1, 2, 3), 400.0, 40.0, 2000.0  # hold: t
 SS_POSTURE_KP, SS_POSTURE_KD = 200.0, 28.0  # single support: a stiffer trunk (kp = 50 yields to the push: measured)
 SHIFT_S = 0.8  # s: after a switch the CoM's rest place moves over the new support in this time (smoothstep)
 UNLOAD_N, PERSIST_S, LIFT_REACH = 3.0, 0.6, 0.8  # hold below 3 N on the left; lift after 0.6 s within 0.8 of one sole's reach
-# hold: the CoM's rest place at the stance sole's inner edge (lean margin inside) within 0.1 s. Measured on the push
-# grid: rest at home (between the soles) fell at 8.25 N (the hold ended under the full push); at the sole centre
-# 8.25-8.625 N fell; a 0.25 s shift still fell at 8.25 N
-HOLD_SHIFT_S = 0.1
+HOLD_SHIFT_S = 0.1  # s: hold moves the CoM's rest place onto the stance sole's inner edge (docs/systems/S6-balance.md)
 DS_INSET = 0.3  # the double support's edges pulled in by 0.3 x the soles' distance (the left sole stays loaded)
 KD_DS = 20.0  # 1/s, damping of the soles' drift in the double-support model (PlanarContact kd)
 MU_GONE, QUIET_S = 0.2, 0.3  # N m, s: |mu_hat| below MU_GONE for QUIET_S = the push is gone, lower the left foot
@@ -260,7 +257,7 @@ def build_push(plant: Plant, controller: str, push_N: float, abort: bool = False
     certificates = [] if F is None or abort else [ReferenceCertificate({
         "single": free(parts.switch.lift.value, LIFT_KP, LIFT_KD), "double": MujocoDoubleSupportBalance(
             system, p, F, POSTURE_KP, POSTURE_KD, [s.site for s in plant.soles], KD_DS),
-        "hold": free(None, HOLD_KP, HOLD_KD, rows=HOLD_ROWS, offset=parts.switch.hold_task.offset)})
+        "hold": free(None, HOLD_KP, HOLD_KD, rows=HOLD_ROWS, ki=HOLD_KI, period=1e-3)})  # the loop's 1 kHz
         if plant.liftleg else ReferenceCertificate(MujocoFootBalance(system, p, F, POSTURE_KP, POSTURE_KD))]
     return Setup(system, parts.ctrl, settled_state(plant), [push], mon, context=mon,
                  signals=("tau", "residual", "timing"), certificates=certificates)

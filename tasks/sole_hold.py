@@ -6,7 +6,8 @@ reference ``lift.value(t)`` [m] (a :class:`rnsqp.trajectory.SmoothstepMove`; Non
 an integral of the error: the rows' error is ``e + (ki / kp) I``, ``I = integral of e dt`` [m s, rad s] since the
 last :meth:`restart` (or reset). The integral removes the steady offset an unmodelled push leaves under a PD
 (measured on balance-frontal-liftleg: the sole floated 2.6 mm above the floor at kp 400 without it).
-:meth:`offset` gives the tick's ``(ki / kp) I`` (what an independent reference reads as the task's reference).
+:meth:`offset` gives the tick's ``(ki / kp) I`` (the MuJoCo reference integrates its own, from MuJoCo's pose:
+:class:`rnsqp.sim.mujoco_reference_contact.MujocoLiftedSoleBalance`).
 """
 
 from __future__ import annotations

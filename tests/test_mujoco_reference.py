@@ -386,9 +386,10 @@ def test_liftleg_reference_tells_a_wrong_gain_apart():
 
 def test_liftleg_hold_plans_equal_the_mujoco_cascade():
     """A push beyond one sole's reach (12 N): after double support the plans are the hold cascade F_ref / the
-    unloaded left sole's y, z and roll rows held on the floor (with the task's integral share, read as its
-    reference) / posture, from MuJoCo's site Jacobians, rates and pose; agreement within the tolerance on the
-    hold ticks, and the same reference with the sole rows' kp or the integral share 1 % off is far away."""
+    unloaded left sole's y, z and roll rows held on the floor (PD plus the integral of MuJoCo's own pose error
+    since the hold began, integrated by the reference) / posture, from MuJoCo's site Jacobians, rates and pose;
+    agreement within the tolerance on the hold ticks, and the same reference with the sole rows' kp or ki 1 % off,
+    or without the integral, is far away."""
     from rnsqp.sim.mujoco_reference_contact import MujocoLiftedSoleBalance
     from rnsqp.sims import balance as B
 
@@ -396,14 +397,16 @@ def test_liftleg_hold_plans_equal_the_mujoco_cascade():
     good = setup.certificates[0]
     hold = good.laws["hold"]
 
-    def held(sole_kp=1.0, off=1.0):
+    def held(sole_kp=1.0, ki=1.0):
         return ReferenceCertificate(MujocoLiftedSoleBalance(
             setup.system, setup.system.partition("foot-moment"), hold.imposed, hold.kp, hold.kd, "l_sole_center",
-            None, sole_kp * hold.sole_kp, hold.sole_kd, rows=tuple(hold.rows),
-            offset=lambda t: off * hold.offset(t)), phases=("hold",))
+            None, sole_kp * hold.sole_kp, hold.sole_kd, rows=tuple(hold.rows), ki=ki * hold.ki,
+            period=hold.period), phases=("hold",))
 
     mine = held()
-    gaps = _gaps(setup, good, {"mine": mine, "sole_kp": held(sole_kp=1.01), "offset": held(off=1.01)})
+    gaps = _gaps(setup, good, {"mine": mine, "sole_kp": held(sole_kp=1.01), "ki": held(ki=1.01),
+                               "no integral": held(ki=0.0)})
+    print(f"hold: {mine.metrics()[f'{METRIC}_ticks']} ticks, {mine.metrics()[f'{METRIC}_max']:.2e}; wrong inputs {gaps}")
     assert mine.metrics()[f"{METRIC}_ticks"] > 300 and mine.metrics()[f"{METRIC}_max"] <= AGREE
     gaps.pop("mine")
     assert min(gaps.values()) > 1e3 * AGREE, gaps

@@ -18,6 +18,7 @@ Pinocchio, no :mod:`rnsqp.rns` or :mod:`rnsqp.endlink`, no task rows), compared 
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Callable, Sequence
 
@@ -225,8 +226,12 @@ class MujocoLiftedSoleBalance(MujocoFootBalance):
        ``dJ_s/dt v`` from ``mj_jacDot`` over the whole velocity, the foot's included), ``e`` the site's pose error to
        its pose at MuJoCo's "home" keyframe (position from ``site_xpos`` minus ``lift(t)`` [m] on z, the scenario's
        lift reference; orientation ``R0 w``, w the rotation vector of ``R0^T R`` from ``site_xmat`` by
-       ``mju_mat2Quat``/``mju_quat2Vel``), ``offset(t)`` the task's integral share of the tick (a reference, as
-       F_ref; None: zero);
+       ``mju_mat2Quat``/``mju_quat2Vel``), ``offset`` the integral share ``(ki / sole_kp) I`` of a sole held with an
+       integral (S6's hold, :class:`tasks.sole_hold.SoleHold`), ``I`` the integral of ``e`` (these rows) over
+       the ticks of the current stretch of compared ticks, integrated here from MuJoCo's ``e`` as the task
+       does from its own (rectangles of ``e`` at each tick's end, none on a stretch's first tick: the task's
+       integral restarts as the phase begins); a stretch ends where a tick of ``period`` [s] is not compared (another
+       phase); ``ki`` 0: no integral;
     3. in what is left, ``ker M_fm ∩ ker J_s``, equals the posture's PD ``a`` (gains the single-support ones).
 
     Solved here with two SVDs (numpy): ``N1`` an orthonormal basis of ker M_fm, ``N2`` of the kernel of
@@ -237,16 +242,34 @@ class MujocoLiftedSoleBalance(MujocoFootBalance):
 
     def __init__(self, system, partition, imposed: Callable[[float], float], kp: float, kd: float, site: str,
                  lift: Callable[[float], float] | None, sole_kp: float, sole_kd: float, home: np.ndarray | None = None,
-                 rows: Sequence[int] = (2,), offset: Callable[[float], np.ndarray] | None = None):
+                 rows: Sequence[int] = (2,), ki: float = 0.0, period: float | None = None):
         super().__init__(system, partition, imposed, kp, kd, home)
         self.site = self.model.site(site).id  # KeyError names a missing site
-        self.lift, self.sole_kp, self.sole_kd, self.offset = lift, sole_kp, sole_kd, offset
+        if not (math.isfinite(ki) and ki >= 0) or (ki > 0 and not (period is not None and period > 0)):
+            raise ValueError(f"MujocoLiftedSoleBalance: ki must be finite and >= 0 [1/s^3] and, with ki > 0, the "
+                             f"tick period positive [s]; got ki={ki!r}, period={period!r}")
+        self.lift, self.sole_kp, self.sole_kd = lift, sole_kp, sole_kd
+        self.ki, self.period = float(ki), period
         self.rows = np.array(rows, dtype=int)
         d = mujoco.MjData(self.model)
         d.qpos[:] = self.model.key("home").qpos
         mujoco.mj_kinematics(self.model, d)
         self.p_home, self.R_home = d.site_xpos[self.site].copy(), d.site_xmat[self.site].reshape(3, 3).copy()
         self.name += f", free site {site!r} rows {tuple(rows)}"
+        self.reset()
+
+    def reset(self) -> None:
+        self._t: float | None = None  # the last compared tick [s] and the integral there
+        self._I = self._share = np.zeros(len(self.rows))
+
+    def _integral_share(self, e: np.ndarray, t: float) -> np.ndarray:
+        """``(ki / sole_kp) I`` at the tick of time ``t`` [s] (``e``: this tick's rows' error): see the class doc."""
+        if not self.ki or t == self._t:  # no integral, or this tick's again
+            return self._share
+        fresh = self._t is None or not 0 < t - self._t <= 1.5 * self.period
+        self._I = np.zeros(len(self.rows)) if fresh else self._I + e * (t - self._t)
+        self._t, self._share = t, (self.ki / self.sole_kp) * self._I
+        return self._share
 
     def _error(self, data: mujoco.MjData, t: float) -> np.ndarray:
         """The site's pose error [m, rad] (world axes) to its home pose, the lift taken off z."""
@@ -270,7 +293,8 @@ class MujocoLiftedSoleBalance(MujocoFootBalance):
         x1, Vt, a = level
         N1 = Vt[len(self.b):].T  # ker M_fm
         J, Jd = (X[k] for X in point_jacobians(m_, data, site=self.site))
-        e = self._error(data, t)[k] + (0.0 if self.offset is None else np.asarray(self.offset(t), dtype=float))
+        e = self._error(data, t)[k]
+        e = e + self._integral_share(e, t)
         bs = -self.sole_kp * e - self.sole_kd * (J @ data.qvel) - Jd @ data.qvel
         B = J[:, m] @ N1
         U2, S2, Vt2 = np.linalg.svd(B)
