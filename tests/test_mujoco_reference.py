@@ -61,12 +61,15 @@ relative: 1e-8 is 30x above (measured 7.8e-12 .. 1.4e-10); a 1 % wrong gain show
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 import pytest
 
 import rnsqp
-from rnsqp.sim.mujoco_reference import METRIC, MujocoReactionless, ReferenceCertificate
+from rnsqp.sim.mujoco_reference import (METRIC, JointBounds, MujocoReactionless, ReferenceCertificate,
+                                        joint_acceleration_bound)
 from rnsqp.sims.registry import SCENARIOS
 
 AGREE = 1e-8  # relative; see the module doc
@@ -158,23 +161,51 @@ def test_damping_injection_equals_the_mujoco_law(name):
     assert m[f"{METRIC}_max"] <= AGREE
 
 
-def test_space_attitude_binding_ticks_measured_apart():
-    """Eq. 18 with the attitude PD: equal where nothing binds; where j3's limit binds the QP departs from the law
-    (the limit takes a finite share of the motion: measured 0.69), and is the law with j3 held at the plan's
-    acceleration (the limit's value), M_bm's rows and the null-space input below it, on every one of those ticks
-    (measured 2.3e-15 over 968 ticks: the same round-off as the free ticks)."""
-    m = _run("space-attitude", "qp", 4.0).metrics
-    assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] == m["ticks"]
-    assert m[f"{METRIC}_binding_ticks"] == m["binding_ticks"]["joint_limit:j3:lower"] > 0
-    assert m[f"{METRIC}_max"] <= AGREE
-    assert m[f"{METRIC}_binding_max"] > 1e-2
-    assert m[f"{METRIC}_held_ticks"] == m[f"{METRIC}_binding_ticks"] and m[f"{METRIC}_held_skipped_ticks"] == 0
-    assert m[f"{METRIC}_held_max"] <= AGREE
+def check_bounds(cert: ReferenceCertificate) -> dict:
+    """The plan's joint-limit bounds against the documented rule's (``cert.bound_summary``), asserting what holds
+    today: equal to round-off wherever the rule's parabola (or past-the-end, velocity, acceleration rule) gives
+    the bound; where the engine departs from its documented rule (rnsqp/formulation.py ``_upper_bound``: the
+    parabola's root also where it leaves v1 < 0, ``"position"``, and that root rather than -a_b for a state that
+    braking at a_b cannot stop, ``"brake"``) the plan is the stricter one, never looser; and the law held at the
+    independent bounds is the plan on every tick where they agree."""
+    s = cert.bound_summary(cert.bounds.round_off)
+    held = s.pop("held_max_where_equal")
+    for rule, r in s.items():
+        assert r["looser"] == 0, (rule, r)
+        assert r["off"] == 0 or rule in ("position", "brake"), (rule, r)
+    assert held is not None and held <= AGREE * cert.metrics()["mujoco_closed_form_ddq_norm_max"]
+    return s
 
 
-def test_held_comparison_tells_a_wrong_held_value_apart():
-    """Not vacuous: holding j3 1 % away from the plan's acceleration on space-attitude's binding ticks moves the
-    reference far beyond the tolerance (the lower levels fill what j3 leaves: measured 2.6e-3 over its 968 ticks)."""
+def test_joint_bound_is_the_largest_viable_acceleration():
+    """The independent bound meets the documented condition ``max(v1, 0)² <= 2 a_b (q_max - m - q1)`` with equality
+    and is the largest that does (1e-6 rad/s² more breaks it), on random viable states near and far from the end,
+    moving toward and away from it, at 1 ms and 20 ms; the lower side is the mirror image of the upper."""
+    rng = np.random.default_rng(1)
+    for T in (1e-3, 0.02):
+        b = JointBounds(horizon=T)
+        for _ in range(200):
+            D = 10.0 ** rng.uniform(-9, -1)
+            v = rng.uniform(-1.0, 1.0) * math.sqrt(2.0 * b.brake * D)  # inside the viable set
+            q = 1.0 - b.margin - D
+            a, rule = joint_acceleration_bound(q, v, (-1.0, 1.0), "upper", b, b.brake, "j")
+            if rule not in ("parabola", "position"):
+                continue
+
+            def g(x):
+                return max(v + x * T, 0.0) ** 2 - 2.0 * b.brake * (1.0 - b.margin - (q + v * T + 0.5 * x * T * T))
+
+            assert abs(g(a)) <= 1e-12 * max(1.0, v * v) and g(a + 1e-6) > 0.0, (T, D, v, rule)
+            assert joint_acceleration_bound(-q, -v, (-1.0, 1.0), "lower", b, b.brake, "j") == (-a, rule)
+
+
+@pytest.fixture(scope="module")
+def attitude():
+    """space-attitude qp, 4 s (j3's lower limit binds from 3.03 s on): its certificate and, on the same run, the
+    reference with j3 held 1 % away from the independent bound, and with the bound's a_brake, margin or period
+    1 % off."""
+    import dataclasses
+
     from rnsqp.sims import space
 
     setup = space.build_attitude("qp")
@@ -193,12 +224,49 @@ def test_held_comparison_tells_a_wrong_held_value_apart():
         def ddq_held(self, data, held):
             return law.ddq(data, {d: 1.01 * a for d, a in held.items()})
 
-    bad = ReferenceCertificate(OffHeld())
-    setup.certificates = [good, bad]
-    setup.simulate("qp", 4.0)  # j3 binds from 3.03 s on
-    g, b = good.metrics(), bad.metrics()
-    assert g[f"{METRIC}_held_ticks"] == b[f"{METRIC}_held_ticks"] > 100
-    assert g[f"{METRIC}_held_max"] <= AGREE < 1e-3 * b[f"{METRIC}_held_max"], (g, b)
+    b = good.bounds
+    bad = {"held": ReferenceCertificate(OffHeld(), bounds=b),
+           "a_brake": ReferenceCertificate(law, bounds=dataclasses.replace(b, brake=1.01 * b.brake)),
+           "margin": ReferenceCertificate(law, bounds=dataclasses.replace(b, margin=1.01 * b.margin)),
+           "horizon": ReferenceCertificate(law, bounds=dataclasses.replace(b, horizon=1.01 * b.horizon))}
+    setup.certificates = [good, *bad.values()]
+    run = setup.simulate("qp", 4.0)
+    return run, good, bad
+
+
+def test_space_attitude_binding_ticks_measured_apart(attitude):
+    """Eq. 18 with the attitude PD: equal where nothing binds; where j3's limit binds the QP departs from the law
+    (the limit takes a finite share of the motion: measured 0.69), and is the law with j3 held at its bound --
+    computed by the reference from MuJoCo's jnt_range, qpos, qvel and the rule's parameters, not the plan's --
+    with M_bm's rows and the null-space input below it (measured 2.3e-15 relative over the ticks where the bounds
+    agree). The bound itself: equal to the plan's to 7e-15 rad/s² on the 487 ticks the rule's parabola decides;
+    the plan's stricter on the 463 ticks j3 rests at its end moving toward it ("position": up to 0.095 rad/s²)
+    and on the 18 where it arrives too fast for a_b ("brake": 10.0034 asked, 10 documented)."""
+    run, cert, _ = attitude
+    m = {**run.metrics, **cert.metrics()}
+    assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] == m["ticks"]
+    assert m[f"{METRIC}_binding_ticks"] == m["binding_ticks"]["joint_limit:j3:lower"] > 0
+    assert m[f"{METRIC}_max"] <= AGREE
+    assert m[f"{METRIC}_binding_max"] > 1e-2
+    assert m[f"{METRIC}_held_ticks"] == m[f"{METRIC}_binding_ticks"] and m[f"{METRIC}_held_skipped_ticks"] == 0
+    rules = check_bounds(cert)
+    assert rules["parabola"]["ticks"] > 100 and rules["parabola"]["off"] == 0
+
+
+def test_held_comparison_tells_a_wrong_held_value_or_bound_apart(attitude):
+    """Not vacuous: holding j3 1 % away from the bound moves the reference far beyond the tolerance (the lower
+    levels fill what j3 leaves: measured 2.6e-3 relative), and a rule with a_brake, the margin or the period 1 %
+    off gives bounds far from the plan's, >= 1e3 x the round-off tolerance, on >= 100 ticks that the rule's exact
+    branches decide (measured: a_brake on the parabola's 505 ticks, by up to 2.0 rad/s²; the margin puts the
+    resting joint 1e-6 rad past the end, 926 ticks by up to 5.3; the period on the parabola's 487, by 0.019)."""
+    _, good, bad = attitude
+    tol = good.bounds.round_off
+    assert bad["held"].metrics()[f"{METRIC}_held_ticks"] == good.metrics()[f"{METRIC}_held_ticks"] > 100
+    assert bad["held"].bound_summary(tol)["held_max_where_equal"] > 1e-3 * good.metrics()["mujoco_closed_form_ddq_norm_max"]
+    for name in ("a_brake", "margin", "horizon"):  # measured: 505 ticks off by <= 2.0, 926 by <= 5.3, 487 by <= 0.019
+        r = bad[name].bound_summary(tol)
+        off = [x for k, x in r.items() if k not in ("position", "brake", "held_max_where_equal") and x["off"]]
+        assert sum(x["off"] for x in off) > 100 and max(x["max"] for x in off) > 1e3 * tol, (name, r)
 
 
 def test_a_wrong_gain_is_told_apart():
@@ -209,7 +277,8 @@ def test_a_wrong_gain_is_told_apart():
     good = setup.certificates[0]
     bad = ReferenceCertificate(MujocoReactionless(setup.system, setup.system.partition("base"), 1.01 * space.KV,
                                                   space.swing_profile, initial=space.initial_direction(
-                                                      setup.system, setup.system.partition("base"), "space-arm7")))
+                                                      setup.system, setup.system.partition("base"), "space-arm7")),
+                               bounds=good.bounds)
     assert _gaps(setup, good, {"kv": bad}, 0.2)["kv"] > 1e3 * AGREE
 
 

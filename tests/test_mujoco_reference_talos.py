@@ -12,7 +12,9 @@ Physical facts checked:
 * in closed loop, on talos-standing and talos-balance, the plan equals the lexicographic cascade soles / coupling
   moment / CoM / hand / posture computed from MuJoCo on every tick where nothing binds; the ticks where a
   gripper's joint limit binds are counted apart (the limit moves the plan by O(1) there) and compared again with
-  that joint held at the plan's acceleration beside the soles (the cascade is the plan there too);
+  that joint held beside the soles at its bound, which the reference computes from MuJoCo's data and the rule's
+  documented parameters (the cascade is the plan there too; the bound is the plan's where the rule's parabola
+  decides it, the plan's is stricter where the gripper starts too fast for a_b);
 * the reference with a 1 % wrong CoM kp, hand kp, posture kp, contact kd or F_ref is told apart.
 
 Tolerances. The reference's own round-off: the cascade's SVDs of levels of <= 32 rows, each level's smallest
@@ -138,9 +140,19 @@ def test_talos_plan_equals_the_mujoco_support_balance(name):
     assert m["mujoco_closed_form_ddq_norm_max"] > 1.0  # the stance settles: not a comparison of zeros
     assert m[f"{METRIC}_max"] <= AGREE
     assert m[f"{METRIC}_binding_max"] > 1e-2
-    # where the gripper's limit binds, the plan is the cascade with that joint held at the plan's acceleration
-    # (the limit's value) together with the soles (measured 2.9e-14 over 585 ticks, talos-standing)
-    assert m[f"{METRIC}_held_ticks"] == m[f"{METRIC}_binding_ticks"] and m[f"{METRIC}_held_max"] <= AGREE
+    # where the gripper's limit binds, the plan is the cascade with that joint held at its bound together with the
+    # soles, the bound computed by the reference (MuJoCo's jnt_range, qpos, qvel; the rule's documented parameters,
+    # a_brake from MuJoCo's motor and home inertia): measured 2.9e-14 relative over the ticks where the bounds
+    # agree; those the rule's parabola decides (166 / 165) agree to 7e-15 rad/s². On the others (419 / 419, the
+    # first 0.5 s) the gripper starts too fast for a_b = 10 rad/s² and the plan asks up to 29.4 (the parabola's
+    # root where the documented rule brakes at a_b): stricter, never looser
+    assert m[f"{METRIC}_held_ticks"] == m[f"{METRIC}_binding_ticks"]
+    cert = setup.certificates[0]
+    rules = cert.bound_summary(cert.bounds.round_off)
+    held = rules.pop("held_max_where_equal")
+    assert held is not None and held <= AGREE * m["mujoco_closed_form_ddq_norm_max"]
+    assert rules["parabola"]["ticks"] > 100 and all(r["looser"] == 0 for r in rules.values())
+    assert all(r["off"] == 0 for k, r in rules.items() if k != "brake"), rules
     assert spy.largest > 0.0 and spy.worst <= 1e-10 * spy.largest
 
 

@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import mujoco
@@ -59,7 +60,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 __all__ = ["MujocoReactionless", "MujocoBaseAcceleration", "MujocoDampingInjection", "mass_rate",
-           "ReferenceCertificate", "METRIC", "cascade"]
+           "ReferenceCertificate", "METRIC", "cascade", "JointBounds", "joint_acceleration_bound"]
 
 METRIC = "qp_vs_mujoco_closed_form"  # key prefix of the certificate's metrics
 RANK_RTOL = 1e-9  # relative singular-value threshold of the reference's own rank decisions
@@ -364,7 +365,7 @@ class ReferenceCertificate:
     controller plans with another model than MuJoCo's, so the metrics then measure that error, not the law.
     """
 
-    def __init__(self, law: Any, phases: tuple[str, ...] | None = None):
+    def __init__(self, law: Any, phases: tuple[str, ...] | None = None, bounds: JointBounds | None = None):
         if isinstance(law, dict):
             if phases is not None and tuple(phases) != tuple(law):
                 raise ValueError(f"ReferenceCertificate: phases {phases} differ from the laws' phases {tuple(law)}")
@@ -373,6 +374,11 @@ class ReferenceCertificate:
             self.laws = {None: law} if phases is None else {ph: law for ph in phases}
         self.law = law
         self.phases = None if phases is None else tuple(phases)
+        if bounds is None and any(hasattr(x, "ddq_held") for x in self.laws.values()):
+            raise ValueError(f"ReferenceCertificate: the law {type(law).__name__} holds binding joints (ddq_held), so "
+                             "it needs the joint limits' parameters: bounds=JointBounds(horizon=...)")
+        self.bounds = bounds
+        self._a_brake: dict[int, float] = {}  # MuJoCo joint id -> its braking (JointBounds.braking), read once
         self.reset()
 
     def reset(self) -> None:
@@ -383,6 +389,12 @@ class ReferenceCertificate:
         self.norm_max = 0.0
         self.not_compared = 0
         self.held_gap, self.held_count, self.held_skipped = None, 0, 0
+        self.bound_gap = None
+        # per held tick and joint: (t, MuJoCo joint id, side, qpos, qvel, the plan's acceleration, the bound, its
+        # rule: joint_acceleration_bound's second value); per
+        # held tick: (t, |q̈_plan - q̈_held|) [rad/s² | m/s², absolute]
+        self.bound_log: list[tuple] = []
+        self.held_log: list[tuple[float, float]] = []
 
     def on_tick(self, t: float, state: Any, command: Any, data: mujoco.MjData) -> None:
         plan = getattr(command, "ddq", None)
@@ -403,18 +415,56 @@ class ReferenceCertificate:
         n = float(np.linalg.norm(ref))
         self.norm_max = n if math.isnan(n) or n > self.norm_max else self.norm_max
         if binding and hasattr(law, "ddq_held"):
-            held = _held_joints(law.model, command.binding, command.ddq)
-            if held is None:  # a binding row other than a joint limit (torque, contact force): not compared
+            sides = _held_joints(law.model, command.binding)
+            if sides is None:  # a binding row other than a joint limit (torque, contact force): not compared
                 self.held_skipped += 1
                 return
+            bound = {dof: self._bound(law.model, data, j, side) for dof, (j, side) in sides.items()}
+            held = {dof: a for dof, (a, _) in bound.items()}
             ref_h = law.ddq_held(data, held)
             if ref_h is None:  # a joint the law cannot hold (e.g. outside its partition's active joints)
                 self.held_skipped += 1
                 return
+            full, m = np.asarray(command.ddq, dtype=float), law.model
+            for dof, (j, side) in sides.items():
+                self.bound_gap = _worse(self.bound_gap, abs(float(full[dof]) - held[dof]))
+                self.bound_log.append((float(t), j, side, float(data.qpos[m.jnt_qposadr[j]]), float(data.qvel[dof]),
+                                       float(full[dof]), held[dof], bound[dof][1]))
             if dofs is not None:
                 ref_h = ref_h[dofs]
-            self.held_gap = _worse(self.held_gap, float(np.linalg.norm(plan - ref_h)))
+            gap = float(np.linalg.norm(plan - ref_h))
+            self.held_gap = _worse(self.held_gap, gap)
+            self.held_log.append((float(t), gap))
             self.held_count += 1
+
+    def _bound(self, model: mujoco.MjModel, data: mujoco.MjData, j: int, side: str) -> tuple[float, str]:
+        """Joint ``j``'s acceleration bound on ``side`` at ``data``'s state, from MuJoCo's data and ``self.bounds``,
+        and the rule that gives it (:func:`joint_acceleration_bound`)."""
+        if j not in self._a_brake:
+            self._a_brake[j] = self.bounds.braking(model, j)
+        rng = model.jnt_range[j] if model.jnt_limited[j] else (-math.inf, math.inf)
+        return joint_acceleration_bound(float(data.qpos[model.jnt_qposadr[j]]), float(data.qvel[model.jnt_dofadr[j]]),
+                                        (float(rng[0]), float(rng[1])), side, self.bounds, self._a_brake[j],
+                                        model.joint(j).name)
+
+    def bound_summary(self, tol: float) -> dict:
+        """The held ticks' bounds against the plan's, per rule of :func:`joint_acceleration_bound` (``bound_log``):
+        ``{rule: {"ticks", "off" (|plan - bound| > tol [rad/s² | m/s²]), "looser" (of those, the plan allowing more
+        than the bound), "max" (largest |plan - bound|)}}``, and under ``"held_max_where_equal"`` the largest
+        ``|q̈_plan - q̈_held|`` (absolute) over the ticks whose held joints are all within ``tol``."""
+        out: dict = {}
+        off_at = set()
+        for t, _, side, _, _, plan, bound, rule in self.bound_log:
+            r = out.setdefault(rule, {"ticks": 0, "off": 0, "looser": 0, "max": 0.0})
+            gap = abs(plan - bound)
+            r["ticks"] += 1
+            r["max"] = max(r["max"], gap)
+            if not gap <= tol:
+                r["off"] += 1
+                r["looser"] += int((plan - bound) * (1.0 if side == "upper" else -1.0) > 0.0)
+                off_at.add(t)
+        out["held_max_where_equal"] = max([g for t, g in self.held_log if t not in off_at], default=None)
+        return out
 
     def metrics(self) -> dict:
         def rel(g):
@@ -429,7 +479,8 @@ class ReferenceCertificate:
             out[f"{METRIC}_not_compared_ticks"] = self.not_compared
         if any(hasattr(law, "ddq_held") for law in self.laws.values()):
             out.update({f"{METRIC}_held_max": rel(self.held_gap), f"{METRIC}_held_ticks": self.held_count,
-                        f"{METRIC}_held_skipped_ticks": self.held_skipped})
+                        f"{METRIC}_held_skipped_ticks": self.held_skipped,
+                        f"{METRIC}_bound_max": rel(self.bound_gap), f"{METRIC}_bound_abs_max": self.bound_gap})
         return out
 
 
@@ -438,9 +489,9 @@ def _worse(g: float | None, gap: float) -> float:
     return gap if g is None or math.isnan(gap) or (not math.isnan(g) and gap > g) else g
 
 
-def _held_joints(model: mujoco.MjModel, binding: list[str], plan: np.ndarray) -> dict[int, float] | None:
-    """{MuJoCo dof: the plan's acceleration} of the joints whose limits bind (labels ``joint_limit:NAME:lower`` /
-    ``:upper``), or None when another row binds or a limit is violated. Hinge and slide joints only: their dof
+def _held_joints(model: mujoco.MjModel, binding: list[str]) -> dict[int, tuple[int, str]] | None:
+    """{MuJoCo dof: (joint id, "lower" | "upper")} of the joints whose limits bind (labels ``joint_limit:NAME:lower``
+    / ``:upper``), or None when another row binds. Hinge and slide joints only: their dof
     is the same coordinate in MuJoCo and in Pinocchio, and ``plan[dof]`` assumes the two velocity orders agree
     (as for every robot here: ``System`` names its dofs by MuJoCo's ``jnt_dofadr``, its URDF import checks the
     order against Pinocchio's, rnsqp/urdf.py; a law that cannot hold a dof returns None from ``ddq_held``)."""
@@ -453,10 +504,128 @@ def _held_joints(model: mujoco.MjModel, binding: list[str], plan: np.ndarray) ->
         j = model.joint(name).id  # KeyError names a joint MuJoCo lacks
         if int(model.jnt_type[j]) not in ONE_DOF:
             return None
-        dof = int(model.jnt_dofadr[j])
-        held[dof] = float(plan[dof])
+        held[int(model.jnt_dofadr[j])] = (int(j), side)
     return held
 
+
+# ---- the joint limits' bound, from MuJoCo's data -------------------------------------------------------------
+@dataclass(frozen=True)
+class JointBounds:
+    """The documented parameters of the plan's joint-limit bounds (README, "Joint limits viable in discrete
+    time"), given by the scenario: what :func:`joint_acceleration_bound` needs besides MuJoCo's ``jnt_range``,
+    ``qpos`` and ``qvel``. Never read from the controller's limit tables.
+
+    ``horizon`` T [s]: the period the acceleration is held for (the Controller's ``limit_horizon``, else its
+    control period). ``v_max``, ``a_max``: {joint name: |v| [rad/s | m/s], |dv| [rad/s² | m/s²]} where the model
+    sets one (absent: none); ``a_max`` is also that joint's braking deceleration. Elsewhere the braking is
+    ``brake`` [rad/s²], lowered for a joint driven by a torque-limited motor to ``torque_share * tau_max /
+    M_jj``: tau_max the motor's smaller torque limit (MuJoCo's ``actuator_forcerange`` times the gear, or its
+    ``actuator_ctrlrange`` times gear and gain), M_jj the diagonal of ``mj_fullM`` at the model's ``home`` key
+    (``qpos0`` without one). ``margin`` [rad | m]: kept inside each range end.
+    """
+
+    horizon: float
+    v_max: dict = field(default_factory=dict)
+    a_max: dict = field(default_factory=dict)
+    brake: float = 10.0
+    torque_share: float = 0.5
+    margin: float = 1e-4
+
+    def __post_init__(self):
+        if not self.horizon > 0.0 or not self.brake > 0.0 or not self.margin >= 0.0:
+            raise ValueError(f"JointBounds: horizon {self.horizon!r} s and brake {self.brake!r} rad/s² must be > 0, "
+                             f"margin {self.margin!r} >= 0")
+
+    @property
+    def round_off(self) -> float:
+        """How far two correct computations of a bound may differ [rad/s² | m/s²]: the distance to the range end,
+        ``(q_max - m) - q``, formed in different orders, is <= 8 eps pi apart for |q|, |q_max| <= pi rad, and the
+        rule's branches amplify it by at most 2/T² (the parabola's slope in D, ``2 a_b / (T sqrt(disc))``, with
+        ``sqrt(disc) >= a_b T`` where it applies; the position branch's 2/T²): 1.1e-8 at T = 1 ms, 2.8e-11 at
+        20 ms (measured on the runs: 7e-15, a few eps of |a| ~ 10)."""
+        return 2.0 / self.horizon**2 * 8.0 * np.finfo(float).eps * math.pi
+
+    @classmethod
+    def of(cls, system, horizon: float) -> "JointBounds":
+        """The bounds' parameters a System declares (its ``velocity_limit`` and ``acc_limit``, from the model file
+        or ``set_joint_limits``), with the default braking rule, for period ``horizon`` [s]."""
+        out = {"v_max": {}, "a_max": {}}
+        for name, sl in system.dof_slices.items():
+            for key, arr in (("v_max", system.velocity_limit), ("a_max", system.acc_limit)):
+                if sl.stop - sl.start == 1 and np.isfinite(arr[sl.start]):
+                    out[key][name] = float(arr[sl.start])
+        return cls(horizon=float(horizon), **out)
+
+    def braking(self, model: mujoco.MjModel, joint: int) -> float:
+        """a_brake [rad/s² | m/s²] of MuJoCo joint ``joint`` (class doc)."""
+        name = model.joint(joint).name
+        if name in self.a_max:
+            return float(self.a_max[name])
+        tau = math.inf
+        motors = (model.actuator_trntype == mujoco.mjtTrn.mjTRN_JOINT) & (model.actuator_trnid[:, 0] == joint)
+        for a in np.flatnonzero(motors):
+            gear = float(model.actuator_gear[a, 0])
+            if model.actuator_forcelimited[a]:
+                tau = min(tau, *np.abs(model.actuator_forcerange[a] * gear))
+            if model.actuator_ctrllimited[a]:
+                tau = min(tau, *np.abs(model.actuator_ctrlrange[a] * gear * model.actuator_gainprm[a, 0]))
+        if not math.isfinite(tau):
+            return self.brake
+        d = mujoco.MjData(model)
+        key = [k for k in range(model.nkey) if model.key(k).name == "home"]
+        d.qpos[:] = model.key_qpos[key[0]] if key else model.qpos0
+        mujoco.mj_fwdPosition(model, d)
+        dof = int(model.jnt_dofadr[joint])
+        return min(self.brake, self.torque_share * tau / full_mass(model, d)[dof, dof])
+
+
+def joint_acceleration_bound(q: float, v: float, q_range: tuple[float, float], side: str, bounds: JointBounds,
+                             a_brake: float, name: str) -> tuple[float, str]:
+    """The acceleration bound [rad/s² | m/s²] on one joint, ``side`` "upper" (the largest allowed) or "lower"
+    (the smallest), at position ``q`` and velocity ``v`` (MuJoCo's qpos and qvel of a hinge or slide joint), range
+    ``q_range`` (±inf where unlimited), and which rule gives it: written from the rule the bounds document
+    (README; rnsqp/formulation.py's docstrings), with this module's own algebra.
+
+    The acceleration a is held for T = ``bounds.horizon``: ``v1 = v + a T``, ``q1 = q + v T + a T²/2``. Upper
+    side, with ``E = q_max - m`` and ``D = E - q``:
+
+    * viable: ``g(a) = max(v1, 0)² - 2 a_b (E - q1) <= 0``. g increases with a (slope ``a_b T²`` where
+      v1 <= 0, ``2 T v1 + a_b T²`` where v1 > 0), so the bound is its one root. At ``v1 = 0`` (a = -v/T),
+      ``g = -2 a_b (D - v T/2)``: if ``D >= v T/2`` the root has v1 >= 0 and solves ``T² a² + (2 v T + a_b T²) a
+      + v² - 2 a_b (D - v T) = 0``, ``a = (-(2 v + a_b T) + sqrt(a_b (a_b T² + 8 D - 4 v T))) / 2T``
+      (``"parabola"``); else the root has v1 < 0, the square is 0 and ``q1 = E``: ``a = 2 (D - v T) / T²``
+      (``"position"``);
+    * a root below ``-a_b`` (braking at a_b from now on cannot stop the joint before E: a state outside the
+      viable set, after a disturbance or from the start) gives ``-a_b``, the most the rule counts on (``"brake"``);
+    * past the end (D < 0): back toward it at the speed from which a_b stops over |D|, at most ``v_max``,
+      decelerating at most a_b: ``a = max((-min(sqrt(2 a_b |D|), v_max) - v) / T, -a_b)`` (``"past"``);
+    * velocity: ``v1 <= v_max``, a joint already faster braked at no more than a_b: ``max((v_max - v)/T, -a_b)``
+      (``"velocity"``);
+    * acceleration: ``a <= a_max`` (``"acceleration"``). The bound is the smallest of the three.
+
+    The lower side is the upper side of the mirrored joint (q -> -q, v -> -v, the range's lower end).
+    """
+    if side not in ("upper", "lower"):
+        raise ValueError(f"joint {name!r}: side must be 'upper' or 'lower', got {side!r}")
+    s = 1.0 if side == "upper" else -1.0
+    T, a_b = bounds.horizon, float(a_brake)
+    v_max, a_max = bounds.v_max.get(name, math.inf), bounds.a_max.get(name, math.inf)
+    end = q_range[1] - bounds.margin if s > 0 else -(q_range[0] + bounds.margin)
+    u = s * v
+    D = end - s * q
+    if not math.isfinite(D):
+        pos, rule = math.inf, "none"
+    elif D < 0.0:
+        pos, rule = max((-min(math.sqrt(-2.0 * a_b * D), v_max) - u) / T, -a_b), "past"
+    elif D >= 0.5 * u * T:
+        root = math.sqrt(a_b * (a_b * T * T + 8.0 * D - 4.0 * u * T))
+        pos, rule = (root - 2.0 * u - a_b * T) / (2.0 * T), "parabola"
+    else:
+        pos, rule = 2.0 * (D - u * T) / (T * T), "position"
+    if pos < -a_b:
+        pos, rule = -a_b, "brake"
+    a, rule = min((pos, rule), (max((v_max - u) / T, -a_b), "velocity"), (a_max, "acceleration"))
+    return s * a, rule
 
 class MujocoDampingInjection:
     """Eq. 23 (flexible base) / Eq. 27 (macro/mini) from MuJoCo, with the centered task's additions.

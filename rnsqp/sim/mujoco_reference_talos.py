@@ -60,7 +60,8 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .mujoco_reference import RANK_RTOL, ReferenceCertificate, is_singular, point_jacobians, require_free_joint_first
+from .mujoco_reference import (RANK_RTOL, JointBounds, ReferenceCertificate, is_singular, point_jacobians,
+                               require_free_joint_first)
 from .mujoco_reference_upper import JointPD
 
 __all__ = ["ComPD", "PosePD", "MujocoSupportBalance", "support_certificates"]
@@ -274,4 +275,4 @@ def support_certificates(ctrl, balance) -> list[ReferenceCertificate]:
         PosePD(hand.frame, np.array(hand.target.translation), np.array(hand.target.rotation), float(hand.kp),
                float(hand.kd)),
         JointPD(tuple(joints), np.asarray(posture.target, dtype=float), float(posture.kp), float(posture.kd)))
-    return [ReferenceCertificate(law)]
+    return [ReferenceCertificate(law, bounds=JointBounds.of(system, ctrl.limit_horizon or ctrl.dt))]
