@@ -9,7 +9,12 @@ Physical facts checked:
   joint motion, without Pinocchio.
 * In closed loop, the QP's planned accelerations equal the law computed from MuJoCo's matrices on every tick
   where nothing binds (S1: space-arm7, space-ets7, space-attitude), and on space-attitude's ticks where the
-  j3 limit binds the plan departs from the unconstrained law by O(1) (the certificate sees the limit).
+  j3 limit binds the plan departs from the unconstrained law by O(1) (the certificate sees the limit); there the
+  plan is the law with j3 held at its bound, which the reference computes itself (MuJoCo's jnt_range, qpos,
+  qvel and the rule's documented parameters): equal to the plan's bound wherever the documented rule's parabola
+  decides it, the plan's stricter (never looser) in the two corners where the engine departs from its rule.
+* The independent bound is the largest acceleration the documented condition allows (random states), and one
+  with a_brake, the margin or the period 1 % off is told apart on the run.
 * The same on the elastic bases (S2 flexible-base, S3 macro-mini): Eq. 23 / 27 with the centered task's
   additions from MuJoCo's M, bias and a central difference of ``mj_fullM`` for dM/dt.
 * S5 (end-link, fixed B): both RNS controllers' plans are the joint acceleration Eq. 37 characterises, from
@@ -56,7 +61,10 @@ S4: cond M <= 1.1e5 (the plan's solve), the reference's own M_bb 1.02, J_r <= 3.
 over the RNS input <= 16 (measured over 3 s runs): cond * eps <= 2.4e-11, 1e-8 is 400x above (measured 2.3e-13 ..
 6.7e-13); a 1 % wrong gain shows at ~1e-4. S7: the reference's equilibrated 19 x 19 system has cond <= 135, M_Am
 <= 2e2; the plans carry cond M <= 3.7e5 and (closed form) its 8 x 8 multiplier system 1.3e6-1.6e6, ~3.5e-10
-relative: 1e-8 is 30x above (measured 7.8e-12 .. 1.4e-10); a 1 % wrong gain shows at 2e-4 .. 6e-2.
+relative: 1e-8 is 30x above (measured 7.8e-12 .. 1.4e-10); a 1 % wrong gain shows at 2e-4 .. 6e-2. Joint-limit
+bounds (``JointBounds.round_off``): the distance to the range end is formed in different orders (<= 8 eps pi rad
+apart) and the rule amplifies it by <= 2/T²: 1.1e-8 rad/s² at 1 ms (measured 7e-15); a 1 % wrong a_brake, margin
+or period shows at 0.019 .. 5.3 rad/s².
 """
 
 from __future__ import annotations
@@ -167,13 +175,13 @@ def check_bounds(cert: ReferenceCertificate) -> dict:
     the bound; where the engine departs from its documented rule (rnsqp/formulation.py ``_upper_bound``: the
     parabola's root also where it leaves v1 < 0, ``"position"``, and that root rather than -a_b for a state that
     braking at a_b cannot stop, ``"brake"``) the plan is the stricter one, never looser; and the law held at the
-    independent bounds is the plan on every tick where they agree."""
-    s = cert.bound_summary(cert.bounds.round_off)
-    held = s.pop("held_max_where_equal")
+    independent bounds is the plan on every tick where they agree (``_held_max``)."""
+    s, m = cert.bound_summary(), cert.metrics()
     for rule, r in s.items():
         assert r["looser"] == 0, (rule, r)
         assert r["off"] == 0 or rule in ("position", "brake"), (rule, r)
-    assert held is not None and held <= AGREE * cert.metrics()["mujoco_closed_form_ddq_norm_max"]
+    assert m[f"{METRIC}_bound_off_ticks"] == sum(r["off"] for r in s.values())  # one held joint a tick here
+    assert m[f"{METRIC}_bound_off_ticks"] < m[f"{METRIC}_held_ticks"] and m[f"{METRIC}_held_max"] <= AGREE
     return s
 
 
@@ -238,8 +246,8 @@ def test_space_attitude_binding_ticks_measured_apart(attitude):
     """Eq. 18 with the attitude PD: equal where nothing binds; where j3's limit binds the QP departs from the law
     (the limit takes a finite share of the motion: measured 0.69), and is the law with j3 held at its bound --
     computed by the reference from MuJoCo's jnt_range, qpos, qvel and the rule's parameters, not the plan's --
-    with M_bm's rows and the null-space input below it (measured 2.3e-15 relative over the ticks where the bounds
-    agree). The bound itself: equal to the plan's to 7e-15 rad/s² on the 487 ticks the rule's parabola decides;
+    with M_bm's rows and the null-space input below it (measured 2.8e-14 relative over the 487 ticks where the
+    bounds agree). The bound itself: equal to the plan's to 7e-15 rad/s² on the 487 ticks the rule's parabola decides;
     the plan's stricter on the 463 ticks j3 rests at its end moving toward it ("position": up to 0.095 rad/s²)
     and on the 18 where it arrives too fast for a_b ("brake": 10.0034 asked, 10 documented)."""
     run, cert, _ = attitude
@@ -260,13 +268,14 @@ def test_held_comparison_tells_a_wrong_held_value_or_bound_apart(attitude):
     branches decide (measured: a_brake on the parabola's 505 ticks, by up to 2.0 rad/s²; the margin puts the
     resting joint 1e-6 rad past the end, 926 ticks by up to 5.3; the period on the parabola's 487, by 0.019)."""
     _, good, bad = attitude
-    tol = good.bounds.round_off
-    assert bad["held"].metrics()[f"{METRIC}_held_ticks"] == good.metrics()[f"{METRIC}_held_ticks"] > 100
-    assert bad["held"].bound_summary(tol)["held_max_where_equal"] > 1e-3 * good.metrics()["mujoco_closed_form_ddq_norm_max"]
+    g, h = good.metrics(), bad["held"].metrics()
+    compared = g[f"{METRIC}_held_ticks"] - g[f"{METRIC}_bound_off_ticks"]  # the ticks where the bounds agree
+    assert h[f"{METRIC}_held_ticks"] - h[f"{METRIC}_bound_off_ticks"] == compared > 100
+    assert g[f"{METRIC}_held_max"] <= AGREE < 1e-3 * h[f"{METRIC}_held_max"], (g, h)
     for name in ("a_brake", "margin", "horizon"):  # measured: 505 ticks off by <= 2.0, 926 by <= 5.3, 487 by <= 0.019
-        r = bad[name].bound_summary(tol)
-        off = [x for k, x in r.items() if k not in ("position", "brake", "held_max_where_equal") and x["off"]]
-        assert sum(x["off"] for x in off) > 100 and max(x["max"] for x in off) > 1e3 * tol, (name, r)
+        r = bad[name].bound_summary()
+        off = [x for k, x in r.items() if k not in ("position", "brake") and x["off"]]
+        assert sum(x["off"] for x in off) > 100 and max(x["max"] for x in off) > 1e3 * good.bounds.round_off, (name, r)
 
 
 def test_a_wrong_gain_is_told_apart():

@@ -147,12 +147,11 @@ def test_talos_plan_equals_the_mujoco_support_balance(name):
     # first 0.5 s) the gripper starts too fast for a_b = 10 rad/s² and the plan asks up to 29.4 (the parabola's
     # root where the documented rule brakes at a_b): stricter, never looser
     assert m[f"{METRIC}_held_ticks"] == m[f"{METRIC}_binding_ticks"]
-    cert = setup.certificates[0]
-    rules = cert.bound_summary(cert.bounds.round_off)
-    held = rules.pop("held_max_where_equal")
-    assert held is not None and held <= AGREE * m["mujoco_closed_form_ddq_norm_max"]
+    rules = setup.certificates[0].bound_summary()
     assert rules["parabola"]["ticks"] > 100 and all(r["looser"] == 0 for r in rules.values())
     assert all(r["off"] == 0 for k, r in rules.items() if k != "brake"), rules
+    assert m[f"{METRIC}_bound_off_ticks"] <= rules["brake"]["off"] and m[f"{METRIC}_bound_off_ticks"] < m[f"{METRIC}_held_ticks"]
+    assert m[f"{METRIC}_held_max"] <= AGREE
     assert spy.largest > 0.0 and spy.worst <= 1e-10 * spy.largest
 
 

@@ -45,7 +45,18 @@ The references (speed profile ``b(t)`` [rad/s], gains, the attitude target, the 
 the scenario's own parameters. :class:`ReferenceCertificate` accumulates the per-run metrics on *every*
 tick, with ticks where a constraint binds in the plan reported apart (there the gap is how far the limit
 moved the plan from the unconstrained law, not an error) and, for a law that can hold joints first, compared
-again with the binding joints held at the plan's accelerations (``_held_max``).
+again with the binding joints held at their bounds (``_held_max``).
+
+The bound's value is the reference's own too: :func:`joint_acceleration_bound` computes it from MuJoCo's
+``jnt_range``, ``qpos`` and ``qvel`` and the rule's documented parameters (:class:`JointBounds`: the period,
+velocity and acceleration limits, the braking deceleration — from MuJoCo's motor limits and ``mj_fullM`` at the
+home key — and the margin; README "Joint limits viable in discrete time"), never from the controller's limit
+tables; ``_bound_max`` is how far the plan's held acceleration is from it, and the law is compared held at it
+on the ticks where the two agree to round-off. Measured on the quick runs: equal to 7e-15 rad/s² wherever the
+rule's parabola decides the bound; the engine (rnsqp/formulation.py ``_upper_bound``)
+is stricter than its documented rule in two corners, never looser: the parabola's root also where it leaves
+``v1 < 0`` (a joint resting at its end: space-attitude's j3, up to 0.095 rad/s²), and that root instead of
+``-a_b`` for a state too fast for ``a_b`` (Talos's grippers at the start: 29.4 rad/s² asked, 10 documented).
 """
 
 from __future__ import annotations
@@ -350,11 +361,14 @@ class ReferenceCertificate:
     * ``METRIC + "_binding_max"``: the same over the binding ticks (how far the limits moved the plan);
     * ``METRIC + "_abs_max"`` [rad/s² | m/s²] (non-binding numerator), ``mujoco_closed_form_ddq_norm_max``
       (the denominator), ``METRIC + "_ticks"`` / ``_binding_ticks`` (ticks compared);
-    * for a law with ``ddq_held(data, held)`` (the law with some joints held first): ``METRIC + "_held_max"``,
-      on the binding ticks where only joint limits bind, the gap to the law with those joints held at the
-      plan's accelerations (the bound's value is the plan's; the levels below it are checked), relative as
-      above; ``_held_ticks``, and ``_held_skipped_ticks`` (binding ticks where another row binds, a limit is
-      violated, or the law cannot hold a binding joint).
+    * for a law with ``ddq_held(data, held)`` (the law with some joints held first; ``bounds`` then required), on
+      the binding ticks where only joint limits bind (``_held_ticks``): each binding joint's bound as
+      :func:`joint_acceleration_bound` computes it from MuJoCo's data and ``bounds`` (:class:`JointBounds`), with
+      ``_bound_max`` (relative as above) and ``_bound_abs_max`` [rad/s² | m/s²] the largest ``|q̈_plan,j -
+      bound_j|`` and ``_bound_off_ticks`` the ticks where one exceeds ``bounds.round_off``; on the others,
+      ``METRIC + "_held_max"``: the gap to the law with those joints held at those bounds, relative as above;
+      ``_held_skipped_ticks``: binding ticks where another row binds or the law cannot hold a binding joint.
+      Per tick and joint: ``bound_log``, summarised per rule by :meth:`bound_summary`.
 
     ``phases``: for a controller with phases, the names of those whose ticks the law covers (read from each
     tick's ``command.phase``, the phase the plan was made in); the other ticks are not compared and are counted
@@ -389,12 +403,10 @@ class ReferenceCertificate:
         self.norm_max = 0.0
         self.not_compared = 0
         self.held_gap, self.held_count, self.held_skipped = None, 0, 0
-        self.bound_gap = None
+        self.bound_gap, self.bound_off = None, 0
         # per held tick and joint: (t, MuJoCo joint id, side, qpos, qvel, the plan's acceleration, the bound, its
-        # rule: joint_acceleration_bound's second value); per
-        # held tick: (t, |q̈_plan - q̈_held|) [rad/s² | m/s², absolute]
+        # rule: joint_acceleration_bound's second value)
         self.bound_log: list[tuple] = []
-        self.held_log: list[tuple[float, float]] = []
 
     def on_tick(self, t: float, state: Any, command: Any, data: mujoco.MjData) -> None:
         plan = getattr(command, "ddq", None)
@@ -426,16 +438,20 @@ class ReferenceCertificate:
                 self.held_skipped += 1
                 return
             full, m = np.asarray(command.ddq, dtype=float), law.model
+            self.held_count += 1
+            off = False
             for dof, (j, side) in sides.items():
-                self.bound_gap = _worse(self.bound_gap, abs(float(full[dof]) - held[dof]))
+                gap = abs(float(full[dof]) - held[dof])
+                off = off or not gap <= self.bounds.round_off
+                self.bound_gap = _worse(self.bound_gap, gap)
                 self.bound_log.append((float(t), j, side, float(data.qpos[m.jnt_qposadr[j]]), float(data.qvel[dof]),
                                        float(full[dof]), held[dof], bound[dof][1]))
+            if off:  # the plan's bound is not the rule's: that is _bound_max's finding, not the law's
+                self.bound_off += 1
+                return
             if dofs is not None:
                 ref_h = ref_h[dofs]
-            gap = float(np.linalg.norm(plan - ref_h))
-            self.held_gap = _worse(self.held_gap, gap)
-            self.held_log.append((float(t), gap))
-            self.held_count += 1
+            self.held_gap = _worse(self.held_gap, float(np.linalg.norm(plan - ref_h)))
 
     def _bound(self, model: mujoco.MjModel, data: mujoco.MjData, j: int, side: str) -> tuple[float, str]:
         """Joint ``j``'s acceleration bound on ``side`` at ``data``'s state, from MuJoCo's data and ``self.bounds``,
@@ -447,23 +463,19 @@ class ReferenceCertificate:
                                         (float(rng[0]), float(rng[1])), side, self.bounds, self._a_brake[j],
                                         model.joint(j).name)
 
-    def bound_summary(self, tol: float) -> dict:
+    def bound_summary(self) -> dict:
         """The held ticks' bounds against the plan's, per rule of :func:`joint_acceleration_bound` (``bound_log``):
-        ``{rule: {"ticks", "off" (|plan - bound| > tol [rad/s² | m/s²]), "looser" (of those, the plan allowing more
-        than the bound), "max" (largest |plan - bound|)}}``, and under ``"held_max_where_equal"`` the largest
-        ``|q̈_plan - q̈_held|`` (absolute) over the ticks whose held joints are all within ``tol``."""
+        ``{rule: {"ticks", "off" (|plan - bound| > ``bounds.round_off``), "looser" (of those, the plan allowing more
+        than the bound), "max" (largest |plan - bound| [rad/s² | m/s²])}}``."""
         out: dict = {}
-        off_at = set()
-        for t, _, side, _, _, plan, bound, rule in self.bound_log:
+        for _, _, side, _, _, plan, bound, rule in self.bound_log:
             r = out.setdefault(rule, {"ticks": 0, "off": 0, "looser": 0, "max": 0.0})
             gap = abs(plan - bound)
             r["ticks"] += 1
             r["max"] = max(r["max"], gap)
-            if not gap <= tol:
+            if not gap <= self.bounds.round_off:
                 r["off"] += 1
                 r["looser"] += int((plan - bound) * (1.0 if side == "upper" else -1.0) > 0.0)
-                off_at.add(t)
-        out["held_max_where_equal"] = max([g for t, g in self.held_log if t not in off_at], default=None)
         return out
 
     def metrics(self) -> dict:
@@ -480,7 +492,8 @@ class ReferenceCertificate:
         if any(hasattr(law, "ddq_held") for law in self.laws.values()):
             out.update({f"{METRIC}_held_max": rel(self.held_gap), f"{METRIC}_held_ticks": self.held_count,
                         f"{METRIC}_held_skipped_ticks": self.held_skipped,
-                        f"{METRIC}_bound_max": rel(self.bound_gap), f"{METRIC}_bound_abs_max": self.bound_gap})
+                        f"{METRIC}_bound_max": rel(self.bound_gap), f"{METRIC}_bound_abs_max": self.bound_gap,
+                        f"{METRIC}_bound_off_ticks": self.bound_off})
         return out
 
 
