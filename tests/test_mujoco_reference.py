@@ -316,12 +316,17 @@ def test_a_rank_drop_is_nan_with_a_warning(monkeypatch):
 def test_endlink_plan_equals_the_mujoco_eq37(name, controller):
     """Both RNS controllers' plans are Eq. 37's joint acceleration as MuJoCo's own M, bias and Jacobians give
     it (point on the path, passive p4 torque-free, nothing in ker M_Am). The hand starts at rest while the
-    force ramps up: over 1 s the law's |ddθ| reaches rad/s² (not a comparison of zeros)."""
+    force ramps up: over 1 s the law's |ddθ| reaches rad/s² (not a comparison of zeros). The only row that binds
+    is the contact's unilateral row, on the first tick or two, where the ramp's normal force is still 0 (measured:
+    t = 0, and 1 ms on near-singular closed-form): the bound is the force the law itself prescribes there, so it
+    moves nothing and the plan is the unconstrained law on those ticks too (measured 1.8e-23 .. 2.3e-12)."""
     m = _run(name, controller, 1.0).metrics
     assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] == m["ticks"] == 1000
     assert m[f"{METRIC}_ticks"] >= 990  # the contact's unilateral row binds at most on the first ticks
     assert m["mujoco_closed_form_ddq_norm_max"] > 1.0
     assert m[f"{METRIC}_max"] <= AGREE
+    assert set(m["binding_ticks"]) <= {"hand:unilateral:upper"}
+    assert m[f"{METRIC}_binding_ticks"] == 0 or m[f"{METRIC}_binding_max"] <= AGREE
 
 
 def test_endlink_reference_tells_a_wrong_gain_apart():
@@ -419,13 +424,23 @@ def test_liftleg_plans_equal_the_mujoco_cascade_of_their_phase(controller, durat
     """balance-frontal-liftleg's plans are, on every tick, the MuJoCo cascade of the phase they were made in (read
     from each Command): in double support (until ~1.4 s at the nominal 6 N) both soles held / F_ref / posture from
     MuJoCo's sole Jacobians and rates, M and its central difference; in single support F_ref / lifted-sole height /
-    posture. Both phases occur in the run and no tick is left out. Tolerance: module doc (S6 lift-leg)."""
+    posture. Both phases occur in the run and no tick is left out. Tolerance: module doc (S6 lift-leg).
+
+    The binding ticks (16 in the first 2 s, double support, 1.017-1.032 s, as the load leaves the right sole
+    before the lift) bind only that sole's contact-force rows: its whole wrench at 0 (unilateral, friction, CoP,
+    13 ticks), then its friction edge (3). The double-support law decides the acceleration without the forces
+    (both soles held, F_ref, posture: a square system over the 7 coordinates), the forces enter only the
+    equations of motion, and the left sole's wrench still meets them: so the rows move only the forces and the
+    plan must be the unconstrained law there as well (measured 4.8e-14, both controllers)."""
     m = _run("balance-frontal-liftleg", controller, duration).metrics
     assert m["phase_switches"][0][1] == "single" and m["phase_switches"][0][0] > 0.1  # double support first
     assert m[f"{METRIC}_not_compared_ticks"] == 0
     assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] == m["ticks"] == round(duration * 1e3)
     assert m[f"{METRIC}_ticks"] > 900 and m["mujoco_closed_form_ddq_norm_max"] > 1.0
     assert m[f"{METRIC}_max"] <= AGREE
+    kinds = {label.split(":")[-2].rstrip("+-xy") for label in m["binding_ticks"]}
+    assert all(label.startswith("contact:sole:") for label in m["binding_ticks"]) and kinds <= {"unilateral", "friction", "cop"}
+    assert m[f"{METRIC}_binding_ticks"] == 0 or m[f"{METRIC}_binding_max"] <= AGREE
 
 
 def test_liftleg_reference_tells_a_wrong_gain_apart():
