@@ -9,7 +9,12 @@ Physical facts checked:
   joint motion, without Pinocchio.
 * In closed loop, the QP's planned accelerations equal the law computed from MuJoCo's matrices on every tick
   where nothing binds (S1: space-arm7, space-ets7, space-attitude), and on space-attitude's ticks where the
-  j3 limit binds the plan departs from the unconstrained law by O(1) (the certificate sees the limit).
+  j3 limit binds the plan departs from the unconstrained law by O(1) (the certificate sees the limit); there the
+  plan is the law with j3 held at its bound, which the reference computes itself (MuJoCo's jnt_range, qpos,
+  qvel and the rule's documented parameters): equal to the plan's bound wherever the documented rule's parabola
+  decides it, the plan's stricter (never looser) in the two corners where the engine departs from its rule.
+* The independent bound is the largest acceleration the documented condition allows (random states), and one
+  with a_brake, the margin or the period 1 % off is told apart on the run.
 * The same on the elastic bases (S2 flexible-base, S3 macro-mini): Eq. 23 / 27 with the centered task's
   additions from MuJoCo's M, bias and a central difference of ``mj_fullM`` for dM/dt.
 * S5 (end-link, fixed B): both RNS controllers' plans are the joint acceleration Eq. 37 characterises, from
@@ -56,17 +61,23 @@ S4: cond M <= 1.1e5 (the plan's solve), the reference's own M_bb 1.02, J_r <= 3.
 over the RNS input <= 16 (measured over 3 s runs): cond * eps <= 2.4e-11, 1e-8 is 400x above (measured 2.3e-13 ..
 6.7e-13); a 1 % wrong gain shows at ~1e-4. S7: the reference's equilibrated 19 x 19 system has cond <= 135, M_Am
 <= 2e2; the plans carry cond M <= 3.7e5 and (closed form) its 8 x 8 multiplier system 1.3e6-1.6e6, ~3.5e-10
-relative: 1e-8 is 30x above (measured 7.8e-12 .. 1.4e-10); a 1 % wrong gain shows at 2e-4 .. 6e-2.
+relative: 1e-8 is 30x above (measured 7.8e-12 .. 1.4e-10); a 1 % wrong gain shows at 2e-4 .. 6e-2. Joint-limit
+bounds (``JointBounds.round_off``): the distance to the range end is formed in different orders (<= 8 eps pi rad
+apart) and the rule amplifies it by <= 2/T²: 1.1e-8 rad/s² at 1 ms (measured 7e-15); a 1 % wrong a_brake, margin
+or period shows at 0.019 .. 5.3 rad/s².
 """
 
 from __future__ import annotations
+
+import math
 
 import mujoco
 import numpy as np
 import pytest
 
 import rnsqp
-from rnsqp.sim.mujoco_reference import METRIC, MujocoReactionless, ReferenceCertificate
+from rnsqp.sim.mujoco_reference import (METRIC, JointBounds, MujocoReactionless, ReferenceCertificate,
+                                        joint_acceleration_bound)
 from rnsqp.sims.registry import SCENARIOS
 
 AGREE = 1e-8  # relative; see the module doc
@@ -158,23 +169,51 @@ def test_damping_injection_equals_the_mujoco_law(name):
     assert m[f"{METRIC}_max"] <= AGREE
 
 
-def test_space_attitude_binding_ticks_measured_apart():
-    """Eq. 18 with the attitude PD: equal where nothing binds; where j3's limit binds the QP departs from the law
-    (the limit takes a finite share of the motion: measured 0.69), and is the law with j3 held at the plan's
-    acceleration (the limit's value), M_bm's rows and the null-space input below it, on every one of those ticks
-    (measured 2.3e-15 over 968 ticks: the same round-off as the free ticks)."""
-    m = _run("space-attitude", "qp", 4.0).metrics
-    assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] == m["ticks"]
-    assert m[f"{METRIC}_binding_ticks"] == m["binding_ticks"]["joint_limit:j3:lower"] > 0
-    assert m[f"{METRIC}_max"] <= AGREE
-    assert m[f"{METRIC}_binding_max"] > 1e-2
-    assert m[f"{METRIC}_held_ticks"] == m[f"{METRIC}_binding_ticks"] and m[f"{METRIC}_held_skipped_ticks"] == 0
-    assert m[f"{METRIC}_held_max"] <= AGREE
+def check_bounds(cert: ReferenceCertificate) -> dict:
+    """The plan's joint-limit bounds against the documented rule's (``cert.bound_summary``), asserting what holds
+    today: equal to round-off wherever the rule's parabola (or past-the-end, velocity, acceleration rule) gives
+    the bound; where the engine departs from its documented rule (rnsqp/formulation.py ``_upper_bound``: the
+    parabola's root also where it leaves v1 < 0, ``"position"``, and that root rather than -a_b for a state that
+    braking at a_b cannot stop, ``"brake"``) the plan is the stricter one, never looser; and the law held at the
+    independent bounds is the plan on every tick where they agree (``_held_max``)."""
+    s, m = cert.bound_summary(), cert.metrics()
+    for rule, r in s.items():
+        assert r["looser"] == 0, (rule, r)
+        assert r["off"] == 0 or rule in ("position", "brake"), (rule, r)
+    assert m[f"{METRIC}_bound_off_ticks"] == sum(r["off"] for r in s.values())  # one held joint a tick here
+    assert m[f"{METRIC}_bound_off_ticks"] < m[f"{METRIC}_held_ticks"] and m[f"{METRIC}_held_max"] <= AGREE
+    return s
 
 
-def test_held_comparison_tells_a_wrong_held_value_apart():
-    """Not vacuous: holding j3 1 % away from the plan's acceleration on space-attitude's binding ticks moves the
-    reference far beyond the tolerance (the lower levels fill what j3 leaves: measured 2.6e-3 over its 968 ticks)."""
+def test_joint_bound_is_the_largest_viable_acceleration():
+    """The independent bound meets the documented condition ``max(v1, 0)² <= 2 a_b (q_max - m - q1)`` with equality
+    and is the largest that does (1e-6 rad/s² more breaks it), on random viable states near and far from the end,
+    moving toward and away from it, at 1 ms and 20 ms; the lower side is the mirror image of the upper."""
+    rng = np.random.default_rng(1)
+    for T in (1e-3, 0.02):
+        b = JointBounds(horizon=T)
+        for _ in range(200):
+            D = 10.0 ** rng.uniform(-9, -1)
+            v = rng.uniform(-1.0, 1.0) * math.sqrt(2.0 * b.brake * D)  # inside the viable set
+            q = 1.0 - b.margin - D
+            a, rule = joint_acceleration_bound(q, v, (-1.0, 1.0), "upper", b, b.brake, "j")
+            if rule not in ("parabola", "position"):
+                continue
+
+            def g(x):
+                return max(v + x * T, 0.0) ** 2 - 2.0 * b.brake * (1.0 - b.margin - (q + v * T + 0.5 * x * T * T))
+
+            assert abs(g(a)) <= 1e-12 * max(1.0, v * v) and g(a + 1e-6) > 0.0, (T, D, v, rule)
+            assert joint_acceleration_bound(-q, -v, (-1.0, 1.0), "lower", b, b.brake, "j") == (-a, rule)
+
+
+@pytest.fixture(scope="module")
+def attitude():
+    """space-attitude qp, 4 s (j3's lower limit binds from 3.03 s on): its certificate and, on the same run, the
+    reference with j3 held 1 % away from the independent bound, and with the bound's a_brake, margin or period
+    1 % off."""
+    import dataclasses
+
     from rnsqp.sims import space
 
     setup = space.build_attitude("qp")
@@ -193,12 +232,50 @@ def test_held_comparison_tells_a_wrong_held_value_apart():
         def ddq_held(self, data, held):
             return law.ddq(data, {d: 1.01 * a for d, a in held.items()})
 
-    bad = ReferenceCertificate(OffHeld())
-    setup.certificates = [good, bad]
-    setup.simulate("qp", 4.0)  # j3 binds from 3.03 s on
-    g, b = good.metrics(), bad.metrics()
-    assert g[f"{METRIC}_held_ticks"] == b[f"{METRIC}_held_ticks"] > 100
-    assert g[f"{METRIC}_held_max"] <= AGREE < 1e-3 * b[f"{METRIC}_held_max"], (g, b)
+    b = good.bounds
+    bad = {"held": ReferenceCertificate(OffHeld(), bounds=b),
+           "a_brake": ReferenceCertificate(law, bounds=dataclasses.replace(b, brake=1.01 * b.brake)),
+           "margin": ReferenceCertificate(law, bounds=dataclasses.replace(b, margin=1.01 * b.margin)),
+           "horizon": ReferenceCertificate(law, bounds=dataclasses.replace(b, horizon=1.01 * b.horizon))}
+    setup.certificates = [good, *bad.values()]
+    run = setup.simulate("qp", 4.0)
+    return run, good, bad
+
+
+def test_space_attitude_binding_ticks_measured_apart(attitude):
+    """Eq. 18 with the attitude PD: equal where nothing binds; where j3's limit binds the QP departs from the law
+    (the limit takes a finite share of the motion: measured 0.69), and is the law with j3 held at its bound --
+    computed by the reference from MuJoCo's jnt_range, qpos, qvel and the rule's parameters, not the plan's --
+    with M_bm's rows and the null-space input below it (measured 2.8e-14 relative over the 487 ticks where the
+    bounds agree). The bound itself: equal to the plan's to 7e-15 rad/s² on the 487 ticks the rule's parabola decides;
+    the plan's stricter on the 463 ticks j3 rests at its end moving toward it ("position": up to 0.095 rad/s²)
+    and on the 18 where it arrives too fast for a_b ("brake": 10.0034 asked, 10 documented)."""
+    run, cert, _ = attitude
+    m = {**run.metrics, **cert.metrics()}
+    assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] == m["ticks"]
+    assert m[f"{METRIC}_binding_ticks"] == m["binding_ticks"]["joint_limit:j3:lower"] > 0
+    assert m[f"{METRIC}_max"] <= AGREE
+    assert m[f"{METRIC}_binding_max"] > 1e-2
+    assert m[f"{METRIC}_held_ticks"] == m[f"{METRIC}_binding_ticks"] and m[f"{METRIC}_held_skipped_ticks"] == 0
+    rules = check_bounds(cert)
+    assert rules["parabola"]["ticks"] > 100 and rules["parabola"]["off"] == 0
+
+
+def test_held_comparison_tells_a_wrong_held_value_or_bound_apart(attitude):
+    """Not vacuous: holding j3 1 % away from the bound moves the reference far beyond the tolerance (the lower
+    levels fill what j3 leaves: measured 2.6e-3 relative), and a rule with a_brake, the margin or the period 1 %
+    off gives bounds far from the plan's, >= 1e3 x the round-off tolerance, on >= 100 ticks that the rule's exact
+    branches decide (measured: a_brake on the parabola's 505 ticks, by up to 2.0 rad/s²; the margin puts the
+    resting joint 1e-6 rad past the end, 926 ticks by up to 5.3; the period on the parabola's 487, by 0.019)."""
+    _, good, bad = attitude
+    g, h = good.metrics(), bad["held"].metrics()
+    compared = g[f"{METRIC}_held_ticks"] - g[f"{METRIC}_bound_off_ticks"]  # the ticks where the bounds agree
+    assert h[f"{METRIC}_held_ticks"] - h[f"{METRIC}_bound_off_ticks"] == compared > 100
+    assert g[f"{METRIC}_held_max"] <= AGREE < 1e-3 * h[f"{METRIC}_held_max"], (g, h)
+    for name in ("a_brake", "margin", "horizon"):  # measured: 505 ticks off by <= 2.0, 926 by <= 5.3, 487 by <= 0.019
+        r = bad[name].bound_summary()
+        off = [x for k, x in r.items() if k not in ("position", "brake") and x["off"]]
+        assert sum(x["off"] for x in off) > 100 and max(x["max"] for x in off) > 1e3 * good.bounds.round_off, (name, r)
 
 
 def test_a_wrong_gain_is_told_apart():
@@ -209,7 +286,8 @@ def test_a_wrong_gain_is_told_apart():
     good = setup.certificates[0]
     bad = ReferenceCertificate(MujocoReactionless(setup.system, setup.system.partition("base"), 1.01 * space.KV,
                                                   space.swing_profile, initial=space.initial_direction(
-                                                      setup.system, setup.system.partition("base"), "space-arm7")))
+                                                      setup.system, setup.system.partition("base"), "space-arm7")),
+                               bounds=good.bounds)
     assert _gaps(setup, good, {"kv": bad}, 0.2)["kv"] > 1e3 * AGREE
 
 
@@ -238,12 +316,17 @@ def test_a_rank_drop_is_nan_with_a_warning(monkeypatch):
 def test_endlink_plan_equals_the_mujoco_eq37(name, controller):
     """Both RNS controllers' plans are Eq. 37's joint acceleration as MuJoCo's own M, bias and Jacobians give
     it (point on the path, passive p4 torque-free, nothing in ker M_Am). The hand starts at rest while the
-    force ramps up: over 1 s the law's |ddθ| reaches rad/s² (not a comparison of zeros)."""
+    force ramps up: over 1 s the law's |ddθ| reaches rad/s² (not a comparison of zeros). The only row that binds
+    is the contact's unilateral row, on the first tick or two, where the ramp's normal force is still 0 (measured:
+    t = 0, and 1 ms on near-singular closed-form): the bound is the force the law itself prescribes there, so it
+    moves nothing and the plan is the unconstrained law on those ticks too (measured 1.8e-23 .. 2.3e-12)."""
     m = _run(name, controller, 1.0).metrics
     assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] == m["ticks"] == 1000
     assert m[f"{METRIC}_ticks"] >= 990  # the contact's unilateral row binds at most on the first ticks
     assert m["mujoco_closed_form_ddq_norm_max"] > 1.0
     assert m[f"{METRIC}_max"] <= AGREE
+    assert set(m["binding_ticks"]) <= {"hand:unilateral:upper"}
+    assert m[f"{METRIC}_binding_ticks"] == 0 or m[f"{METRIC}_binding_max"] <= AGREE
 
 
 def test_endlink_reference_tells_a_wrong_gain_apart():
@@ -341,13 +424,23 @@ def test_liftleg_plans_equal_the_mujoco_cascade_of_their_phase(controller, durat
     """balance-frontal-liftleg's plans are, on every tick, the MuJoCo cascade of the phase they were made in (read
     from each Command): in double support (until ~1.4 s at the nominal 6 N) both soles held / F_ref / posture from
     MuJoCo's sole Jacobians and rates, M and its central difference; in single support F_ref / lifted-sole height /
-    posture. Both phases occur in the run and no tick is left out. Tolerance: module doc (S6 lift-leg)."""
+    posture. Both phases occur in the run and no tick is left out. Tolerance: module doc (S6 lift-leg).
+
+    The binding ticks (16 in the first 2 s, double support, 1.017-1.032 s, as the load leaves the right sole
+    before the lift) bind only that sole's contact-force rows: its whole wrench at 0 (unilateral, friction, CoP,
+    13 ticks), then its friction edge (3). The double-support law decides the acceleration without the forces
+    (both soles held, F_ref, posture: a square system over the 7 coordinates), the forces enter only the
+    equations of motion, and the left sole's wrench still meets them: so the rows move only the forces and the
+    plan must be the unconstrained law there as well (measured 4.8e-14, both controllers)."""
     m = _run("balance-frontal-liftleg", controller, duration).metrics
     assert m["phase_switches"][0][1] == "single" and m["phase_switches"][0][0] > 0.1  # double support first
     assert m[f"{METRIC}_not_compared_ticks"] == 0
     assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] == m["ticks"] == round(duration * 1e3)
     assert m[f"{METRIC}_ticks"] > 900 and m["mujoco_closed_form_ddq_norm_max"] > 1.0
     assert m[f"{METRIC}_max"] <= AGREE
+    kinds = {label.split(":")[-2].rstrip("+-xy") for label in m["binding_ticks"]}
+    assert all(label.startswith("contact:sole:") for label in m["binding_ticks"]) and kinds <= {"unilateral", "friction", "cop"}
+    assert m[f"{METRIC}_binding_ticks"] == 0 or m[f"{METRIC}_binding_max"] <= AGREE
 
 
 def test_liftleg_reference_tells_a_wrong_gain_apart():
