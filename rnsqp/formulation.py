@@ -138,11 +138,13 @@ def joint_limit_bounds(ctx: TickContext, horizon: float | None = None) -> Bounds
     ``v1 = v + a T`` and ``q1 = q + v T + a T²/2``. Rows (see :func:`viable_acceleration_bounds`):
 
     * velocity: ``|v1| <= v_max`` (``System.velocity_limit``); a joint already faster is braked at ``a_brake``;
-    * position, viable: ``max(v1, 0)² <= 2 a_brake (q_max - m - q1)`` (and the mirror for q_min): from
-      the next tick on, braking at ``a_brake`` stops the joint before ``q_max - m``. The condition is
-      invariant under the held-acceleration update (braking at ``a_brake`` keeps it exactly), so a joint
-      that starts inside it never leaves its range. Exact in a (one joint, one variable: the
-      quadratic's root), no linearisation;
+    * position, viable: ``v1² <= 2 a_brake (q_max - m - q1)`` (and the mirror for q_min): from the next
+      tick on, braking at ``a_brake`` stops the joint before ``q_max - m``. The condition is invariant under
+      the held-acceleration update (braking at ``a_brake`` keeps it exactly), so a joint that starts inside
+      it never leaves its range. Exact in a (one joint, one variable: the quadratic's upper root), no
+      linearisation. The square also bounds a v1 < 0, which only matters within half a period's travel of
+      the end (``q_max - m - q < v T / 2``): there it is stricter than viability (``max(v1, 0)²``) needs, on
+      the safe side. See :func:`_upper_bound` for the states outside the viable set;
     * acceleration: ``|a| <= acc_limit`` where the model sets one (``System.acc_limit``).
 
     ``a_brake`` is the model's acceleration limit or the default of :class:`LimitTables`; ``m`` is
@@ -166,13 +168,16 @@ LIMIT_MARGIN = 1e-4  # rad or m kept from each range end: MuJoCo's limit force a
 
 def _upper_bound(D: np.ndarray, v: np.ndarray, a_b: np.ndarray, v_max: np.ndarray, T: float,
                  per_period: tuple | None = None) -> np.ndarray:
-    """Largest a with ``max(v + aT, 0)² <= 2 a_b (D - vT - aT²/2)``, D the distance to the (upper) end.
+    """Largest a with ``(v + aT)² <= 2 a_b (D - vT - aT²/2)``, D the distance to the (upper) end.
 
-    Viable state (disc >= 0): the quadratic's upper root. A state past the end (D < 0) is pulled back at
-    the speed from which a_b stops over |D| (capped at v_max), with a deceleration of at most a_b. A state inside the range but too fast to
-    be stopped (only after a disturbance or a start outside the viable set) could only be kept inside by
-    stopping within one tick (measured: 1e4 rad/s² asked of Talos's ankles): it brakes at a_b, the most
-    the bound counts on, and MuJoCo's limit may then act (the probe reports it).
+    Where the quadratic has roots (disc >= 0): its upper root, also when that is below -a_b (a state outside
+    the viable set that one period of harder braking returns into it: Talos's grippers at the start, 0.67
+    rad/s 8 mrad from the margin, 29.4 rad/s² over the 20 ms horizon). A state past the end (D < 0) is pulled
+    back at the speed from which a_b stops over |D| (capped at v_max), with a deceleration of at most a_b. A
+    state inside the range with no root (too fast to be returned into the viable set within one period; only
+    after a disturbance or a start outside it) could only be kept inside by stopping within one tick
+    (measured: 1e4 rad/s² asked of Talos's ankles): it brakes at a_b, the most the bound counts on, and
+    MuJoCo's limit may then act (the probe reports it).
 
     ``per_period``: :func:`period_constants` of ``(a_b, T)``, when kept from an earlier call (the same bits).
     """

@@ -11,8 +11,7 @@ Physical facts checked:
   where nothing binds (S1: space-arm7, space-ets7, space-attitude), and on space-attitude's ticks where the
   j3 limit binds the plan departs from the unconstrained law by O(1) (the certificate sees the limit); there the
   plan is the law with j3 held at its bound, which the reference computes itself (MuJoCo's jnt_range, qpos,
-  qvel and the rule's documented parameters): equal to the plan's bound wherever the documented rule's parabola
-  decides it, the plan's stricter (never looser) in the two corners where the engine departs from its rule.
+  qvel and the rule's documented parameters): equal to the plan's bound to round-off on every such tick.
 * The independent bound is the largest acceleration the documented condition allows (random states), and one
   with a_brake, the margin or the period 1 % off is told apart on the run.
 * The same on the elastic bases (S2 flexible-base, S3 macro-mini): Eq. 23 / 27 with the centered task's
@@ -63,7 +62,7 @@ over the RNS input <= 16 (measured over 3 s runs): cond * eps <= 2.4e-11, 1e-8 i
 <= 2e2; the plans carry cond M <= 3.7e5 and (closed form) its 8 x 8 multiplier system 1.3e6-1.6e6, ~3.5e-10
 relative: 1e-8 is 30x above (measured 7.8e-12 .. 1.4e-10); a 1 % wrong gain shows at 2e-4 .. 6e-2. Joint-limit
 bounds (``JointBounds.round_off``): the distance to the range end is formed in different orders (<= 8 eps pi rad
-apart) and the rule amplifies it by <= 2/T²: 1.1e-8 rad/s² at 1 ms (measured 7e-15); a 1 % wrong a_brake, margin
+apart) and the rule amplifies it by <= 2/T²: 1.1e-8 rad/s² at 1 ms (measured 1.2e-14); a 1 % wrong a_brake, margin
 or period shows at 0.019 .. 5.3 rad/s².
 """
 
@@ -170,25 +169,21 @@ def test_damping_injection_equals_the_mujoco_law(name):
 
 
 def check_bounds(cert: ReferenceCertificate) -> dict:
-    """The plan's joint-limit bounds against the documented rule's (``cert.bound_summary``), asserting what holds
-    today: equal to round-off wherever the rule's parabola (or past-the-end, velocity, acceleration rule) gives
-    the bound; where the engine departs from its documented rule (rnsqp/formulation.py ``_upper_bound``: the
-    parabola's root also where it leaves v1 < 0, ``"position"``, and that root rather than -a_b for a state that
-    braking at a_b cannot stop, ``"brake"``) the plan is the stricter one, never looser; and the law held at the
-    independent bounds is the plan on every tick where they agree (``_held_max``)."""
+    """The plan's joint-limit bounds against the documented rule's (``cert.bound_summary``): equal to round-off
+    (``JointBounds.round_off``) on every held tick, whichever rule gives the bound, and the law held at those
+    independent bounds is the plan (``_held_max``)."""
     s, m = cert.bound_summary(), cert.metrics()
     for rule, r in s.items():
-        assert r["looser"] == 0, (rule, r)
-        assert r["off"] == 0 or rule in ("position", "brake"), (rule, r)
-    assert m[f"{METRIC}_bound_off_ticks"] == sum(r["off"] for r in s.values())  # one held joint a tick here
-    assert m[f"{METRIC}_bound_off_ticks"] < m[f"{METRIC}_held_ticks"] and m[f"{METRIC}_held_max"] <= AGREE
+        assert r["off"] == 0, (rule, r)
+    assert m[f"{METRIC}_bound_off_ticks"] == 0 and m[f"{METRIC}_held_ticks"] > 0
+    assert m[f"{METRIC}_held_max"] <= AGREE
     return s
 
 
 def test_joint_bound_is_the_largest_viable_acceleration():
-    """The independent bound meets the documented condition ``max(v1, 0)² <= 2 a_b (q_max - m - q1)`` with equality
-    and is the largest that does (1e-6 rad/s² more breaks it), on random viable states near and far from the end,
-    moving toward and away from it, at 1 ms and 20 ms; the lower side is the mirror image of the upper."""
+    """The independent bound meets the documented condition ``v1² <= 2 a_b (q_max - m - q1)`` with equality and is
+    the largest that does (1e-6 rad/s² more breaks it), on random viable states near and far from the end, moving
+    toward and away from it, at 1 ms and 20 ms; the lower side is the mirror image of the upper."""
     rng = np.random.default_rng(1)
     for T in (1e-3, 0.02):
         b = JointBounds(horizon=T)
@@ -197,11 +192,11 @@ def test_joint_bound_is_the_largest_viable_acceleration():
             v = rng.uniform(-1.0, 1.0) * math.sqrt(2.0 * b.brake * D)  # inside the viable set
             q = 1.0 - b.margin - D
             a, rule = joint_acceleration_bound(q, v, (-1.0, 1.0), "upper", b, b.brake, "j")
-            if rule not in ("parabola", "position"):
+            if rule != "parabola":
                 continue
 
             def g(x):
-                return max(v + x * T, 0.0) ** 2 - 2.0 * b.brake * (1.0 - b.margin - (q + v * T + 0.5 * x * T * T))
+                return (v + x * T) ** 2 - 2.0 * b.brake * (1.0 - b.margin - (q + v * T + 0.5 * x * T * T))
 
             assert abs(g(a)) <= 1e-12 * max(1.0, v * v) and g(a + 1e-6) > 0.0, (T, D, v, rule)
             assert joint_acceleration_bound(-q, -v, (-1.0, 1.0), "lower", b, b.brake, "j") == (-a, rule)
@@ -246,10 +241,8 @@ def test_space_attitude_binding_ticks_measured_apart(attitude):
     """Eq. 18 with the attitude PD: equal where nothing binds; where j3's limit binds the QP departs from the law
     (the limit takes a finite share of the motion: measured 0.69), and is the law with j3 held at its bound --
     computed by the reference from MuJoCo's jnt_range, qpos, qvel and the rule's parameters, not the plan's --
-    with M_bm's rows and the null-space input below it (measured 2.8e-14 relative over the 487 ticks where the
-    bounds agree). The bound itself: equal to the plan's to 7e-15 rad/s² on the 487 ticks the rule's parabola decides;
-    the plan's stricter on the 463 ticks j3 rests at its end moving toward it ("position": up to 0.095 rad/s²)
-    and on the 18 where it arrives too fast for a_b ("brake": 10.0034 asked, 10 documented)."""
+    with M_bm's rows and the null-space input below it (measured 2.3e-15 relative over all 968 binding ticks). The
+    bound itself: equal to the plan's to 1.2e-14 rad/s² on every one of them (the rule's parabola decides all)."""
     run, cert, _ = attitude
     m = {**run.metrics, **cert.metrics()}
     assert m[f"{METRIC}_ticks"] + m[f"{METRIC}_binding_ticks"] == m["ticks"]
@@ -258,15 +251,15 @@ def test_space_attitude_binding_ticks_measured_apart(attitude):
     assert m[f"{METRIC}_binding_max"] > 1e-2
     assert m[f"{METRIC}_held_ticks"] == m[f"{METRIC}_binding_ticks"] and m[f"{METRIC}_held_skipped_ticks"] == 0
     rules = check_bounds(cert)
-    assert rules["parabola"]["ticks"] > 100 and rules["parabola"]["off"] == 0
+    assert rules["parabola"]["ticks"] > 100
 
 
 def test_held_comparison_tells_a_wrong_held_value_or_bound_apart(attitude):
     """Not vacuous: holding j3 1 % away from the bound moves the reference far beyond the tolerance (the lower
     levels fill what j3 leaves: measured 2.6e-3 relative), and a rule with a_brake, the margin or the period 1 %
-    off gives bounds far from the plan's, >= 1e3 x the round-off tolerance, on >= 100 ticks that the rule's exact
-    branches decide (measured: a_brake on the parabola's 505 ticks, by up to 2.0 rad/s²; the margin puts the
-    resting joint 1e-6 rad past the end, 926 ticks by up to 5.3; the period on the parabola's 487, by 0.019)."""
+    off gives bounds far from the plan's, >= 1e3 x the round-off tolerance, on >= 100 ticks (measured: a_brake on
+    all 968, by up to 2.0 rad/s²; the margin puts the resting joint 1e-6 rad past the end, 926 ticks by up to 5.3;
+    the period on all 968, by up to 0.019)."""
     _, good, bad = attitude
     g, h = good.metrics(), bad["held"].metrics()
     compared = g[f"{METRIC}_held_ticks"] - g[f"{METRIC}_bound_off_ticks"]  # the ticks where the bounds agree
@@ -274,7 +267,7 @@ def test_held_comparison_tells_a_wrong_held_value_or_bound_apart(attitude):
     assert g[f"{METRIC}_held_max"] <= AGREE < 1e-3 * h[f"{METRIC}_held_max"], (g, h)
     for name in ("a_brake", "margin", "horizon"):  # measured: 505 ticks off by <= 2.0, 926 by <= 5.3, 487 by <= 0.019
         r = bad[name].bound_summary()
-        off = [x for k, x in r.items() if k not in ("position", "brake") and x["off"]]
+        off = [x for x in r.values() if x["off"]]
         assert sum(x["off"] for x in off) > 100 and max(x["max"] for x in off) > 1e3 * good.bounds.round_off, (name, r)
 
 

@@ -143,14 +143,12 @@ def test_talos_plan_equals_the_mujoco_support_balance(name):
     # where the gripper's limit binds, the plan is the cascade with that joint held at its bound together with the
     # soles, the bound computed by the reference (MuJoCo's jnt_range, qpos, qvel; the rule's documented parameters,
     # a_brake from MuJoCo's motor and home inertia): measured 2.9e-14 relative over the ticks where the bounds
-    # agree; those the rule's parabola decides (166 / 165) agree to 7e-15 rad/s². On the others (419 / 419, the
-    # first 0.5 s) the gripper starts too fast for a_b = 10 rad/s² and the plan asks up to 29.4 (the parabola's
-    # root where the documented rule brakes at a_b): stricter, never looser
+    # agree: all of them (585 on talos-standing), to 2.1e-14 rad/s², the gripper starting too fast for a_b = 10 rad/s²
+    # on the first 419 (the parabola's root below -a_b, up to 29.4 rad/s²: one horizon of harder braking)
     assert m[f"{METRIC}_held_ticks"] == m[f"{METRIC}_binding_ticks"]
     rules = setup.certificates[0].bound_summary()
-    assert rules["parabola"]["ticks"] > 100 and all(r["looser"] == 0 for r in rules.values())
-    assert all(r["off"] == 0 for k, r in rules.items() if k != "brake"), rules
-    assert m[f"{METRIC}_bound_off_ticks"] <= rules["brake"]["off"] and m[f"{METRIC}_bound_off_ticks"] < m[f"{METRIC}_held_ticks"]
+    assert rules["parabola"]["ticks"] > 100 and all(r["off"] == 0 for r in rules.values()), rules
+    assert m[f"{METRIC}_bound_off_ticks"] == 0
     assert m[f"{METRIC}_held_max"] <= AGREE
     assert spy.largest > 0.0 and spy.worst <= 1e-10 * spy.largest
 

@@ -52,11 +52,11 @@ The bound's value is the reference's own too: :func:`joint_acceleration_bound` c
 velocity and acceleration limits, the braking deceleration — from MuJoCo's motor limits and ``mj_fullM`` at the
 home key — and the margin; README "Joint limits viable in discrete time"), never from the controller's limit
 tables; ``_bound_max`` is how far the plan's held acceleration is from it, and the law is compared held at it
-on the ticks where the two agree to round-off. Measured on the quick runs: equal to 7e-15 rad/s² wherever the
-rule's parabola decides the bound; the engine (rnsqp/formulation.py ``_upper_bound``)
-is stricter than its documented rule in two corners, never looser: the parabola's root also where it leaves
-``v1 < 0`` (a joint resting at its end: space-attitude's j3, up to 0.095 rad/s²), and that root instead of
-``-a_b`` for a state too fast for ``a_b`` (Talos's grippers at the start: 29.4 rad/s² asked, 10 documented).
+on the ticks where the two agree to round-off (``JointBounds.round_off``). Written first from the rule as the
+engine's docstrings then stated (``max(v1, 0)²``, -a_b below it), it found the engine stricter in two corners:
+the square also bounds v1 < 0 (a joint resting at its end, space-attitude's j3: up to 0.095 rad/s²), and a root
+below -a_b is kept (Talos's grippers at the start: 29.4 rad/s²). Both are on the safe side and were kept; the
+documents now state the rule the engine applies, and this function follows them.
 """
 
 from __future__ import annotations
@@ -555,7 +555,7 @@ class JointBounds:
         ``(q_max - m) - q``, formed in different orders, is <= 8 eps pi apart for |q|, |q_max| <= pi rad, and the
         rule's branches amplify it by at most 2/T² (the parabola's slope in D, ``2 a_b / (T sqrt(disc))``, with
         ``sqrt(disc) >= a_b T`` where it applies; the position branch's 2/T²): 1.1e-8 at T = 1 ms, 2.8e-11 at
-        20 ms (measured on the runs: 7e-15, a few eps of |a| ~ 10)."""
+        20 ms (measured on the runs: 1.2e-14 and 2.1e-14, a few eps of |a| ~ 10-30)."""
         return 2.0 / self.horizon**2 * 8.0 * np.finfo(float).eps * math.pi
 
     @classmethod
@@ -597,19 +597,18 @@ def joint_acceleration_bound(q: float, v: float, q_range: tuple[float, float], s
     """The acceleration bound [rad/s² | m/s²] on one joint, ``side`` "upper" (the largest allowed) or "lower"
     (the smallest), at position ``q`` and velocity ``v`` (MuJoCo's qpos and qvel of a hinge or slide joint), range
     ``q_range`` (±inf where unlimited), and which rule gives it: written from the rule the bounds document
-    (README; rnsqp/formulation.py's docstrings), with this module's own algebra.
+    (README "Joint limits viable in discrete time"; rnsqp/formulation.py's docstrings), with this module's own
+    algebra.
 
     The acceleration a is held for T = ``bounds.horizon``: ``v1 = v + a T``, ``q1 = q + v T + a T²/2``. Upper
     side, with ``E = q_max - m`` and ``D = E - q``:
 
-    * viable: ``g(a) = max(v1, 0)² - 2 a_b (E - q1) <= 0``. g increases with a (slope ``a_b T²`` where
-      v1 <= 0, ``2 T v1 + a_b T²`` where v1 > 0), so the bound is its one root. At ``v1 = 0`` (a = -v/T),
-      ``g = -2 a_b (D - v T/2)``: if ``D >= v T/2`` the root has v1 >= 0 and solves ``T² a² + (2 v T + a_b T²) a
-      + v² - 2 a_b (D - v T) = 0``, ``a = (-(2 v + a_b T) + sqrt(a_b (a_b T² + 8 D - 4 v T))) / 2T``
-      (``"parabola"``); else the root has v1 < 0, the square is 0 and ``q1 = E``: ``a = 2 (D - v T) / T²``
-      (``"position"``);
-    * a root below ``-a_b`` (braking at a_b from now on cannot stop the joint before E: a state outside the
-      viable set, after a disturbance or from the start) gives ``-a_b``, the most the rule counts on (``"brake"``);
+    * viable: ``g(a) = v1² - 2 a_b (E - q1) <= 0``, i.e. ``T² a² + (2 v T + a_b T²) a + v² - 2 a_b (D - v T) <= 0``,
+      a convex quadratic in a whose feasible set is the interval between its roots: the bound is the upper root
+      ``a = (-(2 v + a_b T) + sqrt(a_b (a_b T² + 8 D - 4 v T))) / 2T`` (``"parabola"``), also where it is below
+      ``-a_b`` (one period of harder braking back into the set);
+    * no root (the discriminant negative: no acceleration returns the joint into the set within one period, a state
+      after a disturbance or from the start): ``-a_b``, the most the rule counts on (``"brake"``);
     * past the end (D < 0): back toward it at the speed from which a_b stops over |D|, at most ``v_max``,
       decelerating at most a_b: ``a = max((-min(sqrt(2 a_b |D|), v_max) - v) / T, -a_b)`` (``"past"``);
     * velocity: ``v1 <= v_max``, a joint already faster braked at no more than a_b: ``max((v_max - v)/T, -a_b)``
@@ -626,19 +625,18 @@ def joint_acceleration_bound(q: float, v: float, q_range: tuple[float, float], s
     end = q_range[1] - bounds.margin if s > 0 else -(q_range[0] + bounds.margin)
     u = s * v
     D = end - s * q
+    disc = a_b * (a_b * T * T + 8.0 * D - 4.0 * u * T)
     if not math.isfinite(D):
         pos, rule = math.inf, "none"
     elif D < 0.0:
         pos, rule = max((-min(math.sqrt(-2.0 * a_b * D), v_max) - u) / T, -a_b), "past"
-    elif D >= 0.5 * u * T:
-        root = math.sqrt(a_b * (a_b * T * T + 8.0 * D - 4.0 * u * T))
-        pos, rule = (root - 2.0 * u - a_b * T) / (2.0 * T), "parabola"
+    elif disc >= 0.0:
+        pos, rule = (math.sqrt(disc) - 2.0 * u - a_b * T) / (2.0 * T), "parabola"
     else:
-        pos, rule = 2.0 * (D - u * T) / (T * T), "position"
-    if pos < -a_b:
         pos, rule = -a_b, "brake"
     a, rule = min((pos, rule), (max((v_max - u) / T, -a_b), "velocity"), (a_max, "acceleration"))
     return s * a, rule
+
 
 class MujocoDampingInjection:
     """Eq. 23 (flexible base) / Eq. 27 (macro/mini) from MuJoCo, with the centered task's additions.
