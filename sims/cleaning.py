@@ -176,7 +176,8 @@ def build(controller: str = "qp", balance: bool = False, hand: str = "ball", nul
     stack = (motion + force) / level2 / last
     law = Eq37Law(system, LINK_A, force, null, foot=foot, hand_contacts=hand_contacts, hand_rows=[motion, level2])
     ctrl = Controller(system, stack, contacts=[foot] + hand_contacts, solver=solver, mode=controller, closed_form=law)
-    certs = [] if hand == "pad" else free_base_certificates(system, "endlink", foot, motion, level2, wall, force, null)
+    certs = free_base_certificates(system, "endlink", foot, motion, level2, wall, force, null,
+                                   pad=hand_contacts[1] if hand == "pad" else None)
     measure = _measurements(system, point)
 
     def on_tick(t, state, command, data):

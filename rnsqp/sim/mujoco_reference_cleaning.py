@@ -47,17 +47,20 @@ objects' attributes by :func:`free_base_certificates` (never their rows).
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 from typing import Any, Sequence
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from .mujoco_reference import (RANK_RTOL, ReferenceCertificate, full_mass, is_singular, point_jacobians,
+from .mujoco_reference import (METRIC, RANK_RTOL, ReferenceCertificate, full_mass, is_singular, point_jacobians,
                                require_free_joint_first)
 
-__all__ = ["HandRows", "CopRow", "MujocoEndLinkFreeBase", "free_base_certificates"]
+__all__ = ["HandRows", "WallFriction", "PadRows", "CopRow", "MujocoEndLinkFreeBase", "WrenchCertificate", "WRENCH",
+           "free_base_certificates"]
 
 
 @dataclass(frozen=True)
@@ -83,6 +86,34 @@ class HandRows:
     plane_point: np.ndarray
     plane_normal: np.ndarray
     kd_normal: float
+    kp_turn: float = 0.0
+    turn_target: np.ndarray | None = None
+    contact: str | None = None
+
+
+@dataclass(frozen=True)
+class WallFriction:
+    """Kinetic Coulomb friction fed forward against the *planned* sliding velocity (the pad hand;
+    :class:`rnsqp.tasks.sliding_contact_feedforward.FeedforwardSlidingContact`): the wall's force on the robot at
+    the contact point is ``f_n d``, ``d = n - mu u_t / sqrt(|u_t|² + v_s²)``, ``u = velocity.sample(t)[1]`` [m/s]
+    (world) and ``u_t = u - (n·u) n``; ``mu`` (dimensionless), ``slip_speed`` v_s [m/s]."""
+
+    mu: float
+    slip_speed: float
+    velocity: Any
+
+
+@dataclass(frozen=True)
+class PadRows:
+    """A flat pad kept flat on the wall (:class:`rnsqp.tasks.pad_tilt.PadTilt`): ``site`` on end-link A (its y axis
+    projected on the wall gives t1, ``t2 = n x t1``, world), ``half_size`` (a1, a2) [m] along t1, t2, ``kd`` [1/s]
+    of the tilt rates. Rows ``t_i^T (J_w qacc + dJ_w/dt qvel) = -kd t_i^T J_w qvel``; unknowns the wall's moments
+    m = (m1, m2) [N·m] about t1, t2 on A; the CoP box ``|m1| <= a2 f_n``, ``|m2| <= a1 f_n`` (inequalities of the
+    plan, checked not to bind: :attr:`MujocoEndLinkFreeBase.cop_ratio_max`)."""
+
+    site: str
+    half_size: tuple[float, float]
+    kd: float
 
 
 @dataclass(frozen=True)
@@ -106,10 +137,18 @@ class MujocoEndLinkFreeBase:
         force: the normal-force reference, ``force.sample(t)[0]`` [N] (first entry).
         null_damping: K_N [1/s] of the RNS input ``ddθ_a = -K_N dθ`` (``cleaning``), or
         balance: the CoP-centring row (``cleaning-balance``); exactly one of the two.
+        friction: the wall's Coulomb friction fed forward (:class:`WallFriction`; None: frictionless).
+        pad: a flat pad's tilt rows and moments (:class:`PadRows`; None: a point contact, the ball).
+
+    After each :meth:`qacc`: ``last_cond`` (the equilibrated system's condition number), ``last_wrench`` (F_B, world
+    force [N] and moment [N·m] at the foot site, then the pad's m [N·m]) and, with a pad, ``last_cop_ratio`` (the
+    pad's CoP as a fraction of its half-sizes, ``max(|m1| / (a2 f_n), |m2| / (a1 f_n))``: < 1 means the CoP box
+    does not bind) and ``cop_ratio_max`` (its largest value since :meth:`reset`).
     """
 
     def __init__(self, system, foot: str, kd_foot: float, passive: Sequence[int], hand: HandRows, force: Any,
-                 null_damping: float | None = None, balance: CopRow | None = None):
+                 null_damping: float | None = None, balance: CopRow | None = None,
+                 friction: WallFriction | None = None, pad: PadRows | None = None):
         m = self.model = system.mj_model
         self.bridge, self.nv = system.bridge, m.nv
         self.name = f"robot {system.name!r}, end-link {hand.link!r}"
@@ -126,21 +165,36 @@ class MujocoEndLinkFreeBase:
         self.foot_body = int(m.site_bodyid[self.foot])
         if self.foot_body != int(m.jnt_bodyid[free]):
             raise ValueError(f"MuJoCo end-link reference ({self.name}): site {foot!r} is not on the free body")
-        self.point = m.site(hand.point).id
         self.link = m.body(hand.link).id
-        self.hand, self.force = hand, force
+        self.point = m.site(hand.point).id
+        self.contact = m.site(hand.contact or hand.point).id
+        self.pad_site = None if pad is None else m.site(pad.site).id
+        for site in (self.point, self.contact, self.pad_site):
+            if site is not None and int(m.site_bodyid[site]) != self.link:
+                raise ValueError(f"MuJoCo end-link reference ({self.name}): site {m.site(site).name!r} is not on "
+                                 "end-link A (the hand's rows act on A only)")
+        if hand.kp_turn != 0.0 and hand.turn_target is None:
+            raise ValueError(f"MuJoCo end-link reference ({self.name}): kp_turn needs turn_target (A's orientation)")
+        self.hand, self.force, self.friction, self.pad = hand, force, friction, pad
         self.n = np.asarray(hand.plane_normal, float) / np.linalg.norm(hand.plane_normal)
         self.null_damping, self.balance = null_damping, balance
-        n_rows = 6 + len(self.passive) + 6 + len(hand.rows) + len(hand.turn_rows) + 1 + 1
-        if n_rows != m.nv + 6:
-            raise ValueError(f"MuJoCo end-link reference ({self.name}): {n_rows} rows for {m.nv + 6} unknowns "
-                             "(qacc and F_B): the hand's rows and the passive joints do not fix the law")
+        self.n_wrench = 6 + (0 if pad is None else 2)  # the multipliers: F_B, and the pad's two moments
+        n_rows = (6 + len(self.passive) + 6 + len(hand.rows) + len(hand.turn_rows) + 1 + 1
+                  + (0 if pad is None else 2))
+        if n_rows != m.nv + self.n_wrench:
+            raise ValueError(f"MuJoCo end-link reference ({self.name}): {n_rows} rows for {m.nv + self.n_wrench} "
+                             "unknowns (qacc and the contact wrenches): the hand's rows and the passive joints do not "
+                             "fix the law")
         self.mass = float(m.body_mass[1:].sum())
         self.g = -float(m.opt.gravity[2])
         self.last_cond = np.nan
+        self.last_wrench = np.full(self.n_wrench, np.nan)
+        self._solved: tuple = (np.nan, None)  # (f_n, the state) of the last solve, for :meth:`wrench`
+        self.reset()
 
-    def reset(self) -> None:  # stateless
-        pass
+    def reset(self) -> None:
+        """Forget the run's largest pad CoP ratio (the law itself is stateless)."""
+        self.last_cop_ratio, self.cop_ratio_max = np.nan, (np.nan if self.pad is None else 0.0)
 
     # ---- MuJoCo's Jacobians -----------------------------------------------------------------------
     def coupling_inertia(self, data: mujoco.MjData, M: np.ndarray) -> np.ndarray:
@@ -169,40 +223,74 @@ class MujocoEndLinkFreeBase:
             drift += m.body_mass[body] * (Jd @ data.qvel)
         return data.subtree_com[0].copy(), Jc, drift / self.mass
 
+    def force_direction(self, t: float) -> np.ndarray:
+        """The wall's force on the robot per newton of normal force (world, 3): ``n``, or with friction fed forward
+        ``n - mu u_t / sqrt(|u_t|² + v_s²)`` at the planned velocity u(t) (:class:`WallFriction`)."""
+        n, fr = self.n, self.friction
+        if fr is None:
+            return n.copy()
+        u = np.asarray(fr.velocity.sample(t)[1], float).reshape(3)
+        u_t = u - (n @ u) * n
+        return n - fr.mu * u_t / np.sqrt(u_t @ u_t + fr.slip_speed**2)
+
+    def pad_tangents(self, data: mujoco.MjData) -> np.ndarray:
+        """3 x 2 [t1 t2] (world): the pad site's y axis projected on the wall, and ``n x t1``."""
+        y = data.site_xmat[self.pad_site].reshape(3, 3)[:, 1]
+        t1 = y - (self.n @ y) * self.n
+        t1 = t1 / np.linalg.norm(t1)
+        return np.column_stack([t1, np.cross(self.n, t1)])
+
     # ---- the law -----------------------------------------------------------------------------------
     def qacc(self, data: mujoco.MjData) -> np.ndarray:
         """The law's acceleration at ``data``'s state, MuJoCo coordinates (nv) [m/s² | rad/s²]."""
-        m, nv, t, hd, qv = self.model, self.nv, float(data.time), self.hand, data.qvel
+        m, nv, t, hd, qv, nw = self.model, self.nv, float(data.time), self.hand, data.qvel, self.n_wrench
         M = full_mass(m, data)
         h = data.qfrc_bias - data.qfrc_passive
         k = self.kernel(data, M)
         if k is None:
+            self.last_wrench, self._solved = np.full(nw, np.nan), (np.nan, self._state_key(data))
             return np.full(nv, np.nan)
         Jf, Jfd = point_jacobians(self.model, data, site=self.foot)
-        Jp, Jpd = point_jacobians(self.model, data, site=self.point)
-        Jp, Jpd = Jp[:3], Jpd[:3]
+        Jp, Jpd = (x[:3] for x in point_jacobians(self.model, data, site=self.point))
+        Jc, Jcd = (Jp, Jpd) if self.contact == self.point else (
+            x[:3] for x in point_jacobians(self.model, data, site=self.contact))
         JA, JAd = self._angular(data)
         p, v, n = data.site_xpos[self.point].copy(), Jp @ qv, self.n
         f_n = float(np.asarray(self.force.sample(t)[0], float).ravel()[0])
+        d = self.force_direction(t)
         p_ref, v_ref, a_ref = (np.asarray(x, float) for x in hd.path.sample(t))
         a_line = a_ref + hd.kd * (v_ref - v) - hd.kp * (p - p_ref)
         R = data.xmat[self.link].reshape(3, 3)
-        axes = (R if hd.turn_local else np.eye(3))[:, list(hd.turn_rows)].T  # rows: the damped axes, world
-        rows: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (coefficients of qacc, of F_B, right side)
+        axes = (R if hd.turn_local else np.eye(3))[:, list(hd.turn_rows)].T  # rows: the turn axes, world
+        a_turn = -axes @ (JAd @ qv) - hd.kd_turn * (axes @ (JA @ qv))
+        if hd.kp_turn != 0.0:  # the angle error R log(R*^T R), world axes (EndLinkMotion's)
+            a_turn = a_turn - hd.kp_turn * (axes @ (R @ Rotation.from_matrix(hd.turn_target.T @ R).as_rotvec()))
+
+        def kin(a, rhs):  # a row on qacc alone (no multiplier)
+            a = np.atleast_2d(a)
+            return a, np.zeros((a.shape[0], nw)), rhs
+
         u = np.concatenate([self.b, self.passive])
-        rows.append((M[u], -Jf[:, u].T, f_n * (Jp[:, u].T @ n) - h[u]))  # the free-joint and passive EoM rows
-        rows.append((Jf, np.zeros((6, 6)), -Jfd @ qv - self.kd_foot * (Jf @ qv)))  # the foot still
+        Jw = Jf[:, u].T  # the multipliers' generalized forces on the free-joint and passive rows
+        Tp = None if self.pad is None else self.pad_tangents(data)
+        if Tp is not None:
+            Jw = np.hstack([Jw, JA[:, u].T @ Tp])
+        rows: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (coefficients of qacc, of the wrench, right side)
+        rows.append((M[u], -Jw, f_n * (Jc[:, u].T @ d) - h[u]))  # the free-joint and passive EoM rows
+        rows.append(kin(Jf, -Jfd @ qv - self.kd_foot * (Jf @ qv)))  # the foot still
         S = list(hd.rows)
-        rows.append((Jp[S], np.zeros((len(S), 6)), (a_line - Jpd @ qv)[S]))  # the line
-        rows.append((axes @ JA, np.zeros((len(axes), 6)), -axes @ (JAd @ qv) - hd.kd_turn * (axes @ (JA @ qv))))  # roll
-        rows.append((n @ Jp, np.zeros(6), -n @ (Jpd @ qv) - hd.kd_normal * (n @ v)))  # the wall's normal row
+        rows.append(kin(Jp[S], (a_line - Jpd @ qv)[S]))  # the line
+        rows.append(kin(axes @ JA, a_turn))  # the hand's turn: the ball's damped roll, the pad's spin PD
+        rows.append(kin(n @ Jc, -n @ (Jcd @ qv) - hd.kd_normal * (n @ (Jc @ qv))))  # the wall's normal row
+        if Tp is not None:  # the pad kept flat: no tilt acceleration about t1, t2 (damped)
+            rows.append(kin(Tp.T @ JA, -Tp.T @ (JAd @ qv) - self.pad.kd * (Tp.T @ (JA @ qv))))
         if self.balance is None:  # k^T (ddθ - ddθ_a) = 0, ddθ_a = -K_N dθ
             a_k = np.zeros(nv)
             a_k[self.th] = k
-            rows.append((a_k, np.zeros(6), -self.null_damping * (k @ qv[self.th])))
+            rows.append(kin(a_k, -self.null_damping * (k @ qv[self.th])))
         else:
-            rows.append(self._cop_row(data, t, f_n, p, n))
-        A = np.vstack([np.column_stack([np.atleast_2d(a), np.atleast_2d(f)]) for a, f, _ in rows])
+            rows.append(kin(*self._cop_row(data, t, f_n * d, data.site_xpos[self.contact])))
+        A = np.vstack([np.column_stack([a, f]) for a, f, _ in rows])
         rhs = np.concatenate([np.atleast_1d(r) for _, _, r in rows])
         scale = np.abs(A).max(axis=1)
         A, rhs = A / scale[:, None], rhs / scale
@@ -211,8 +299,33 @@ class MujocoEndLinkFreeBase:
             warnings.warn(f"MuJoCo end-link reference ({self.name}): the law's conditions are singular (cond "
                           f"{self.last_cond:.3g} at t = {t:.4f} s): the hand's rows, the foot and the RNS row do not "
                           "fix q̈; this tick's reference is NaN", stacklevel=2)
+            self.last_wrench = np.full(nw, np.nan)
+            self._solved = (f_n, self._state_key(data))
             return np.full(nv, np.nan)
-        return np.linalg.solve(A, rhs)[:nv]
+        x = np.linalg.solve(A, rhs)
+        self.last_wrench = x[nv:].copy()
+        self._solved = (f_n, self._state_key(data))
+        if self.pad is not None:
+            a1, a2 = self.pad.half_size
+            mt = x[nv + 6 :]
+            self.last_cop_ratio = max(abs(mt[0]) / (a2 * f_n), abs(mt[1]) / (a1 * f_n))
+            self.cop_ratio_max = max(self.cop_ratio_max, self.last_cop_ratio)
+        return x[:nv]
+
+    @staticmethod
+    def _state_key(data: mujoco.MjData) -> tuple:
+        return float(data.time), data.qpos.tobytes(), data.qvel.tobytes()
+
+    def wrench(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
+        """The law's contact multipliers at ``data``'s state: ``foot`` F_B (6: world force [N], moment [N·m] at the
+        foot site), ``wall`` (f_n,) [N] and, with a pad, ``pad`` (m1, m2) [N·m]; the last :meth:`qacc`'s when it was
+        at this state (a certificate's tick), else solved here."""
+        if self._solved[1] != self._state_key(data):
+            self.qacc(data)
+        out = {"foot": self.last_wrench[:6].copy(), "wall": np.array([self._solved[0]])}
+        if self.pad is not None:
+            out["pad"] = self.last_wrench[6:].copy()
+        return out
 
     def _angular(self, data) -> tuple[np.ndarray, np.ndarray]:
         """Angular (J, dJ/dt) of end-link A's body, 3 x nv each (world axes)."""
@@ -221,14 +334,15 @@ class MujocoEndLinkFreeBase:
         mujoco.mj_jacDot(self.model, data, None, Jd, data.xpos[self.link], self.link)
         return J, Jd
 
-    def _cop_row(self, data, t: float, f_n: float, p: np.ndarray, n: np.ndarray):
-        """The CoM row that puts the foot's CoP on its site (module doc)."""
+    def _cop_row(self, data, t: float, f: np.ndarray, p: np.ndarray):
+        """The CoM row that puts the foot's CoP on its site (module doc): ``f`` the wall's expected force on the
+        robot (world) [N] at the contact point ``p`` [m]. Returns (coefficients of qacc, right side)."""
         c, Jc, drift = self._com(data)
         o = data.site_xpos[self.foot]
-        W = np.cross(p - o, f_n * n)
+        W = np.cross(p - o, f)
         target = np.array([o[0] - W[1] / (self.mass * self.g), o[1] + W[0] / (self.mass * self.g)])
         r, bal = self.balance.row, self.balance
-        return Jc[r], np.zeros(6), -bal.kp * (c[r] - target[r]) - bal.kd * (Jc[r] @ data.qvel) - drift[r]
+        return Jc[r], -bal.kp * (c[r] - target[r]) - bal.kd * (Jc[r] @ data.qvel) - drift[r]
 
     def ddq(self, data: mujoco.MjData) -> np.ndarray:
         """The law's acceleration in Pinocchio's coordinates (nv), for comparison with a plan."""
@@ -237,23 +351,100 @@ class MujocoEndLinkFreeBase:
         return self.bridge.a_from_qacc(q, v, self.qacc(data))
 
 
+WRENCH = f"{METRIC}_wrench"  # key prefix of the contact multipliers' comparison
+
+
+class WrenchCertificate:
+    """The plan's contact multipliers against :class:`MujocoEndLinkFreeBase`'s, on every tick where nothing binds.
+
+    On the pad hand the 13 rows of foot, line, spin, wall normal, tilt and RNS term fix q̈ alone (the equation of
+    motion then only gives the multipliers), so the wall's force — f_n and the friction fed forward — and the
+    foot wrench show in the plan's forces and torques, not in q̈: this comparison certifies them. ``contacts``:
+    the plan's contact names for the law's ``foot``, ``wall`` and (pad) ``pad`` multipliers (``command.forces``).
+    :meth:`metrics`: ``WRENCH + "_max"``, the worst block's ``max |λ_plan − λ_ref|`` over the run's largest
+    ``|λ_ref|`` of that block (blocks: F_B, f_n, the pad's moments, whose sizes differ by 1e3), ``_ticks`` the
+    ticks compared, ``_binding_ticks`` those not compared (a bound active in the plan). NaN propagates.
+    """
+
+    def __init__(self, law: MujocoEndLinkFreeBase, contacts: dict[str, str]):
+        expected = {"foot", "wall"} | ({"pad"} if law.pad is not None else set())
+        if set(contacts) != expected:
+            raise ValueError(f"WrenchCertificate ({law.name}): contacts must name {sorted(expected)}, got "
+                             f"{sorted(contacts)}")
+        self.law, self.contacts = law, dict(contacts)
+        self.reset()
+
+    def reset(self) -> None:
+        self.gap = {k: None for k in self.contacts}
+        self.norm = {k: 0.0 for k in self.contacts}
+        self.count, self.skipped = 0, 0
+
+    def on_tick(self, t: float, state: Any, command: Any, data: mujoco.MjData) -> None:
+        forces = getattr(command, "forces", None)
+        if forces is None or getattr(command, "ddq", None) is None:
+            return
+        if getattr(command, "binding", None):
+            self.skipped += 1
+            return
+        ref = self.law.wrench(data)
+        for k, name in self.contacts.items():
+            gap = float(np.linalg.norm(np.asarray(forces[name], float) - ref[k]))
+            self.gap[k] = gap if self.gap[k] is None or math.isnan(gap) or gap > self.gap[k] else self.gap[k]
+            n = float(np.linalg.norm(ref[k]))
+            self.norm[k] = n if math.isnan(n) or n > self.norm[k] else self.norm[k]
+        self.count += 1
+
+    def metrics(self) -> dict:
+        rel = [self.gap[k] / self.norm[k] if self.norm[k] > 0.0 else (0.0 if self.gap[k] == 0.0 else math.inf)
+               for k in self.contacts if self.gap[k] is not None]
+        worst = None if not rel else (math.nan if any(math.isnan(r) for r in rel) else max(rel))
+        return {f"{WRENCH}_max": worst, f"{WRENCH}_ticks": self.count, f"{WRENCH}_binding_ticks": self.skipped}
+
+
 def free_base_certificates(system, partition: str, foot: Any, motion: Any, turn: Any, wall: Any, force: Any,
-                           null: Any) -> list[ReferenceCertificate]:
+                           null: Any, pad: Any = None) -> list[ReferenceCertificate]:
     """The S7 certificate from the scenario's task objects' parameters (frames, references, gains; never their rows):
     ``partition`` the end-link partition's name (end-link A = its ``link``, its passive joints), ``foot`` the foot
     contact (``frame``, ``kd``), ``motion`` the hand point's PD (``frame``, ``target``, ``sel``, world rows), ``turn``
-    the end-link's damped rotation (``frame``, ``sel``, ``reference``, ``kd``, ``kp`` 0),
-    ``wall`` the frictionless sliding contact on a plane (``frame`` = the motion's, ``surface``, ``kd``),
-    ``force`` the normal-force task (``target``), ``null`` K_N's damping (``gain``) or the CoP-centring task
-    (``kp``, ``kd``, ``sel``, its wall force being ``wall``'s expected one). Raises naming what does not fit."""
+    the end-link's rotation rows (``frame``, ``sel``, ``reference``, ``kd``, ``kp``; local rows only on A itself; with
+    ``kp`` > 0 the angle target is the home keyframe's orientation, ``target`` None, taken here from MuJoCo),
+    ``wall`` the sliding contact on a plane (``frame`` a site on A, ``surface``, ``kd``; ``mu`` 0, or friction fed
+    forward against a planned velocity: ``mu``, ``slip_speed``, ``velocity`` with ``sample``), ``force`` the
+    normal-force task (``target``), ``null`` K_N's damping (``gain``) or the CoP-centring task (``kp``, ``kd``,
+    ``sel``, its wall force being ``wall``'s expected one), ``pad`` the pad's tilt contact (``frame``, ``n``,
+    ``normal_contact`` = ``wall``'s name, ``half_size``, ``kd``) or None. Raises naming what does not fit."""
     what = f"MuJoCo end-link reference (robot {system.name!r})"
     p = system.partition(partition)
-    if wall.frame != motion.frame or getattr(wall, "mu", None) != 0.0 or not hasattr(wall.surface, "n"):
-        raise ValueError(f"{what}: the wall must be a frictionless sliding contact of the motion's point on a plane")
-    if p.link != turn.frame:
-        raise ValueError(f"{what}: the damped rotation is of {turn.frame!r}, not of end-link A {p.link!r}")
-    if motion.reference != "world" or max(motion.sel) > 2 or min(turn.sel) < 3 or turn.kp != 0.0:
-        raise ValueError(f"{what}: the hand's rows must be world position rows and damped angular rows (kp 0)")
+    m = system.mj_model
+    if not hasattr(wall.surface, "n"):
+        raise ValueError(f"{what}: the wall must be a sliding contact on a plane")
+    friction = None
+    if getattr(wall, "mu", None) != 0.0:
+        if not hasattr(getattr(wall, "velocity", None), "sample"):
+            raise ValueError(f"{what}: the wall contact {wall.name!r} has friction (mu {getattr(wall, 'mu', None)}) "
+                             "but no planned velocity to feed it forward against: only a frictionless wall or "
+                             "friction fed forward along a trajectory is covered")
+        friction = WallFriction(float(wall.mu), float(wall.slip_speed), wall.velocity)
+    if turn.reference == "local" and p.link != turn.frame:
+        raise ValueError(f"{what}: the turn rows are in {turn.frame!r}'s axes, not end-link A {p.link!r}'s")
+    on_a = m.site(turn.frame).bodyid[0] if turn.frame in _site_names(m) else m.body(turn.frame).id
+    if on_a != m.body(p.link).id:
+        raise ValueError(f"{what}: the turn rows' frame {turn.frame!r} is not on end-link A {p.link!r}")
+    if motion.reference != "world" or max(motion.sel) > 2 or min(turn.sel) < 3:
+        raise ValueError(f"{what}: the hand's rows must be world position rows and angular rows")
+    target = None
+    if turn.kp != 0.0:
+        if turn.target is not None:
+            raise ValueError(f"{what}: the turn rows' angle target must be the home orientation (target None)")
+        home = system.make_mujoco_data(system.keyframe())
+        mujoco.mj_kinematics(m, home)
+        target = home.xmat[m.body(p.link).id].reshape(3, 3).copy()  # any frame on A has A's world angle error
+    pad_rows = None
+    if pad is not None:
+        n_pad, n_wall = np.asarray(pad.n, float), np.asarray(wall.surface.n, float)
+        if pad.normal_contact != wall.name or np.linalg.norm(n_pad / np.linalg.norm(n_pad) - n_wall) > 1e-12:
+            raise ValueError(f"{what}: the pad {pad.name!r} must be flat on the wall contact {wall.name!r}'s plane")
+        pad_rows = PadRows(pad.frame, tuple(float(a) for a in pad.half_size), float(pad.kd))
     if hasattr(null, "gain"):
         extra = dict(null_damping=float(null.gain))
     elif hasattr(null, "foot_frame") and null.foot_frame == foot.frame and len(null.sel) == 1:
@@ -261,7 +452,14 @@ def free_base_certificates(system, partition: str, foot: Any, motion: Any, turn:
     else:
         raise ValueError(f"{what}: the RNS input {null!r} is neither K_N's damping nor one CoP-centring row")
     hand = HandRows(motion.frame, motion.target, tuple(int(i) for i in motion.sel), float(motion.kp),
-                    float(motion.kd), turn.frame, tuple(int(i) - 3 for i in turn.sel), turn.reference == "local",
-                    float(turn.kd), wall.surface.point, wall.surface.n, float(wall.kd))
-    return [ReferenceCertificate(MujocoEndLinkFreeBase(system, foot.frame, float(foot.kd), p.passive, hand,
-                                                       force.target, **extra))]
+                    float(motion.kd), p.link, tuple(int(i) - 3 for i in turn.sel), turn.reference == "local",
+                    float(turn.kd), wall.surface.point, wall.surface.n, float(wall.kd), float(turn.kp), target,
+                    None if wall.frame == motion.frame else wall.frame)
+    law = MujocoEndLinkFreeBase(system, foot.frame, float(foot.kd), p.passive, hand, force.target,
+                                friction=friction, pad=pad_rows, **extra)
+    contacts = {"foot": foot.name, "wall": wall.name, **({} if pad is None else {"pad": pad.name})}
+    return [ReferenceCertificate(law), WrenchCertificate(law, contacts)]
+
+
+def _site_names(model: mujoco.MjModel) -> set[str]:
+    return {model.site(i).name for i in range(model.nsite)}
