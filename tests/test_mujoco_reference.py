@@ -491,18 +491,21 @@ def test_cleaning_plan_equals_the_mujoco_eq37_free_base(name, controller):
     assert m[f"{METRIC}_max"] <= AGREE
 
 
-def _free_base_variant(setup, **change):
-    """The setup's MuJoCo free-B Eq. 37 reference with some of its parameters changed, as a second certificate."""
+def _free_base_variant(setup, wrench: bool = False, **change):
+    """The setup's MuJoCo free-B Eq. 37 reference with some of its parameters changed, as a second certificate
+    (``wrench``: its :class:`WrenchCertificate`, the multipliers' comparison, instead of the q̈ one)."""
     import dataclasses
 
-    from rnsqp.sim.mujoco_reference_cleaning import MujocoEndLinkFreeBase
+    from rnsqp.sim.mujoco_reference_cleaning import MujocoEndLinkFreeBase, WrenchCertificate
 
     law = setup.certificates[0].law
     hand = dataclasses.replace(law.hand, **change.pop("hand", {}))
-    args = dict(null_damping=law.null_damping, balance=law.balance, force=law.force, kd_foot=law.kd_foot)
+    args = dict(null_damping=law.null_damping, balance=law.balance, force=law.force, kd_foot=law.kd_foot,
+                friction=law.friction, pad=law.pad)
     args.update(change)
     foot = setup.system.mj_model.site(law.foot).name
-    return ReferenceCertificate(MujocoEndLinkFreeBase(setup.system, foot, passive=law.passive, hand=hand, **args))
+    other = MujocoEndLinkFreeBase(setup.system, foot, passive=law.passive, hand=hand, **args)
+    return WrenchCertificate(other, setup.certificates[1].contacts) if wrench else ReferenceCertificate(other)
 
 
 class _Scaled:
@@ -587,15 +590,96 @@ def test_free_base_coupling_inertia_matches_pinocchio():
         assert np.sum(s > 1e-9 * s[0]) == 6 and np.linalg.norm(M_mj @ k) <= 1e-12 * s[0]
 
 
-def test_free_base_reference_refuses_what_it_does_not_cover():
-    """The pad hand (Coulomb friction fed forward, the pad's CoP rows) is outside the free-B reference: its runs
-    carry no certificate, and asking for one is an error naming the robot and the wall contact."""
-    from rnsqp.sim.mujoco_reference_cleaning import free_base_certificates
+# ---- the pad hand (hand="pad"): friction fed forward, the pad kept flat (PadTilt), the spin PD -------------------
+@pytest.mark.parametrize("name,controller", [
+    ("cleaning", "qp"), ("cleaning", "closed-form"),
+    pytest.param("cleaning-balance", "qp", marks=pytest.mark.slow),
+    pytest.param("cleaning-balance", "closed-form", marks=pytest.mark.slow),
+])
+def test_cleaning_pad_plan_equals_the_mujoco_eq37_free_base(name, controller):
+    """The pad hand's plans are the free-B Eq. 37 acceleration of its stack from MuJoCo (21 rows: the EoM's free-joint
+    and U-joint rows with the wall's force ``f_n (n - mu u_t / sqrt(|u_t|² + v_s²))`` at the pad centre and the pad's
+    moments m, the foot still, the line, the spin PD, the pad's normal row, its two tilt rows, the RNS row), and
+    their contact multipliers (F_B, f_n, m) are the reference's, on every tick of the first second. The pad's CoP
+    rows (|m1| <= a2 f_n, |m2| <= a1 f_n) are inequalities: nothing binds in the plan, and the reference's CoP stays
+    at <= 0.51 of the half-size (measured 0.505 on cleaning, 0.509 on cleaning-balance), so the equality system is the
+    law on every tick. Tolerance: the module doc's 1e-8 — the reference's equilibrated 21 x 21 system has cond <= 100
+    (138 on cleaning-balance), the plans' side cond M <= 5.5e5 and the closed form's 8 x 8 multiplier system
+    <= 375, cond * eps <= 1.2e-10; measured q̈ 2.2e-13 (qp) / 2.0e-13 (closed-form), multipliers 3.3e-13 / 1.2e-12
+    (1.5e-13 / 1.6e-13 and 3.6e-13 / 1.1e-12 on cleaning-balance); over 3 s 1.1e-13 .. 1.9e-13 and <= 2.5e-12."""
+    from rnsqp.sim.mujoco_reference_cleaning import WRENCH
+
+    m = SCENARIOS[name].run(controller, duration=1.0, progress=False, hand="pad").metrics
+    assert m[f"{METRIC}_ticks"] == m[f"{WRENCH}_ticks"] == m["ticks"] == 1000
+    assert m[f"{METRIC}_binding_ticks"] == m[f"{WRENCH}_binding_ticks"] == 0
+    assert m["mujoco_closed_form_ddq_norm_max"] > 1.0
+    assert 0.1 < m["mujoco_closed_form_pad_cop_ratio_max"] < 0.9  # the CoP box: the pad tilts, its rows do not bind
+    assert m[f"{METRIC}_max"] <= AGREE and m[f"{WRENCH}_max"] <= AGREE
+
+
+def test_cleaning_pad_reference_tells_a_wrong_input_apart():
+    """Not vacuous: on the pad hand the reference with the spin's kp or kd, the pad's tilt kd (0.2 /s instead of 0) or
+    the hand's kp 1 % off disagrees in q̈ far beyond the tolerance over the first second (measured 2.2e-4, 2.9e-3,
+    9.9e-3, 1.0e-3); with mu or f_n 1 % off, or no friction, it disagrees in the multipliers (2.1e-4, 7.7e-4, 2.1e-2).
+    Those three do not move q̈, by kinematics: foot (6), line (2), spin, normal, tilt (2) and RNS rows fix all 13
+    accelerations, and the EoM only decides F_B and m — so the q̈ comparison with them agrees to round-off (asserted:
+    a reference whose friction leaked into a kinematic row would break it), and the multipliers' comparison
+    (WrenchCertificate) is what certifies the friction fed forward on ``cleaning``."""
+    import dataclasses
+
+    from rnsqp.sim.mujoco_reference import METRIC as Q
+    from rnsqp.sim.mujoco_reference_cleaning import WRENCH
     from rnsqp.sims import cleaning as S
 
     setup = S.build("qp", hand="pad")
-    assert not setup.certificates
+    good, good_w = setup.certificates
+    law = good.law
+    bad_q = {"kp_spin": _free_base_variant(setup, hand=dict(kp_turn=1.01 * S.KP_SPIN)),
+             "kd_spin": _free_base_variant(setup, hand=dict(kd_turn=1.01 * S.KD_SPIN)),
+             "kd_tilt": _free_base_variant(setup, pad=dataclasses.replace(law.pad, kd=0.2)),
+             "kp": _free_base_variant(setup, hand=dict(kp=1.01 * S.KP_HAND))}
+    forces = {"mu": dict(friction=dataclasses.replace(law.friction, mu=1.01 * S.MU_WALL)),
+              "f_n": dict(force=_Scaled(law.force, 1.01)), "frictionless": dict(friction=None)}
+    bad_w = {k: _free_base_variant(setup, wrench=True, **v) for k, v in forces.items()}
+    same_q = {k: _free_base_variant(setup, **v) for k, v in forces.items()}
+    setup.certificates = [good, good_w, *bad_q.values(), *bad_w.values(), *same_q.values()]
+    setup.simulate("qp", 1.0)
+    assert good.metrics()[f"{Q}_max"] <= AGREE and good_w.metrics()[f"{WRENCH}_max"] <= AGREE
+    gaps = {k: c.metrics()[f"{Q}_max"] for k, c in bad_q.items()}
+    gaps.update({k: c.metrics()[f"{WRENCH}_max"] for k, c in bad_w.items()})
+    kinematic = {k: c.metrics()[f"{Q}_max"] for k, c in same_q.items()}
+    assert all(g > 1e3 * AGREE for g in gaps.values()), gaps
+    assert all(g <= AGREE for g in kinematic.values()), kinematic
+
+
+def test_cleaning_balance_pad_reference_sees_the_friction_in_the_cop_row():
+    """On cleaning-balance the pad's friction moves q̈ itself: the CoP-centring row's balance point c* takes the
+    wall's expected force ``f_n d`` with the friction fed forward (the task's wrench), so the reference with mu 1 %
+    off disagrees in q̈ (measured 4.1e-4 over 1 s, no friction 4.2e-2)."""
+    import dataclasses
+
+    from rnsqp.sims import cleaning as S
+
+    setup = S.build("qp", balance=True, hand="pad")
+    law = setup.certificates[0].law
+    mu = _free_base_variant(setup, friction=dataclasses.replace(law.friction, mu=1.01 * S.MU_WALL))
+    gaps = _gaps(setup, setup.certificates[0], {"mu": mu})
+    assert gaps["mu"] > 1e3 * AGREE, gaps
+
+
+def test_free_base_reference_refuses_what_it_does_not_cover():
+    """Friction against the *measured* sliding velocity (a SlidingContact with mu > 0 and no planned velocity) is
+    outside the free-B reference: asking for it is an error naming the robot and the wall contact."""
+    from rnsqp.sim.mujoco_reference_cleaning import free_base_certificates
+    from rnsqp.sims import cleaning as S
+    from rnsqp.tasks.sliding_contact import SlidingContact
+
+    setup = S.build("qp", hand="pad")
     law = setup.controller.closed_form
-    with pytest.raises(ValueError, match="cleaning-pad.*frictionless"):
-        free_base_certificates(setup.system, "endlink", law.foot, *law.hand_rows, law.hand_contacts[0], law.force,
-                               law.null)
+    wall = law.hand_contacts[0]
+    measured = SlidingContact(wall.frame, wall.surface, mu=S.MU_WALL, name="wall", kd=wall.kd)
+    assert free_base_certificates(setup.system, "endlink", law.foot, *law.hand_rows, wall, law.force, law.null,
+                                  pad=law.hand_contacts[1])
+    with pytest.raises(ValueError, match="cleaning-pad.*'wall'.*planned velocity"):
+        free_base_certificates(setup.system, "endlink", law.foot, *law.hand_rows, measured, law.force, law.null,
+                               pad=law.hand_contacts[1])

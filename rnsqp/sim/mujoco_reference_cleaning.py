@@ -29,6 +29,29 @@ solution of the square system (19 rows)
   ``J_c,x qacc + dJ_c,x/dt qvel = -kp (c_x - c*_x) - kd J_c,x qvel`` with ``c*_x = o_x - W_y / (m g)``,
   ``W = (p - o) x f_n(t) n`` (o the foot site, p the hand point; the law picks ``ddθ_a = s k`` for that row).
 
+**The pad hand** (``hand="pad"``: a flat 50 x 50 mm pad, site ``pad_center`` on the wall face, the line on the site
+``hand``). Its stack changes four rows and adds two unknowns (:class:`PadRows`, :class:`WallFriction`; 21 rows):
+
+* the wall's force acts at the contact site, ``f_n d`` with friction fed forward against the *planned* sliding
+  velocity u(t) (the line's): ``d = n - mu u_t / sqrt(|u_t|² + v_s²)`` (:meth:`MujocoEndLinkFreeBase.force_direction`;
+  ``d = n`` while the line is at rest), and the wall's moments ``m = (m1, m2)`` about the pad's tangents t1, t2 act
+  on A through its angular Jacobian: ``... + f_n J_c^T d + J_w^T [t1 t2] m`` in the free-joint and passive rows
+  (``cleaning-balance``: ``W = (p_c - o) x f_n d``, p_c the contact site, the CoP-centring task's expected wrench);
+* the wall's normal row is the contact site's (not the line point's);
+* the pad kept flat: ``t_i^T (J_w qacc + dJ_w/dt qvel) = -kd_pad t_i^T J_w qvel`` (2 rows; t1 the pad site's y axis
+  projected on the wall, ``t2 = n x t1``, from ``site_xmat``);
+* the turn row is the spin about the wall normal (world x) with a PD to the home orientation:
+  ``u^T (J_w qacc + dJ_w/dt qvel) = -kd u^T J_w qvel - kp u^T R log(R*^T R)`` (R A's ``xmat``, R* its value at
+  the home keyframe, computed here from MuJoCo; any frame on A has A's world angle error).
+
+The pad's CoP rows ``|m1| <= a2 f_n``, ``|m2| <= a1 f_n`` are inequalities of the plan: on a tick where the plan
+names none binding they are inactive and the law is the equality system above; :class:`WrenchCertificate`
+reports the reference's CoP as a fraction of the pad's half-size (measured <= 0.51 on every tick). With the pad,
+foot (6), line (2), spin, normal, tilt (2) and RNS rows are 13 rows on q̈ alone: q̈ is fixed by kinematics and
+the equation of motion only decides the multipliers (F_B, m). So f_n and the friction do not move q̈ on
+``cleaning`` (on ``cleaning-balance`` they do, through the balance point c*); :class:`WrenchCertificate` compares
+the plan's multipliers too, which they do move.
+
 ``ker M_Am`` without the end-link model: in coordinates ``w = [V_A; dθ]`` (V_A end-link A's body velocity, world
 axes, at its origin) the free joint's velocity is ``qvel_b = J_Ab^-1 (V_A - J_Aθ dθ)`` (``J_A`` MuJoCo's body
 Jacobian of A, ``J_Ab`` its 6 x 6 free-joint columns), so ``M_Am = J_Ab^-T (M_bθ - M_bb J_Ab^-1 J_Aθ)``, whose
@@ -42,7 +65,8 @@ with a warning, as at a rank drop of M_Am). The result is completed to Pinocchio
 coordinates (:meth:`rnsqp.bridge.StateBridge.a_from_qacc`) and compared on all nv rows (the foot's motion is
 the law's too). Shared with the QP (the scenario's reference parameters, not computed quantities): the
 sites and bodies, the line, the force ramp, the wall plane, the gains and K_N, read from the scenario's task
-objects' attributes by :func:`free_base_certificates` (never their rows).
+objects' attributes by :func:`free_base_certificates` (never their rows); with the pad, the friction's mu, v_s and
+planned velocity (the line) and the pad's site, half-sizes and kd too.
 """
 
 from __future__ import annotations
@@ -70,8 +94,10 @@ class HandRows:
     ``point``: MuJoCo site of the hand point (on the line and on the wall; the wall's force acts there);
     ``path.sample(t) -> (p, v, a)`` its reference (world) [m, m/s, m/s²]; ``rows``: its servoed world rows (0..2);
     ``kp`` [1/s²], ``kd`` [1/s]. ``link``: end-link A's body; ``turn_rows``: its damped angular rows (0..2) in its
-    own axes (``turn_local``) or world axes, ``kd_turn`` [1/s] (no angle target). ``plane_point`` [m],
-    ``plane_normal`` (unit, toward the robot): the plane the point keeps its distance to, ``kd_normal`` [1/s].
+    own axes (``turn_local``) or world axes, ``kd_turn`` [1/s], and ``kp_turn`` [1/s²] toward ``turn_target`` (A's
+    world orientation, 3 x 3; only with ``kp_turn`` > 0: the ball's roll is damped only, the pad's spin a PD).
+    ``plane_point`` [m], ``plane_normal`` (unit, toward the robot): the wall plane; ``contact``: the site where the
+    wall's force acts and whose normal speed is damped (``kd_normal`` [1/s]); None: ``point`` (the ball's centre).
     """
 
     point: str
@@ -140,10 +166,8 @@ class MujocoEndLinkFreeBase:
         friction: the wall's Coulomb friction fed forward (:class:`WallFriction`; None: frictionless).
         pad: a flat pad's tilt rows and moments (:class:`PadRows`; None: a point contact, the ball).
 
-    After each :meth:`qacc`: ``last_cond`` (the equilibrated system's condition number), ``last_wrench`` (F_B, world
-    force [N] and moment [N·m] at the foot site, then the pad's m [N·m]) and, with a pad, ``last_cop_ratio`` (the
-    pad's CoP as a fraction of its half-sizes, ``max(|m1| / (a2 f_n), |m2| / (a1 f_n))``: < 1 means the CoP box
-    does not bind) and ``cop_ratio_max`` (its largest value since :meth:`reset`).
+    After each :meth:`qacc`: ``last_cond`` (the equilibrated system's condition number) and ``last_wrench`` (F_B,
+    world force [N] and moment [N·m] at the foot site, then the pad's m [N·m]; :meth:`wrench`).
     """
 
     def __init__(self, system, foot: str, kd_foot: float, passive: Sequence[int], hand: HandRows, force: Any,
@@ -190,11 +214,9 @@ class MujocoEndLinkFreeBase:
         self.last_cond = np.nan
         self.last_wrench = np.full(self.n_wrench, np.nan)
         self._solved: tuple = (np.nan, None)  # (f_n, the state) of the last solve, for :meth:`wrench`
-        self.reset()
 
-    def reset(self) -> None:
-        """Forget the run's largest pad CoP ratio (the law itself is stateless)."""
-        self.last_cop_ratio, self.cop_ratio_max = np.nan, (np.nan if self.pad is None else 0.0)
+    def reset(self) -> None:  # stateless
+        pass
 
     # ---- MuJoCo's Jacobians -----------------------------------------------------------------------
     def coupling_inertia(self, data: mujoco.MjData, M: np.ndarray) -> np.ndarray:
@@ -305,11 +327,6 @@ class MujocoEndLinkFreeBase:
         x = np.linalg.solve(A, rhs)
         self.last_wrench = x[nv:].copy()
         self._solved = (f_n, self._state_key(data))
-        if self.pad is not None:
-            a1, a2 = self.pad.half_size
-            mt = x[nv + 6 :]
-            self.last_cop_ratio = max(abs(mt[0]) / (a2 * f_n), abs(mt[1]) / (a1 * f_n))
-            self.cop_ratio_max = max(self.cop_ratio_max, self.last_cop_ratio)
         return x[:nv]
 
     @staticmethod
@@ -363,7 +380,10 @@ class WrenchCertificate:
     the plan's contact names for the law's ``foot``, ``wall`` and (pad) ``pad`` multipliers (``command.forces``).
     :meth:`metrics`: ``WRENCH + "_max"``, the worst block's ``max |λ_plan − λ_ref|`` over the run's largest
     ``|λ_ref|`` of that block (blocks: F_B, f_n, the pad's moments, whose sizes differ by 1e3), ``_ticks`` the
-    ticks compared, ``_binding_ticks`` those not compared (a bound active in the plan). NaN propagates.
+    ticks compared, ``_binding_ticks`` those not compared (a bound active in the plan); with a pad
+    ``mujoco_closed_form_pad_cop_ratio_max``, the reference's pad CoP as a fraction of the pad's half-sizes,
+    ``max(|m1| / (a2 f_n), |m2| / (a1 f_n))`` over the compared ticks: below 1 the plan's CoP-box inequalities
+    cannot bind at the law's answer (the plan names none binding on those ticks either). NaN propagates.
     """
 
     def __init__(self, law: MujocoEndLinkFreeBase, contacts: dict[str, str]):
@@ -378,6 +398,7 @@ class WrenchCertificate:
         self.gap = {k: None for k in self.contacts}
         self.norm = {k: 0.0 for k in self.contacts}
         self.count, self.skipped = 0, 0
+        self.cop_ratio = None
 
     def on_tick(self, t: float, state: Any, command: Any, data: mujoco.MjData) -> None:
         forces = getattr(command, "forces", None)
@@ -392,13 +413,20 @@ class WrenchCertificate:
             self.gap[k] = gap if self.gap[k] is None or math.isnan(gap) or gap > self.gap[k] else self.gap[k]
             n = float(np.linalg.norm(ref[k]))
             self.norm[k] = n if math.isnan(n) or n > self.norm[k] else self.norm[k]
+        if self.law.pad is not None:
+            (a1, a2), (m1, m2), f_n = self.law.pad.half_size, ref["pad"], ref["wall"][0]
+            r = max(abs(m1) / (a2 * f_n), abs(m2) / (a1 * f_n))
+            self.cop_ratio = r if self.cop_ratio is None or math.isnan(r) or r > self.cop_ratio else self.cop_ratio
         self.count += 1
 
     def metrics(self) -> dict:
         rel = [self.gap[k] / self.norm[k] if self.norm[k] > 0.0 else (0.0 if self.gap[k] == 0.0 else math.inf)
                for k in self.contacts if self.gap[k] is not None]
         worst = None if not rel else (math.nan if any(math.isnan(r) for r in rel) else max(rel))
-        return {f"{WRENCH}_max": worst, f"{WRENCH}_ticks": self.count, f"{WRENCH}_binding_ticks": self.skipped}
+        out = {f"{WRENCH}_max": worst, f"{WRENCH}_ticks": self.count, f"{WRENCH}_binding_ticks": self.skipped}
+        if self.law.pad is not None:
+            out["mujoco_closed_form_pad_cop_ratio_max"] = self.cop_ratio
+        return out
 
 
 def free_base_certificates(system, partition: str, foot: Any, motion: Any, turn: Any, wall: Any, force: Any,
