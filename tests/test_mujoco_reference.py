@@ -25,7 +25,9 @@ Physical facts checked:
 * S7 (cleaning, Eq. 37 for a free B): both controllers' plans, all 13 rows, are the acceleration that Eq. 37 with
   its Lagrange multipliers (foot wrench; the foot still, the U-joint torque-free) and the damped RNS term, or
   cleaning-balance's CoP row, defines, from MuJoCo's M, bias, site/body Jacobians and their rates; MuJoCo's M_Am
-  (from M and A's body Jacobian) equals Pinocchio's end-link M_Am.
+  (from M and A's body Jacobian) equals Pinocchio's end-link M_Am. With the pad hand (friction fed forward against
+  the planned velocity, the pad kept flat, the spin PD) the plans and their contact multipliers are the reference's;
+  there kinematics alone fixes q̈, so the friction and f_n are certified through the multipliers.
 * A law with a 1 % wrong gain or input is told apart (the certificate can fail).
 
 Tolerances. Round-off of the reference: one solve with MuJoCo's M (condition number <= 4e4 measured at the
@@ -56,7 +58,9 @@ S4: cond M <= 1.1e5 (the plan's solve), the reference's own M_bb 1.02, J_r <= 3.
 over the RNS input <= 16 (measured over 3 s runs): cond * eps <= 2.4e-11, 1e-8 is 400x above (measured 2.3e-13 ..
 6.7e-13); a 1 % wrong gain shows at ~1e-4. S7: the reference's equilibrated 19 x 19 system has cond <= 135, M_Am
 <= 2e2; the plans carry cond M <= 3.7e5 and (closed form) its 8 x 8 multiplier system 1.3e6-1.6e6, ~3.5e-10
-relative: 1e-8 is 30x above (measured 7.8e-12 .. 1.4e-10); a 1 % wrong gain shows at 2e-4 .. 6e-2.
+relative: 1e-8 is 30x above (measured 7.8e-12 .. 1.4e-10); a 1 % wrong gain shows at 2e-4 .. 6e-2. S7's pad hand:
+the reference's 21 x 21 system cond <= 138, the plans' cond M <= 5.5e5, the closed form's 8 x 8 system <= 375:
+cond * eps <= 1.2e-10, 1e-8 is 80x above (measured q̈ 1.1e-13 .. 2.2e-13, multipliers 3.3e-13 .. 2.5e-12).
 """
 
 from __future__ import annotations
