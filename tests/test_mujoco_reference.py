@@ -631,7 +631,6 @@ def test_cleaning_pad_reference_tells_a_wrong_input_apart():
     (WrenchCertificate) is what certifies the friction fed forward on ``cleaning``."""
     import dataclasses
 
-    from rnsqp.sim.mujoco_reference import METRIC as Q
     from rnsqp.sim.mujoco_reference_cleaning import WRENCH
     from rnsqp.sims import cleaning as S
 
@@ -648,10 +647,10 @@ def test_cleaning_pad_reference_tells_a_wrong_input_apart():
     same_q = {k: _free_base_variant(setup, **v) for k, v in forces.items()}
     setup.certificates = [good, good_w, *bad_q.values(), *bad_w.values(), *same_q.values()]
     setup.simulate("qp", 1.0)
-    assert good.metrics()[f"{Q}_max"] <= AGREE and good_w.metrics()[f"{WRENCH}_max"] <= AGREE
-    gaps = {k: c.metrics()[f"{Q}_max"] for k, c in bad_q.items()}
+    assert good.metrics()[f"{METRIC}_max"] <= AGREE and good_w.metrics()[f"{WRENCH}_max"] <= AGREE
+    gaps = {k: c.metrics()[f"{METRIC}_max"] for k, c in bad_q.items()}
     gaps.update({k: c.metrics()[f"{WRENCH}_max"] for k, c in bad_w.items()})
-    kinematic = {k: c.metrics()[f"{Q}_max"] for k, c in same_q.items()}
+    kinematic = {k: c.metrics()[f"{METRIC}_max"] for k, c in same_q.items()}
     assert all(g > 1e3 * AGREE for g in gaps.values()), gaps
     assert all(g <= AGREE for g in kinematic.values()), kinematic
 

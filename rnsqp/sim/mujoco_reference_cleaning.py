@@ -455,7 +455,8 @@ def free_base_certificates(system, partition: str, foot: Any, motion: Any, turn:
         friction = WallFriction(float(wall.mu), float(wall.slip_speed), wall.velocity)
     if turn.reference == "local" and p.link != turn.frame:
         raise ValueError(f"{what}: the turn rows are in {turn.frame!r}'s axes, not end-link A {p.link!r}'s")
-    on_a = m.site(turn.frame).bodyid[0] if turn.frame in _site_names(m) else m.body(turn.frame).id
+    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, turn.frame)
+    on_a = int(m.site_bodyid[site]) if site >= 0 else m.body(turn.frame).id  # KeyError names a missing frame
     if on_a != m.body(p.link).id:
         raise ValueError(f"{what}: the turn rows' frame {turn.frame!r} is not on end-link A {p.link!r}")
     if motion.reference != "world" or max(motion.sel) > 2 or min(turn.sel) < 3:
@@ -487,7 +488,3 @@ def free_base_certificates(system, partition: str, foot: Any, motion: Any, turn:
                                 friction=friction, pad=pad_rows, **extra)
     contacts = {"foot": foot.name, "wall": wall.name, **({} if pad is None else {"pad": pad.name})}
     return [ReferenceCertificate(law), WrenchCertificate(law, contacts)]
-
-
-def _site_names(model: mujoco.MjModel) -> set[str]:
-    return {model.site(i).name for i in range(model.nsite)}
