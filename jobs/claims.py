@@ -106,7 +106,7 @@ class Claim:
 # every scenario: a run that went NaN or had to drop its limits is worse
 COMMON_BETTER = {"nan_ticks": "lower", "infeasible_ticks": "lower", "qp_vs_closed_form_max": "lower",
                  "qp_vs_mujoco_closed_form_max": "lower", "qp_vs_mujoco_closed_form_held_max": "lower",
-                 "qp_vs_mujoco_closed_form_bound_max": "lower"}
+                 "qp_vs_mujoco_closed_form_bound_max": "lower", "qp_vs_mujoco_closed_form_wrench_max": "lower"}
 # changes below a floor are round-off, not a regression: the certificates are asserted at 1e-8 of the run's
 # largest |q̈| (<= ~50 rad/s² here: space-attitude's 48), so their absolute forms [rad/s², m/s²] are floored at 1e-8 x 100 = 1e-6
 # (they sit at 1e-14..3e-9, e.g. cleaning's closed form 2.6e-9, where another order of LAPACK calls moves them)
@@ -115,7 +115,9 @@ COMMON_FLOOR = {"qp_vs_closed_form_max": 1e-8, "qp_vs_closed_form_abs_max": 1e-6
                 # the MuJoCo-matrix reference (rnsqp/sim/mujoco_reference.py): same floors as the certificate above
                 "qp_vs_mujoco_closed_form_max": 1e-8, "qp_vs_mujoco_closed_form_abs_max": 1e-6,
                 "qp_vs_mujoco_closed_form_held_max": 1e-8, "qp_vs_mujoco_closed_form_bound_max": 1e-8,
-                "qp_vs_mujoco_closed_form_bound_abs_max": 1e-6}
+                "qp_vs_mujoco_closed_form_bound_abs_max": 1e-6,
+                # S7's contact forces against the reference's multipliers, relative as the above
+                "qp_vs_mujoco_closed_form_wrench_max": 1e-8}
 TIMING_KEYS = ("tick_us", "wall_time_s", "wall_s", "_us_", "solve_time")  # never gated: machines are noisy
 
 
