@@ -289,6 +289,24 @@ def test_a_wrong_gain_is_told_apart():
     assert _gaps(setup, good, {"kv": bad}, 0.2)["kv"] > 1e3 * AGREE
 
 
+def test_cascade_asked_to_be_defined_refuses_a_level_short_of_rank():
+    """The references' cascade with ``defined``: levels met exactly and the last deciding all that is left give the
+    same point as without it (here a 3-variable toy: one row, then two rows in what it leaves); a second level
+    that the first already decides (its rows dependent on it: rank 1 of 2 in ker A1), or a last level that leaves
+    a direction free, is refused with a warning naming the law and the level."""
+    from rnsqp.sim.mujoco_reference import cascade
+
+    A1, b1 = np.array([[1.0, 2.0, 0.0]]), np.array([1.0])
+    A2, b2 = np.array([[0.0, 1.0, 1.0], [1.0, 0.0, 1.0]]), np.array([0.5, -1.0])
+    x, N = cascade([(A1, b1), (A2, b2)], 3, "toy")
+    assert N.shape == (3, 0) and np.allclose(A1 @ x, b1) and np.allclose(A2 @ x, b2)
+    assert np.allclose(x, cascade([(A1, b1), (A2, b2)], 3)[0], atol=1e-14)
+    with pytest.warns(UserWarning, match="toy, level 1"):
+        assert cascade([(A1, b1), (np.vstack([A1, 2.0 * A1]), np.array([1.0, 2.0]))], 3, "toy") == (None, None)
+    with pytest.warns(UserWarning, match="toy, level 1"):  # one row cannot decide the two directions A1 leaves
+        assert cascade([(A1, b1), (A2[:1], b2[:1])], 3, "toy") == (None, None)
+
+
 def test_a_rank_drop_is_nan_with_a_warning(monkeypatch):
     """At an algorithmic singularity the closed form is undefined: the reference says so (NaN, a warning naming
     the robot and partition), so the run's metric reads NaN instead of a number."""

@@ -90,18 +90,31 @@ def is_singular(what: str, s: np.ndarray, rank: int, scale: float = 0.0) -> bool
 
 
 
-def cascade(levels: list[tuple[np.ndarray, np.ndarray]], n: int) -> tuple[np.ndarray, np.ndarray]:
+def cascade(levels: list[tuple[np.ndarray, np.ndarray]], n: int,
+            defined: str | None = None) -> tuple[np.ndarray | None, np.ndarray | None]:
     """The lexicographic least-squares solution of ``levels`` [(A, b), highest first] over n unknowns, minimum
     norm last, and an orthonormal basis of what the levels leave free (n x 0 when they decide everything): each
     level's least-squares step in the null space of those above, by numpy's SVD (rank threshold
     :data:`RANK_RTOL` of the level's own largest entry before projection, so that a level the ones above decide
-    entirely, round-off once projected, moves nothing)."""
+    entirely, round-off once projected, moves nothing).
+
+    ``defined`` (a name for the warning): the law is asked to be defined as the paper's cascades are — every level
+    but the last met exactly with full row rank in what the levels above leave, and the last deciding all that is
+    left; where a level falls short (:func:`is_singular`, the same threshold) a warning names ``defined`` and the
+    level, and ``(None, None)`` is returned."""
     x, N = np.zeros(n), np.eye(n)
-    for A, b in levels:
+    last = len(levels) - 1
+    for k, (A, b) in enumerate(levels):
         if not N.shape[1] or not A.shape[0]:
             continue
         U, sv, Wt = np.linalg.svd(A @ N, full_matrices=True)
-        r = int(np.count_nonzero(sv > RANK_RTOL * np.abs(A).max())) if sv.size else 0
+        scale = float(np.abs(A).max())
+        if defined is None:
+            r = int(np.count_nonzero(sv > RANK_RTOL * scale)) if sv.size else 0
+        else:
+            r = A.shape[0] if k < last else N.shape[1]
+            if is_singular(f"{defined}, level {k}", sv, r, scale):
+                return None, None
         x = x + N @ (Wt[:r].T @ ((U[:, :r].T @ (b - A @ x)) / sv[:r]))
         N = N @ Wt[r:].T
     return x, N

@@ -178,18 +178,6 @@ class MujocoFootBalance:
     def reset(self) -> None:  # stateless (F_ref's feedback keeps its own state)
         pass
 
-    def _foot_moment(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """``(x1, Vt, a)``: ``x1 = M_fm^+ (F_ref - dM_fm/dt dθ)`` [rad/s²], ``Vt`` the right singular vectors of
-        ``M_fm`` (all of them: its first ``len(b)`` rows span the row space, the rest ker M_fm) and the posture's
-        PD ``a`` [rad/s²]; None (with a warning) where M_fm drops rank."""
-        M_fm, rhs, a = self._foot_terms(data)
-        U, S, Vt = np.linalg.svd(M_fm)
-        r = len(self.b)
-        if is_singular(self.name, S, r):
-            return None
-        x1 = (Vt[:r].T / S[:r]) @ (U[:, :r].T @ rhs)
-        return x1, Vt, a
-
     def _foot_terms(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(M_fm, F_ref - dM_fm/dt dθ, a)``: the foot-moment rows over the active joints, their right-hand side
         [N m] and the posture's PD ``a`` [rad/s²] (the active joints: ``self.dofs`` as built here)."""
@@ -202,14 +190,16 @@ class MujocoFootBalance:
         return M[np.ix_(b, m)], F - Md[np.ix_(b, m)] @ dth, self.kp * (self.home - th) - self.kd * dth
 
     def ddq(self, data: mujoco.MjData) -> np.ndarray:
-        """The law's acceleration (nv): the active joints' [rad/s²], NaN elsewhere (not compared)."""
+        """The law's acceleration (nv): the active joints' [rad/s²], NaN elsewhere (not compared; all of it where
+        M_fm drops rank, with a warning): the cascade M_fm / posture, i.e. ``M_fm^+ (F_ref - dM_fm/dt dθ) + P_fm a``."""
+        M_fm, rhs, a = self._foot_terms(data)
+        return self._joints(cascade([(M_fm, rhs), (np.eye(len(self.dofs)), a)], len(self.dofs), self.name)[0])
+
+    def _joints(self, x: np.ndarray | None) -> np.ndarray:
+        """The active joints' accelerations ``x`` as an nv-vector, NaN elsewhere (NaN throughout for None)."""
         out = np.full(self.nv, np.nan)
-        level = self._foot_moment(data)
-        if level is None:
-            return out
-        x1, Vt, a = level
-        r = len(self.b)
-        out[self.dofs] = x1 + a - Vt[:r].T @ (Vt[:r] @ a)
+        if x is not None:
+            out[self.dofs] = x
         return out
 
 
@@ -234,10 +224,9 @@ class MujocoLiftedSoleBalance(MujocoFootBalance):
        phase); ``ki`` 0: no integral;
     3. in what is left, ``ker M_fm ∩ ker J_s``, equals the posture's PD ``a`` (gains the single-support ones).
 
-    Solved here with two SVDs (numpy): ``N1`` an orthonormal basis of ker M_fm, ``N2`` of the kernel of
-    ``J_s N1`` inside it; ``ddθ = x1 + N1 (J_s N1)^+ (b_s - J_s x1) + N1 N2 N2^T N1^T a`` with
-    ``x1 = M_fm^+ (F_ref - dM_fm/dt dθ)``. Gains: ``kp``, ``kd`` [1/s², 1/s] the posture's; ``sole_kp``,
-    ``sole_kd`` [1/s², 1/s] the sole rows'. Only the active joints are compared (``dofs``).
+    Solved by :func:`~rnsqp.sim.mujoco_reference.cascade` (numpy's SVDs, each level in what the levels above leave;
+    a level short of rank gives NaN with a warning), ``x1 = M_fm^+ (F_ref - dM_fm/dt dθ)`` first. Gains: ``kp``,
+    ``kd`` [1/s², 1/s] the posture's; ``sole_kp``, ``sole_kd`` [1/s², 1/s] the sole rows'. Only the active joints are compared (``dofs``).
     """
 
     def __init__(self, system, partition, imposed: Callable[[float], float], kp: float, kd: float, site: str,
@@ -284,27 +273,16 @@ class MujocoLiftedSoleBalance(MujocoFootBalance):
         return e
 
     def ddq(self, data: mujoco.MjData) -> np.ndarray:
-        """The law's acceleration (nv): the active joints' [rad/s²], NaN elsewhere (not compared)."""
-        m_, nv, t, m, k = self.model, self.nv, float(data.time), self.dofs, self.rows
-        out = np.full(nv, np.nan)
-        level = self._foot_moment(data)
-        if level is None:
-            return out
-        x1, Vt, a = level
-        N1 = Vt[len(self.b):].T  # ker M_fm
-        J, Jd = (X[k] for X in point_jacobians(m_, data, site=self.site))
+        """The law's acceleration (nv): the active joints' [rad/s²], NaN elsewhere (not compared; all of it where a
+        level drops rank, with a warning)."""
+        t, m, k = float(data.time), self.dofs, self.rows
+        M_fm, rhs, a = self._foot_terms(data)
+        J, Jd = (X[k] for X in point_jacobians(self.model, data, site=self.site))
         e = self._error(data, t)[k]
         e = e + self._integral_share(e, t)
         bs = -self.sole_kp * e - self.sole_kd * (J @ data.qvel) - Jd @ data.qvel
-        B = J[:, m] @ N1
-        U2, S2, Vt2 = np.linalg.svd(B)
-        r = len(k)
-        if is_singular(self.name + " (sole rows in ker M_fm)", S2, r, float(np.abs(J[:, m]).max())):
-            return out
-        N2 = Vt2[r:].T
-        x2 = x1 + N1 @ ((Vt2[:r].T / S2[:r]) @ (U2[:, :r].T @ (bs - J[:, m] @ x1)))
-        out[m] = x2 + N1 @ (N2 @ (N2.T @ (N1.T @ a)))
-        return out
+        levels = [(M_fm, rhs), (J[:, m], bs), (np.eye(len(m)), a)]
+        return self._joints(cascade(levels, len(m), self.name + " (F_ref / sole rows / posture)")[0])
 
 
 class MujocoDoubleSupportBalance(MujocoFootBalance):

@@ -40,8 +40,9 @@ a physical acceleration (a point's, a body's, the CoM's, a joint's, the coupling
 function of the motion in either coordinate system, and levels 0-3 are met exactly (full row rank, checked);
 level 4 is a least-squares fit of unit joint rows, whose joint coordinates the two systems share, and it
 leaves no freedom (checked): so the solution is Pinocchio's plan mapped by
-:meth:`rnsqp.bridge.StateBridge.a_from_qacc` (``a_pin = T qacc + dT/dt qvel``). The cascade is this module's own
-(numpy SVDs, rank threshold ``RANK_RTOL``); a level that loses rank gives NaN with a warning.
+:meth:`rnsqp.bridge.StateBridge.a_from_qacc` (``a_pin = T qacc + dT/dt qvel``). The cascade is the references'
+(:func:`rnsqp.sim.mujoco_reference.cascade`: numpy SVDs, rank threshold ``RANK_RTOL``); a level that loses rank
+gives NaN with a warning.
 
 Shared with the QP (the scenario's references, read from the task objects' attributes by
 :func:`support_certificates`, never their rows): the sole bodies and kd [1/s]; F_ref of the tick [N m, base
@@ -52,7 +53,6 @@ target [rad] and gains.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
@@ -60,7 +60,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .mujoco_reference import (RANK_RTOL, JointBounds, ReferenceCertificate, is_singular, point_jacobians,
+from .mujoco_reference import (JointBounds, ReferenceCertificate, cascade, point_jacobians,
                                require_free_joint_first)
 from .mujoco_reference_upper import JointPD
 
@@ -132,7 +132,6 @@ class MujocoSupportBalance:
         self.mass = float(m.body_mass[self.bodies].sum())
         self._scratch = mujoco.MjData(m)
         self._J, self._Jd = np.zeros((2, len(self.bodies), 6, m.nv))  # per-body Jacobians and rates (scratch)
-        self.last_sigma_ratio = np.nan  # the tick's smallest (sigma_min / sigma_max) over levels 0-4
 
     def reset(self) -> None:  # stateless (F_ref's feedback and the lean keep their own state)
         pass
@@ -217,30 +216,11 @@ class MujocoSupportBalance:
 
     def qacc(self, data: mujoco.MjData, held: dict[int, float] | None = None) -> np.ndarray:
         """The plan's acceleration at ``data``'s state, MuJoCo coordinates (nv) [m/s² | rad/s²]: the strict
-        cascade of :meth:`levels`, each level's least-squares minimum-norm step in the null space of those above."""
-        x, N = np.zeros(self.nv), np.eye(self.nv)
-        ratio = np.inf
-        lv = self.levels(data, held)
-        for k, (A, b) in enumerate(lv):
-            AN = A @ N
-            U, s, Vt = np.linalg.svd(AN)
-            want = min(A.shape[0], N.shape[1])  # levels 0-3: their rows; level 4: what is left
-            if is_singular(f"{self.name}, level {k}", s, want, float(np.abs(A).max())):
-                return np.full(self.nv, np.nan)
-            ratio = min(ratio, s[want - 1] / s[0])
-            x = x + N @ (Vt[:want].T @ ((U[:, :want].T @ (b - A @ x)) / s[:want]))
-            N = N @ Vt[want:].T
-            if k < len(lv) - 1 and want < A.shape[0]:
-                warnings.warn(f"MuJoCo support reference ({self.name}): level {k} has more rows than freedom left; "
-                              "this tick's reference is NaN", stacklevel=2)
-                return np.full(self.nv, np.nan)
-        if N.shape[1]:
-            warnings.warn(f"MuJoCo support reference ({self.name}): {N.shape[1]} directions left free after the "
-                          "posture (the minimum-norm choice would depend on coordinates); this tick's reference is NaN",
-                          stacklevel=2)
-            return np.full(self.nv, np.nan)
-        self.last_sigma_ratio = ratio
-        return x
+        cascade of :meth:`levels`, each level's least-squares minimum-norm step in the null space of those above
+        (:func:`~rnsqp.sim.mujoco_reference.cascade`): levels 0-3 met exactly, the posture deciding what is left;
+        otherwise NaN with a warning naming the level."""
+        x, _ = cascade(self.levels(data, held), self.nv, f"MuJoCo support reference ({self.name})")
+        return np.full(self.nv, np.nan) if x is None else x
 
     def ddq(self, data: mujoco.MjData, held: dict[int, float] | None = None) -> np.ndarray:
         """The plan's acceleration in Pinocchio's coordinates (nv), for comparison with ``command.ddq``
