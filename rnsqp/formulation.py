@@ -138,8 +138,9 @@ def joint_limit_bounds(ctx: TickContext, horizon: float | None = None) -> Bounds
     ``v1 = v + a T`` and ``q1 = q + v T + a T²/2``. Rows (see :func:`viable_acceleration_bounds`):
 
     * velocity: ``|v1| <= v_max`` (``System.velocity_limit``); a joint already faster is braked at ``a_brake``;
-    * position, viable: ``v1² <= 2 a_brake (q_max - m - q1)`` (and the mirror for q_min): from the next
-      tick on, braking at ``a_brake`` stops the joint before ``q_max - m``. The condition is invariant under
+    * position, viable: ``a`` at most the upper root of ``v1² = 2 a_brake (q_max - m - q1)`` (and the mirror for
+      q_min; the lower root is not imposed, so a joint moving away from the end is never held back): from the
+      next tick on, braking at ``a_brake`` stops the joint before ``q_max - m``. The condition is invariant under
       the held-acceleration update (braking at ``a_brake`` keeps it exactly), so a joint that starts inside
       it never leaves its range. Exact in a (one joint, one variable: the quadratic's upper root), no
       linearisation. The square also bounds a v1 < 0, which only matters within half a period's travel of

@@ -84,6 +84,22 @@ def _liftleg_double_support():
     return system, balance, stack, contacts
 
 
+def test_shift_rest_moves_the_rest_place_by_a_smoothstep_over_its_duration():
+    # FootBalance.shift_rest(goal, duration): from the next evaluation, u_rest follows goal's smoothstep over
+    # duration [s] (its own, not shift_s), reaching the goal at t0 + duration and holding it; duration <= 0 raises
+    system, balance, stack, contacts = _liftleg_double_support()
+    ctrl = Controller(system, stack, contacts=contacts)
+    st = b.settled_state(b.LIFTLEG)
+    u0, goal, d = balance.u_rest, -0.02, 0.1
+    balance.shift_rest(goal, d)
+    for dt in (0.0, 0.025, 0.05, 0.1, 0.3):
+        balance(ctrl.context(rnsqp.State(st.q, st.v, t=1.0 + dt)))
+        assert balance.u_rest == pytest.approx(u0 + smoothstep(min(dt / d, 1.0), goal - u0), abs=1e-15), dt
+    assert balance.u_rest == goal
+    with pytest.raises(ValueError, match="duration must be positive"):
+        balance.shift_rest(0.0, 0.0)
+
+
 def test_phase_qp_is_the_controllers_qp_on_the_same_tick():
     # the closed-form double support's "law" is that phase's QP: on the same state, with the same rows and the
     # same solver from a fresh start, it gives the QP-mode Controller's x = [dv; lambda] (round-off: 1e-12)

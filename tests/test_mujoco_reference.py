@@ -56,8 +56,9 @@ closed-form); a 1 % wrong gain shows at 4e-3. Double support (then the 597 ticks
 the same M and central difference: 1e-8 is far above (measured 3.0e-13 relative, 3.8e-12 m/s² | rad/s² absolute);
 a 1 % wrong F_ref or contact kd shows at 9.9e-3 and 1.8e-4. With the two-sole design (hold, lift only within one
 sole's reach; nominal 6 N over 2 s, lift at 1.405 s): 1.1e-12 relative over 1,984 ticks, double support 1.7e-11 and
-single support 1.4e-11 absolute of |ddq| <= 15.6; the hold phase (12 N) 1.5e-12 relative over 1,475 ticks, its
-three sole rows inside ker M_fm with sigma_min >= 0.021 sigma_max (cond <= 50): 1e-8 is far above all of them.
+single support 1.4e-11 absolute of |ddq| <= 15.6; the hold phase (12 N, 2 s, the hold's rest place on the stance
+sole) 1.1e-12 relative over 1,453 ticks, its three sole rows inside ker M_fm with sigma_min >= 0.021 sigma_max
+(cond <= 50, measured with the former rest place over 1,475 ticks): 1e-8 is far above all of them.
 S4: cond M <= 1.1e5 (the plan's solve), the reference's own M_bb 1.02, J_r <= 3.6, M_bc <= 3.2, the balance rows
 over the RNS input <= 16 (measured over 3 s runs): cond * eps <= 2.4e-11, 1e-8 is 400x above (measured 2.3e-13 ..
 6.7e-13); a 1 % wrong gain shows at ~1e-4. S7: the reference's equilibrated 19 x 19 system has cond <= 135, M_Am
@@ -190,6 +191,7 @@ def test_joint_bound_is_the_largest_viable_acceleration():
     the largest that does (1e-6 rad/s² more breaks it), on random viable states near and far from the end, moving
     toward and away from it, at 1 ms and 20 ms; the lower side is the mirror image of the upper."""
     rng = np.random.default_rng(1)
+    checked = 0
     for T in (1e-3, 0.02):
         b = JointBounds(horizon=T)
         for _ in range(200):
@@ -199,12 +201,40 @@ def test_joint_bound_is_the_largest_viable_acceleration():
             a, rule = joint_acceleration_bound(q, v, (-1.0, 1.0), "upper", b, b.brake, "j")
             if rule != "parabola":
                 continue
+            checked += 1
 
             def g(x):
                 return (v + x * T) ** 2 - 2.0 * b.brake * (1.0 - b.margin - (q + v * T + 0.5 * x * T * T))
 
             assert abs(g(a)) <= 1e-12 * max(1.0, v * v) and g(a + 1e-6) > 0.0, (T, D, v, rule)
             assert joint_acceleration_bound(-q, -v, (-1.0, 1.0), "lower", b, b.brake, "j") == (-a, rule)
+    assert checked == 400  # inside the viable set the parabola decides every state
+
+
+def test_joint_bound_equals_the_engines_on_every_branch():
+    """The reference's bound (its own code, from the documented rule) against the engine's
+    (rnsqp/formulation.py ``viable_acceleration_bounds``) state by state, on random states that reach every rule:
+    inside the viable set (parabola), too fast for any root (brake), past the end (past), beyond v_max (velocity) and
+    a finite acceleration limit, both sides, at 1 ms and 20 ms; equal to the round-off of ``JointBounds.round_off``
+    (scaled by the bound's size)."""
+    from rnsqp.formulation import viable_acceleration_bounds
+
+    rng = np.random.default_rng(2)
+    seen: set = set()
+    for T in (1e-3, 0.02):
+        for _ in range(400):
+            a_b, v_max = rng.uniform(2.0, 20.0), rng.choice([math.inf, rng.uniform(0.2, 2.0)])
+            a_max = rng.choice([math.inf, rng.uniform(5.0, 50.0)])
+            b = JointBounds(horizon=T, v_max={"j": v_max}, a_max={"j": a_max} if math.isfinite(a_max) else {})
+            brake = a_max if math.isfinite(a_max) else a_b
+            q, v = rng.uniform(-1.05, 1.05), rng.uniform(-3.0, 3.0)
+            lo, hi = viable_acceleration_bounds(np.array([q]), np.array([v]), np.array([-1.0]), np.array([1.0]),
+                                                np.array([v_max]), np.array([brake]), np.array([a_max]), T, b.margin)
+            for side, engine in (("upper", hi[0]), ("lower", lo[0])):
+                ref, rule = joint_acceleration_bound(q, v, (-1.0, 1.0), side, b, brake, "j")
+                seen.add(rule)
+                assert abs(ref - engine) <= b.round_off * max(1.0, abs(engine)), (T, q, v, side, rule, ref, engine)
+    assert {"parabola", "brake", "past", "velocity", "acceleration"} <= seen, seen
 
 
 @pytest.fixture(scope="module")
@@ -270,7 +300,7 @@ def test_held_comparison_tells_a_wrong_held_value_or_bound_apart(attitude):
     compared = g[f"{METRIC}_held_ticks"] - g[f"{METRIC}_bound_off_ticks"]  # the ticks where the bounds agree
     assert h[f"{METRIC}_held_ticks"] - h[f"{METRIC}_bound_off_ticks"] == compared > 100
     assert g[f"{METRIC}_held_max"] <= AGREE < 1e-3 * h[f"{METRIC}_held_max"], (g, h)
-    for name in ("a_brake", "margin", "horizon"):  # measured: 505 ticks off by <= 2.0, 926 by <= 5.3, 487 by <= 0.019
+    for name in ("a_brake", "margin", "horizon"):  # measured: 968 ticks off by <= 2.0, 926 by <= 5.3, 968 by <= 0.019
         r = bad[name].bound_summary()
         off = [x for x in r.values() if x["off"]]
         assert sum(x["off"] for x in off) > 100 and max(x["max"] for x in off) > 1e3 * good.bounds.round_off, (name, r)
@@ -293,7 +323,8 @@ def test_cascade_asked_to_be_defined_refuses_a_level_short_of_rank():
     """The references' cascade with ``defined``: levels met exactly and the last deciding all that is left give the
     same point as without it (here a 3-variable toy: one row, then two rows in what it leaves); a second level
     that the first already decides (its rows dependent on it: rank 1 of 2 in ker A1), or a last level that leaves
-    a direction free, is refused with a warning naming the law and the level."""
+    a direction free, or a middle level with nothing left to meet it, is refused with a warning naming the law and
+    the level."""
     from rnsqp.sim.mujoco_reference import cascade
 
     A1, b1 = np.array([[1.0, 2.0, 0.0]]), np.array([1.0])
@@ -301,8 +332,14 @@ def test_cascade_asked_to_be_defined_refuses_a_level_short_of_rank():
     x, N = cascade([(A1, b1), (A2, b2)], 3, "toy")
     assert N.shape == (3, 0) and np.allclose(A1 @ x, b1) and np.allclose(A2 @ x, b2)
     assert np.allclose(x, cascade([(A1, b1), (A2, b2)], 3)[0], atol=1e-14)
-    with pytest.warns(UserWarning, match="toy, level 1"):
+    with pytest.warns(UserWarning, match="toy, level 1"):  # rank 0 once projected into ker A1
         assert cascade([(A1, b1), (np.vstack([A1, 2.0 * A1]), np.array([1.0, 2.0]))], 3, "toy") == (None, None)
+    with pytest.warns(UserWarning, match="toy, level 1"):  # the same as a middle level, above a posture
+        assert cascade([(A1, b1), (np.vstack([A1, 2.0 * A1]), np.array([1.0, 2.0])), (np.eye(3), np.zeros(3))],
+                       3, "toy") == (None, None)
+    with pytest.warns(UserWarning, match="toy, level 2"):  # levels 0-1 decide all three: level 2 is not met
+        assert cascade([(A1, b1), (A2, b2), (np.eye(3)[:1], np.ones(1)), (np.eye(3), np.zeros(3))],
+                       3, "toy") == (None, None)
     with pytest.warns(UserWarning, match="toy, level 1"):  # one row cannot decide the two directions A1 leaves
         assert cascade([(A1, b1), (A2[:1], b2[:1])], 3, "toy") == (None, None)
 

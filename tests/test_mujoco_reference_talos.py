@@ -13,8 +13,8 @@ Physical facts checked:
   moment / CoM / hand / posture computed from MuJoCo on every tick where nothing binds; the ticks where a
   gripper's joint limit binds are counted apart (the limit moves the plan by O(1) there) and compared again with
   that joint held beside the soles at its bound, which the reference computes from MuJoCo's data and the rule's
-  documented parameters (the cascade is the plan there too; the bound is the plan's where the rule's parabola
-  decides it, the plan's is stricter where the gripper starts too fast for a_b);
+  documented parameters (the cascade is the plan there too, and the bound is the plan's on every such tick: the
+  quadratic's root, also below -a_b where the gripper starts too fast for a_b);
 * the reference with a 1 % wrong CoM kp, hand kp, posture kp, contact kd or F_ref is told apart.
 
 Tolerances. The reference's own round-off: the cascade's SVDs of levels of <= 32 rows, each level's smallest

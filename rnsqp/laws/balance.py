@@ -454,7 +454,8 @@ class LiftLegSwitch:
       planned; left at home, between the soles, the balance asks for a CoP beyond the stance sole at pushes the
       stance sole holds); back to double support, rest place home again, once that sole carries >
       ``touchdown_fraction`` of the weight, or as soon as the balance asks for a CoP beyond the stance sole towards
-      it (its clip binds on that side);
+      it (its clip binds on that side); a one-tick load spike on the held sole can so make a one-tick double
+      support, after which the hold restarts (its integral, the rest place's shift from where it was);
     * lift-leg, only while one sole holds the push: once ``|mu_hat|`` has stayed within (``mu_gone``, ``mu_lift``]
       [N m] for ``persist_s`` in double support (and the run never needed ``hold``), the rest place moves over the
       stance sole (``balance.shift_rest(0)``, lean off: the other foot's reaction is no push) while both soles

@@ -84,8 +84,9 @@ def is_singular(what: str, s: np.ndarray, rank: int, scale: float = 0.0) -> bool
     kernel basis can be round-off only) when that is larger."""
     if s.size >= rank and s[rank - 1] > RANK_RTOL * max(s[0], scale):
         return False
-    warnings.warn(f"MuJoCo reference ({what}): the coupling inertia has rank < {rank} (singular values {s}): "
-                  "an algorithmic singularity, the closed form is undefined; this tick's reference is NaN", stacklevel=3)
+    warnings.warn(f"MuJoCo reference ({what}): rank < {rank} (singular values {s}): an algorithmic singularity (or a "
+                  "level the ones above already decide), the closed form is undefined; this tick's reference is NaN",
+                  stacklevel=3)
     return True
 
 
@@ -102,10 +103,14 @@ def cascade(levels: list[tuple[np.ndarray, np.ndarray]], n: int,
     but the last met exactly with full row rank in what the levels above leave, and the last deciding all that is
     left; where a level falls short (:func:`is_singular`, the same threshold) a warning names ``defined`` and the
     level, and ``(None, None)`` is returned."""
-    x, N = np.zeros(n), np.eye(n)
+    x, N, sv = np.zeros(n), np.eye(n), np.zeros(0)
     last = len(levels) - 1
     for k, (A, b) in enumerate(levels):
         if not N.shape[1] or not A.shape[0]:
+            # a level before the last with nothing left to meet it: the levels above decide it, it is not met
+            if (defined is not None and k < last and A.shape[0]
+                    and is_singular(f"{defined}, level {k}", sv[:0], A.shape[0])):
+                return None, None
             continue
         U, sv, Wt = np.linalg.svd(A @ N, full_matrices=True)
         scale = float(np.abs(A).max())

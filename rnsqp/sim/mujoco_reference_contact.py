@@ -211,7 +211,7 @@ class MujocoLiftedSoleBalance(MujocoFootBalance):
     1. imposes the foot moment: ``M_fm ddθ = F_ref - dM_fm/dt dθ`` (Eq. 41 + M_fm^+ F_ref, as
        :class:`MujocoFootBalance`; ``M_fm`` one row here, exact);
     2. inside ``ker M_fm``, meets the free sole's rows ``rows`` (among world x, y, z, roll, pitch, yaw at the site)
-       in the least-squares sense: ``J_s ddθ = -kp (e + offset(t)) - kd J_s v - dJ_s/dt v``, ``J_s`` those rows of
+       in the least-squares sense: ``J_s ddθ = -kp (e + offset) - kd J_s v - dJ_s/dt v``, ``J_s`` those rows of
        ``[mj_jacSite linear; rotational]`` (active columns act: the stance foot does not accelerate; ``J_s v`` and
        ``dJ_s/dt v`` from ``mj_jacDot`` over the whole velocity, the foot's included), ``e`` the site's pose error to
        its pose at MuJoCo's "home" keyframe (position from ``site_xpos`` minus ``lift(t)`` [m] on z, the scenario's
