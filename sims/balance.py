@@ -257,7 +257,7 @@ def build_push(plant: Plant, controller: str, push_N: float, abort: bool = False
     certificates = [] if F is None or abort else [ReferenceCertificate({
         "single": free(parts.switch.lift.value, LIFT_KP, LIFT_KD), "double": MujocoDoubleSupportBalance(
             system, p, F, POSTURE_KP, POSTURE_KD, [s.site for s in plant.soles], KD_DS),
-        "hold": free(None, HOLD_KP, HOLD_KD, rows=HOLD_ROWS, ki=HOLD_KI, period=1e-3)})  # the loop's 1 kHz
+        "hold": free(None, HOLD_KP, HOLD_KD, rows=HOLD_ROWS, ki=HOLD_KI, period=parts.ctrl.dt)})
         if plant.liftleg else ReferenceCertificate(MujocoFootBalance(system, p, F, POSTURE_KP, POSTURE_KD))]
     return Setup(system, parts.ctrl, settled_state(plant), [push], mon, context=mon,
                  signals=("tau", "residual", "timing"), certificates=certificates)

@@ -98,7 +98,7 @@ def build_reactionless(robot: str, partition_name: str, controller: str) -> Setu
         # the independent certificate: Eq. 41's form from MuJoCo's matrices, same references (b(t), kv, n at t=0)
         ref = MujocoReactionless(system, p, KV, swing, initial=_initial_reference(system, p, robot, vf))
         return Setup(system, ctrl, state, on_tick=_tool_logger(system), metrics=metrics, context=path,
-                     certificates=[ReferenceCertificate(ref, bounds=JointBounds.of(system, ctrl.limit_horizon or ctrl.dt))])
+                     certificates=[ReferenceCertificate(ref, bounds=JointBounds.of(ctrl))])
     return Setup(system, ctrl, state, on_tick=_tool_logger(system), metrics=metrics, context=path)
 
 
@@ -171,7 +171,7 @@ def build_attitude(controller: str) -> Setup:
         ctrl = Controller(system, task / JointAcceleration(vf, name="ddtheta_a"), closed_form=law, mode=controller)
         ref = MujocoBaseAcceleration(system, p, R_home, ATT_KP, ATT_KD, KV, speed_profile,
                                      initial=lambda: vf.prev.copy())
-        certificates.append(ReferenceCertificate(ref, bounds=JointBounds.of(system, ctrl.limit_horizon or ctrl.dt)))
+        certificates.append(ReferenceCertificate(ref, bounds=JointBounds.of(ctrl)))
 
     def on_tick(t, st, command, data):
         R = system.bridge.base_rotation(st.q)

@@ -517,13 +517,11 @@ class LiftLegSwitch:
             self.done = True  # a push beyond one sole's reach: no lift in this run
         else:
             b.set_support(*self.supports[phase])
-        if phase == "double" and leaving == "hold":
-            b.shift_rest(b.u_home)
         if phase == "single":
             self.lift.reset()
-        elif phase == "double" and self.lifted:  # touch-down
+        elif phase == "double" and (leaving == "hold" or self.lifted):  # back on both soles, or touch-down
             b.shift_rest(b.u_home)
-            b.lean = 1.0
+            b.lean = 1.0  # (already 1 after a hold: only the lift-leg preparation turns it off)
 
     def observe(self, ctrl, t: float, other_sole_N: float) -> None:
         """The rule at time t [s]: the other (liftable) sole's normal load [N]."""

@@ -103,13 +103,13 @@ def cascade(levels: list[tuple[np.ndarray, np.ndarray]], n: int,
     but the last met exactly with full row rank in what the levels above leave, and the last deciding all that is
     left; where a level falls short (:func:`is_singular`, the same threshold) a warning names ``defined`` and the
     level, and ``(None, None)`` is returned."""
-    x, N, sv = np.zeros(n), np.eye(n), np.zeros(0)
+    x, N = np.zeros(n), np.eye(n)
     last = len(levels) - 1
     for k, (A, b) in enumerate(levels):
         if not N.shape[1] or not A.shape[0]:
             # a level before the last with nothing left to meet it: the levels above decide it, it is not met
             if (defined is not None and k < last and A.shape[0]
-                    and is_singular(f"{defined}, level {k}", sv[:0], A.shape[0])):
+                    and is_singular(f"{defined}, level {k}", np.zeros(0), A.shape[0])):
                 return None, None
             continue
         U, sv, Wt = np.linalg.svd(A @ N, full_matrices=True)
@@ -460,7 +460,7 @@ class ReferenceCertificate:
             off = False
             for dof, (j, side) in sides.items():
                 gap = abs(float(full[dof]) - held[dof])
-                off = off or not gap <= self.bounds.round_off
+                off = off or self._off(gap)
                 self.bound_gap = _worse(self.bound_gap, gap)
                 self.bound_log.append((float(t), j, side, float(data.qpos[m.jnt_qposadr[j]]), float(data.qvel[dof]),
                                        float(full[dof]), held[dof], bound[dof][1]))
@@ -483,18 +483,20 @@ class ReferenceCertificate:
 
     def bound_summary(self) -> dict:
         """The held ticks' bounds against the plan's, per rule of :func:`joint_acceleration_bound` (``bound_log``):
-        ``{rule: {"ticks", "off" (|plan - bound| > ``bounds.round_off``), "looser" (of those, the plan allowing more
-        than the bound), "max" (largest |plan - bound| [rad/s² | m/s²])}}``."""
+        ``{rule: {"ticks", "off" (|plan - bound| > ``bounds.round_off``), "max" (largest |plan - bound| [rad/s² |
+        m/s²])}}``."""
         out: dict = {}
-        for _, _, side, _, _, plan, bound, rule in self.bound_log:
-            r = out.setdefault(rule, {"ticks": 0, "off": 0, "looser": 0, "max": 0.0})
+        for *_, plan, bound, rule in self.bound_log:
+            r = out.setdefault(rule, {"ticks": 0, "off": 0, "max": 0.0})
             gap = abs(plan - bound)
             r["ticks"] += 1
             r["max"] = max(r["max"], gap)
-            if not gap <= self.bounds.round_off:
-                r["off"] += 1
-                r["looser"] += int((plan - bound) * (1.0 if side == "upper" else -1.0) > 0.0)
+            r["off"] += int(self._off(gap))
         return out
+
+    def _off(self, gap: float) -> bool:
+        """The plan's held acceleration ``gap`` [rad/s² | m/s²] from the rule's bound is more than round-off."""
+        return not gap <= self.bounds.round_off
 
     def metrics(self) -> dict:
         def rel(g):
@@ -577,9 +579,11 @@ class JointBounds:
         return 2.0 / self.horizon**2 * 8.0 * np.finfo(float).eps * math.pi
 
     @classmethod
-    def of(cls, system, horizon: float) -> "JointBounds":
-        """The bounds' parameters a System declares (its ``velocity_limit`` and ``acc_limit``, from the model file
-        or ``set_joint_limits``), with the default braking rule, for period ``horizon`` [s]."""
+    def of(cls, ctrl) -> "JointBounds":
+        """The bounds' parameters a Controller is configured with: its System's declared ``velocity_limit`` and
+        ``acc_limit`` (from the model file or ``set_joint_limits``), the default braking rule, and the period the
+        controller's joint-limit rows assume (its ``limit_horizon``, else its control period ``dt``) [s]."""
+        system, horizon = ctrl.system, ctrl.limit_horizon or ctrl.dt
         out = {"v_max": {}, "a_max": {}}
         for name, sl in system.dof_slices.items():
             for key, arr in (("v_max", system.velocity_limit), ("a_max", system.acc_limit)):

@@ -80,8 +80,8 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .mujoco_reference import (METRIC, RANK_RTOL, ReferenceCertificate, full_mass, is_singular, point_jacobians,
-                               require_free_joint_first)
+from .mujoco_reference import (METRIC, RANK_RTOL, ReferenceCertificate, _worse, full_mass, is_singular,
+                               point_jacobians, require_free_joint_first)
 
 __all__ = ["HandRows", "WallFriction", "PadRows", "CopRow", "MujocoEndLinkFreeBase", "WrenchCertificate", "WRENCH",
            "free_base_certificates"]
@@ -410,13 +410,12 @@ class WrenchCertificate:
         ref = self.law.wrench(data)
         for k, name in self.contacts.items():
             gap = float(np.linalg.norm(np.asarray(forces[name], float) - ref[k]))
-            self.gap[k] = gap if self.gap[k] is None or math.isnan(gap) or gap > self.gap[k] else self.gap[k]
-            n = float(np.linalg.norm(ref[k]))
-            self.norm[k] = n if math.isnan(n) or n > self.norm[k] else self.norm[k]
+            self.gap[k] = _worse(self.gap[k], gap)
+            self.norm[k] = _worse(self.norm[k], float(np.linalg.norm(ref[k])))
         if self.law.pad is not None:
             (a1, a2), (m1, m2), f_n = self.law.pad.half_size, ref["pad"], ref["wall"][0]
             r = max(abs(m1) / (a2 * f_n), abs(m2) / (a1 * f_n))
-            self.cop_ratio = r if self.cop_ratio is None or math.isnan(r) or r > self.cop_ratio else self.cop_ratio
+            self.cop_ratio = _worse(self.cop_ratio, r)
         self.count += 1
 
     def metrics(self) -> dict:

@@ -255,4 +255,4 @@ def support_certificates(ctrl, balance) -> list[ReferenceCertificate]:
         PosePD(hand.frame, np.array(hand.target.translation), np.array(hand.target.rotation), float(hand.kp),
                float(hand.kd)),
         JointPD(tuple(joints), np.asarray(posture.target, dtype=float), float(posture.kp), float(posture.kd)))
-    return [ReferenceCertificate(law, bounds=JointBounds.of(system, ctrl.limit_horizon or ctrl.dt))]
+    return [ReferenceCertificate(law, bounds=JointBounds.of(ctrl))]
